@@ -1,0 +1,33 @@
+//! # palletizer-energy
+//!
+//! Reference implementation and validation harness for energy-optimal trajectory
+//! planning of heavy palletizing robots, after Liu, Liang, Han and Zhang, *A Method of
+//! Energy-Optimal Trajectory Planning for Palletizing Robot*, Math. Probl. Eng. 2017
+//! (the "paper"; equation numbers below are the paper's).
+//!
+//! Data flows one way: description (URDF + drives) -> models and simulation ->
+//! trajectories -> evaluation (torques, energy) -> outputs (report, files, recording).
+//!
+//! | module | owns | paper |
+//! |---|---|---|
+//! | [`description`] | URDF loading, tree, mimic coupling, loop closures | Fig. 1-2 |
+//! | [`kinematics`] | forward kinematics, closed-form IK | Table 1 |
+//! | [`rdm`] | rigid-body dynamics from the URDF (RNEA) | eq. (1) |
+//! | [`paper_model`] | the published M, C derived from it, printed C | eq. (2)-(6) |
+//! | [`identification`] | inertial parameters fitted to the published M | eq. (3) |
+//! | [`drives`] | J_m, K, B, I, torque limits per joint | eq. (7) |
+//! | [`palletizer`] | the palletizer design and its URDF writer | Fig. 1-2, Table 1 |
+//!
+//! Units are SI throughout; angles follow `../shared/paper/NOTES.md` (see
+//! [`kinematics`]). Every torque says whether it is link side or motor side.
+
+pub mod description;
+pub mod drives;
+pub mod identification;
+pub mod kinematics;
+pub mod output;
+pub mod palletizer;
+pub mod paper_model;
+pub mod rdm;
+pub mod rng;
+pub mod scalar;

@@ -1,0 +1,230 @@
+//! Loading and validation of robot descriptions: the shipped palletizer, the FANUC
+//! M-410iC/185 reference file, and malformed inputs that must give typed errors.
+
+mod common;
+use common::*;
+use palletizer_energy::description::{Description, DescriptionError, JointKind, LoopClosure};
+use palletizer_energy::kinematics::closure_errors;
+use palletizer_energy::rdm::{DynamicsError, Rdm};
+use palletizer_energy::rng::SplitMix64;
+
+#[test]
+fn shipped_palletizer_has_four_active_joints_and_every_body_of_fig1() {
+    let d = palletizer();
+    assert_eq!(
+        d.active_names(),
+        vec!["joint1", "joint2", "joint3", "joint4"]
+    );
+    for body in [
+        "base_link",
+        "waist",
+        "big_arm",
+        "forearm",
+        "parallel_arm",
+        "drive_link",
+        "parallel_link_big_arm",
+        "parallel_link_forearm",
+        "triangle_bracket",
+        "wrist_end",
+        "flange",
+        "payload",
+    ] {
+        d.link_index(body).unwrap();
+    }
+    // every mimic joint has the type of its leader (revolute) and an effort limit
+    for j in &d.joints {
+        if let Some(m) = j.mimic {
+            assert_eq!(j.kind, JointKind::Revolute, "{}", j.name);
+            assert_eq!(d.joints[m.leader].kind, JointKind::Revolute);
+        }
+        if j.kind == JointKind::Revolute {
+            assert!(
+                j.effort > 0.0 && j.velocity > 0.0,
+                "{} needs effort and velocity",
+                j.name
+            );
+        }
+    }
+    // the two-leader parallel arm goes through two chained mimics of different leaders
+    let pa = d.joint_index("parallel_arm_joint").unwrap();
+    let pv = d.joint_index("parallel_arm_pivot_joint").unwrap();
+    assert_ne!(
+        d.joints[pa].dof.unwrap().active,
+        d.joints[pv].dof.unwrap().active
+    );
+    // the shipped sidecar names existing frames
+    let s = loops(&d);
+    assert_eq!(s.closure.len(), 3);
+    assert_eq!(s.combined_limit.len(), 1);
+}
+
+#[test]
+fn shipped_urdf_has_only_primitive_geometry_and_valid_inertials() {
+    let d = palletizer();
+    for l in &d.links {
+        for v in l.visuals.iter().chain(&l.collisions) {
+            assert!(!matches!(
+                v.geometry,
+                palletizer_energy::description::Geometry::Mesh { .. }
+            ));
+        }
+        if let Some(i) = l.inertial {
+            i.validate().unwrap();
+            assert!(i.mass > 0.0);
+        }
+    }
+    let payload = d.links[d.link_index("payload").unwrap()].inertial.unwrap();
+    assert_eq!(payload.mass, 110.0);
+}
+
+fn fanuc_text() -> String {
+    // verbatim copy of ../shared/thirdparty-urdf/fanuc_m410ic_185.urdf (CC0-1.0)
+    std::fs::read_to_string(repo("tests/data/fanuc_m410ic_185.urdf")).expect("FANUC reference URDF")
+}
+
+#[test]
+fn fanuc_reference_loads_for_kinematics_and_is_refused_for_dynamics() {
+    let d = Description::from_urdf_str(&fanuc_text(), "fanuc_m410ic_185.urdf").unwrap();
+    assert_eq!(d.active_names(), vec!["J1", "J2", "J3", "J4"]);
+    // J3_rod mimics J2 through rod_pivot_link, whose joint mimics J3
+    let rod = d.joint_index("J3_rod").unwrap();
+    assert_eq!(d.joints[rod].dof.unwrap().active, 1);
+    match Rdm::new(&d) {
+        Err(DynamicsError::Description(DescriptionError::NoInertial { file })) => {
+            assert!(file.contains("fanuc"))
+        }
+        other => panic!("expected NoInertial, got {other:?}"),
+    }
+    let msg = Rdm::new(&d).unwrap_err().to_string();
+    assert!(
+        msg.contains("kinematics") && msg.contains("dynamics"),
+        "{msg}"
+    );
+}
+
+/// A copy of the FANUC file with frames added at both ends of each cut pin (the
+/// reference file itself is data and is not edited). The pin positions follow from the
+/// file's own joint origins: the rod's top meets the J3 link's rear pin, the lower
+/// levelling rod's top meets the elbow link's pin, the upper rod's end meets the wrist.
+fn fanuc_with_closure_frames() -> String {
+    let extra = r#"
+<link name="rod_top"/><joint name="rod_top_j" type="fixed"><parent link="rod_link"/><child link="rod_top"/><origin xyz="0 0 1.22"/></joint>
+<link name="j3_rear_pin"/><joint name="j3_rear_pin_j" type="fixed"><parent link="J3_link"/><child link="j3_rear_pin"/><origin xyz="-0.51 -0.40 0.27"/></joint>
+<link name="lower_top"/><joint name="lower_top_j" type="fixed"><parent link="level_lower_link"/><child link="lower_top"/><origin xyz="0 0 1.22"/></joint>
+<link name="elbow_pin"/><joint name="elbow_pin_j" type="fixed"><parent link="elbow_link"/><child link="elbow_pin"/><origin xyz="-0.26 0.21 0.10"/></joint>
+<link name="upper_end"/><joint name="upper_end_j" type="fixed"><parent link="level_upper_link"/><child link="upper_end"/><origin xyz="1.3 0 0"/></joint>
+<link name="wrist_pin"/><joint name="wrist_pin_j" type="fixed"><parent link="wrist_link"/><child link="wrist_pin"/><origin xyz="0.485 0 0.279"/></joint>
+</robot>"#;
+    fanuc_text().replace("</robot>", extra)
+}
+
+#[test]
+fn fanuc_forward_kinematics_keeps_its_loops_closed() {
+    let d = Description::from_urdf_str(&fanuc_with_closure_frames(), "fanuc variant").unwrap();
+    let closures: Vec<LoopClosure> = [
+        ("rod", "rod_top", "j3_rear_pin"),
+        ("lower levelling", "lower_top", "elbow_pin"),
+        ("upper levelling", "upper_end", "wrist_pin"),
+    ]
+    .iter()
+    .map(|(n, a, b)| LoopClosure {
+        name: n.to_string(),
+        frame_a: a.to_string(),
+        frame_b: b.to_string(),
+    })
+    .collect();
+    let mut rng = SplitMix64::new(7);
+    for _ in 0..200 {
+        let th: Vec<f64> = d
+            .active
+            .iter()
+            .map(|&k| {
+                let j = &d.joints[k];
+                rng.range(j.lower, j.upper)
+            })
+            .collect();
+        for (c, e) in closures
+            .iter()
+            .zip(closure_errors(&d, &closures, &th).unwrap())
+        {
+            assert!(e < 1e-9, "{}: loop open by {e:.3e} m at {th:?}", c.name);
+        }
+    }
+    // and the check can fail: a wrong pin position is detected
+    let wrong = fanuc_with_closure_frames().replace("-0.51 -0.40 0.27", "-0.50 -0.40 0.27");
+    let d2 = Description::from_urdf_str(&wrong, "fanuc wrong").unwrap();
+    let e = closure_errors(&d2, &closures[..1], &[0.0, 0.3, -0.5, 0.0]).unwrap();
+    assert!(e[0] > 1e-3);
+}
+
+fn expect_err(xml: &str) -> DescriptionError {
+    Description::from_urdf_str(xml, "bad.urdf").expect_err("must be refused")
+}
+
+const LINK: &str = r#"<inertial><mass value="1"/><inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial>"#;
+
+#[test]
+fn malformed_descriptions_give_errors_naming_file_and_element() {
+    let two_roots = format!(
+        r#"<robot name="r"><link name="a">{LINK}</link><link name="b">{LINK}</link></robot>"#
+    );
+    let e = expect_err(&two_roots);
+    assert!(matches!(e, DescriptionError::Roots { .. }), "{e}");
+    assert!(e.to_string().contains("bad.urdf"));
+
+    let missing_leader = format!(
+        r#"<robot name="r"><link name="a"/><link name="b">{LINK}</link>
+        <joint name="j" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/>
+        <limit lower="-1" upper="1" effort="1" velocity="1"/><mimic joint="nope"/></joint></robot>"#
+    );
+    let e = expect_err(&missing_leader);
+    assert!(
+        matches!(e, DescriptionError::MimicLeaderMissing { ref joint, ref leader, .. } if joint == "j" && leader == "nope"),
+        "{e}"
+    );
+
+    let unknown_link = r#"<robot name="r"><link name="a"/>
+        <joint name="j" type="fixed"><parent link="a"/><child link="zz"/></joint></robot>"#;
+    let e = expect_err(unknown_link);
+    assert!(
+        e.to_string().contains("'zz'") && e.to_string().contains("'j'"),
+        "{e}"
+    );
+
+    let bad_inertia = r#"<robot name="r"><link name="a"><inertial><mass value="1"/>
+        <inertia ixx="1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial></link></robot>"#;
+    let e = expect_err(bad_inertia);
+    assert!(
+        matches!(e, DescriptionError::InvalidInertial { ref link, .. } if link == "a"),
+        "{e}"
+    );
+    assert!(e.to_string().contains("triangle"), "{e}");
+
+    let mimic_cycle = format!(
+        r#"<robot name="r"><link name="a"/><link name="b">{LINK}</link><link name="c">{LINK}</link>
+        <joint name="j1" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/>
+        <limit lower="-1" upper="1" effort="1" velocity="1"/><mimic joint="j2"/></joint>
+        <joint name="j2" type="revolute"><parent link="b"/><child link="c"/><axis xyz="0 0 1"/>
+        <limit lower="-1" upper="1" effort="1" velocity="1"/><mimic joint="j1"/></joint></robot>"#
+    );
+    let e = expect_err(&mimic_cycle);
+    assert!(matches!(e, DescriptionError::MimicCycle { .. }), "{e}");
+
+    let e = expect_err("<robot name=\"r\"><link name=\"a\"></robot>");
+    assert!(matches!(e, DescriptionError::Parse { .. }), "{e}");
+
+    let e = Description::from_file("/nonexistent/robot.urdf").unwrap_err();
+    assert!(e.to_string().contains("/nonexistent/robot.urdf"));
+}
+
+#[test]
+fn payload_mass_change_scales_the_payload_link() {
+    let mut d = palletizer();
+    d.set_link_mass("payload", 55.0).unwrap();
+    let p = d.links[d.link_index("payload").unwrap()].inertial.unwrap();
+    assert_eq!(p.mass, 55.0);
+    // uniform box of the paper's size: Ixx = m (0.35^2 + 0.2^2) / 12
+    assert!((p.inertia[(0, 0)] - 55.0 * (0.35f64.powi(2) + 0.2f64.powi(2)) / 12.0).abs() < 1e-9);
+    assert!(d.set_link_mass("payload", -1.0).is_err());
+    assert!(d.set_link_mass("no_such_link", 1.0).is_err());
+}
