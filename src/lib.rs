@@ -16,6 +16,8 @@
 //! | [`paper_model`] | the published M, C derived from it, printed C | eq. (2)-(6) |
 //! | [`identification`] | inertial parameters fitted to the published M | eq. (3) |
 //! | [`drives`] | J_m, K, B, I, torque limits per joint | eq. (7) |
+//! | [`rigid_core`] | the selectable rigid core (urdf / paper), rigid motor torque | Sec. 3.1 |
+//! | [`trajectory`] | poly7, trapezoidal (door-shaped) velocity, sampled | Sec. 2-3 |
 //! | [`palletizer`] | the palletizer design and its URDF writer | Fig. 1-2, Table 1 |
 //!
 //! Units are SI throughout; angles follow `../shared/paper/NOTES.md` (see
@@ -29,5 +31,7 @@ pub mod output;
 pub mod palletizer;
 pub mod paper_model;
 pub mod rdm;
+pub mod rigid_core;
 pub mod rng;
 pub mod scalar;
+pub mod trajectory;
