@@ -16,6 +16,7 @@
 //! | [`paper_model`] | the published M, C derived from it, printed C | eq. (2)-(6) |
 //! | [`identification`] | inertial parameters fitted to the published M | eq. (3) |
 //! | [`drives`] | J_m, K, B, I, torque limits per joint | eq. (7) |
+//! | [`rfcdm`] | rigid-flexible coupling model, forward and inverse | eq. (7)-(8) |
 //! | [`rigid_core`] | the selectable rigid core (urdf / paper), rigid motor torque | Sec. 3.1 |
 //! | [`trajectory`] | poly7, trapezoidal (door-shaped) velocity, sampled | Sec. 2-3 |
 //! | [`palletizer`] | the palletizer design and its URDF writer | Fig. 1-2, Table 1 |
@@ -31,7 +32,9 @@ pub mod output;
 pub mod palletizer;
 pub mod paper_model;
 pub mod rdm;
+pub mod rfcdm;
 pub mod rigid_core;
 pub mod rng;
 pub mod scalar;
+pub mod scenario;
 pub mod trajectory;
