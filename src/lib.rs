@@ -15,7 +15,9 @@
 //! | [`rdm`] | rigid-body dynamics from the URDF (RNEA) | eq. (1) |
 //! | [`paper_model`] | the published M, C derived from it, printed C | eq. (2)-(6) |
 //! | [`identification`] | inertial parameters fitted to the published M | eq. (3) |
+//! | [`energy_optimal`] | energy-optimal planning: indirect (EL, RK4, shooting) and direct | eq. (9)-(18) |
 //! | [`drives`] | J_m, K, B, I, torque limits per joint | eq. (7) |
+//! | [`reduced_model`] | exact closed form of M, G for fast planning | eq. (2)-(3) form |
 //! | [`rfcdm`] | rigid-flexible coupling model, forward and inverse | eq. (7)-(8) |
 //! | [`rigid_core`] | the selectable rigid core (urdf / paper), rigid motor torque | Sec. 3.1 |
 //! | [`trajectory`] | poly7, trapezoidal (door-shaped) velocity, sampled | Sec. 2-3 |
@@ -26,12 +28,14 @@
 
 pub mod description;
 pub mod drives;
+pub mod energy_optimal;
 pub mod identification;
 pub mod kinematics;
 pub mod output;
 pub mod palletizer;
 pub mod paper_model;
 pub mod rdm;
+pub mod reduced_model;
 pub mod rfcdm;
 pub mod rigid_core;
 pub mod rng;

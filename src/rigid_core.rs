@@ -7,6 +7,7 @@
 use crate::drives::Drives;
 use crate::paper_model::PaperModel;
 use crate::rdm::{Rdm, RneaWorkspace};
+use crate::reduced_model::{ReducedError, ReducedModel};
 use crate::scalar::Scalar;
 
 /// Which rigid core.
@@ -33,6 +34,11 @@ impl CoreKind {
 pub enum RigidCore {
     Urdf(Rdm),
     Paper(PaperModel),
+    /// The closed form of another core (same physics, verified to round-off), for speed.
+    Reduced {
+        model: ReducedModel,
+        source: Box<RigidCore>,
+    },
 }
 
 impl RigidCore {
@@ -44,11 +50,26 @@ impl RigidCore {
         })
     }
 
+    /// The physics of the core (a reduced core reports its source's).
     pub fn kind(&self) -> CoreKind {
         match self {
             RigidCore::Urdf(_) => CoreKind::Urdf,
             RigidCore::Paper(_) => CoreKind::Paper,
+            RigidCore::Reduced { source, .. } => source.kind(),
         }
+    }
+
+    /// The closed-form version of this core (see [`crate::reduced_model`]); fails with
+    /// the verification residual if the description does not have that structure.
+    pub fn reduced(self) -> Result<RigidCore, ReducedError> {
+        if let RigidCore::Reduced { .. } = self {
+            return Ok(self);
+        }
+        let model = ReducedModel::fit(&self)?;
+        Ok(RigidCore::Reduced {
+            model,
+            source: Box::new(self),
+        })
     }
 
     /// Number of active coordinates.
@@ -61,6 +82,7 @@ impl RigidCore {
         match self {
             RigidCore::Urdf(r) => r,
             RigidCore::Paper(p) => p.urdf(),
+            RigidCore::Reduced { source, .. } => source.rdm(),
         }
     }
 
@@ -82,6 +104,9 @@ impl RigidCore {
             RigidCore::Paper(p) => {
                 p.inverse_dynamics_into(ws, theta, dtheta, ddtheta, gravity_scale, tau)
             }
+            RigidCore::Reduced { model, .. } => {
+                model.inverse_dynamics(theta, dtheta, ddtheta, gravity_scale, tau)
+            }
         }
     }
 
@@ -98,12 +123,17 @@ impl RigidCore {
         match self {
             RigidCore::Urdf(r) => r.mass_matrix(theta),
             RigidCore::Paper(p) => p.mass_matrix(theta),
+            RigidCore::Reduced { model, .. } => model.mass_matrix(theta),
         }
     }
 
-    /// Gravity torque, link side, N·m (the same for both cores: from the URDF).
+    /// Gravity torque, link side, N·m (the same for all cores: from the URDF).
     pub fn gravity(&self, theta: &[f64]) -> Vec<f64> {
-        self.rdm().gravity(theta).iter().copied().collect()
+        let z = vec![0.0; self.n()];
+        let mut ws = RneaWorkspace::new(self.rdm());
+        let mut tau = vec![0.0; self.n()];
+        self.inverse_dynamics_into(&mut ws, theta, &z, &z, 1.0, &mut tau);
+        tau
     }
 }
 

@@ -1,0 +1,405 @@
+//! Energy-optimal trajectory planning, the paper's Sec. 3: between fixed pick and place
+//! configurations in a fixed time, minimise the energy index (equation (10))
+//!
+//! ```text
+//! J = integral_0^T  T_m^T T_m  dt,   T_m = J_m I ddtheta + tau(theta, dtheta, ddtheta) / I
+//! ```
+//!
+//! (motor-side torques of the rigid model with rotor inertia, joints 1-3; theta4 is held
+//! at its start value), subject to the boundary conditions of equation (12) and, in the
+//! direct method, the motor torque limits of equation (11).
+//!
+//! Two methods solve the same problems and are checked against each other:
+//! * [`indirect`]: the Euler-Lagrange equations (13)-(15) of `F = T_m^T T_m` as a
+//!   first-order system (equation (16)) with state X of 12 components (`theta`,
+//!   `dtheta` and the two Ostrogradsky momenta, equivalent to the paper's
+//!   `(theta, dtheta, ddtheta, dddtheta)`), integrated by RK4 (equation (17)), solved by
+//!   multiple shooting with Newton's method on exact (dual-number) Jacobians.
+//! * [`direct`]: the 7th-degree polynomial plus a Legendre basis of corrections that
+//!   vanish at both ends with as many derivatives as the boundary conditions fix, J by
+//!   Gauss-Legendre quadrature, minimised by Levenberg-Marquardt on the torque
+//!   residuals; torque limits by a penalty continuation.
+//!
+//! The paper's boundary value problem is over-determined (NOTES.md): F depends on
+//! theta up to its second derivative, so the Euler-Lagrange equations are 4th order and
+//! admit 12 conditions, not 18. Two well-posed versions are implemented
+//! ([`Boundary`]): position and velocity fixed at both ends (accelerations free), and
+//! all of equation (12) with a small jerk penalty `eps |dddtheta|^2` added to F (6th
+//! order, 18 conditions). Without the penalty and with end accelerations fixed no
+//! minimiser exists: J keeps falling towards the free-acceleration optimum.
+//!
+//! Units: torques N·m (motor side), J in N²·m²·s, E in J, angles rad, time s.
+
+pub mod direct;
+pub mod indirect;
+
+use crate::drives::Drives;
+use crate::rdm::RneaWorkspace;
+use crate::rigid_core::RigidCore;
+use crate::scalar::{Scalar, c};
+use crate::trajectory::{Sampled, Trajectory};
+use num_dual::Dual64;
+use thiserror::Error;
+
+/// A model of motor-side torques of the planned joints, autonomous in time.
+pub trait PlanningModel: Sync {
+    /// Number of planned joints.
+    fn n(&self) -> usize;
+    /// Motor-side torques (N·m) of the planned joints for planned coordinates and their
+    /// first two derivatives. `scratch` comes from [`PlanningModel::scratch`].
+    fn motor_torques<T: Scalar>(
+        &self,
+        scratch: &mut Scratch<T>,
+        q: &[T],
+        dq: &[T],
+        ddq: &[T],
+        out: &mut [T],
+    );
+    /// Scratch memory for [`PlanningModel::motor_torques`].
+    fn scratch<T: Scalar>(&self) -> Scratch<T>;
+    /// Motor speed of joint k for link speed `dq` (rad/s at the motor), for E.
+    fn motor_speed(&self, k: usize, dq: f64) -> f64;
+}
+
+/// Scratch memory of a planning model.
+#[derive(Debug, Clone)]
+pub struct Scratch<T> {
+    ws: Option<RneaWorkspace<T>>,
+    q: Vec<T>,
+    dq: Vec<T>,
+    ddq: Vec<T>,
+    tau: Vec<T>,
+}
+
+/// The palletizer's planning model: a rigid core with the drives' rotor inertia and
+/// reduction, `T_m = J_m I ddtheta + tau / I` for joints `0..planned`; the remaining
+/// joints are held at `held` (at rest).
+#[derive(Debug, Clone)]
+pub struct RobotModel<'a> {
+    pub core: &'a RigidCore,
+    pub drives: &'a Drives,
+    pub planned: usize,
+    pub held: Vec<f64>,
+}
+
+impl<'a> RobotModel<'a> {
+    /// Plan joints 1-3 of a 4-joint robot with joint 4 held at `theta4`.
+    pub fn palletizer(core: &'a RigidCore, drives: &'a Drives, theta4: f64) -> Self {
+        RobotModel {
+            core,
+            drives,
+            planned: 3,
+            held: vec![theta4],
+        }
+    }
+}
+
+impl PlanningModel for RobotModel<'_> {
+    fn n(&self) -> usize {
+        self.planned
+    }
+    fn scratch<T: Scalar>(&self) -> Scratch<T> {
+        let n = self.core.n();
+        let z = c::<T>(0.0);
+        Scratch {
+            ws: Some(RneaWorkspace::new(self.core.rdm())),
+            q: vec![z; n],
+            dq: vec![z; n],
+            ddq: vec![z; n],
+            tau: vec![z; n],
+        }
+    }
+    #[inline]
+    fn motor_torques<T: Scalar>(
+        &self,
+        s: &mut Scratch<T>,
+        q: &[T],
+        dq: &[T],
+        ddq: &[T],
+        out: &mut [T],
+    ) {
+        let p = self.planned;
+        let z = c::<T>(0.0);
+        for k in 0..p {
+            s.q[k] = q[k];
+            s.dq[k] = dq[k];
+            s.ddq[k] = ddq[k];
+        }
+        for (j, h) in self.held.iter().enumerate() {
+            s.q[p + j] = c(*h);
+            s.dq[p + j] = z;
+            s.ddq[p + j] = z;
+        }
+        let ws = s.ws.as_mut().expect("robot scratch has a workspace");
+        self.core
+            .inverse_dynamics_into(ws, &s.q, &s.dq, &s.ddq, 1.0, &mut s.tau);
+        for k in 0..p {
+            let d = &self.drives.drives[k];
+            out[k] = s.ddq[k] * (d.rotor_inertia * d.ratio) + s.tau[k] * (1.0 / d.ratio);
+        }
+    }
+    fn motor_speed(&self, k: usize, dq: f64) -> f64 {
+        self.drives.drives[k].ratio * dq
+    }
+}
+
+/// A model with constant unit-free inertia and nothing else, `T = scale * ddq`: the
+/// closed-form test problem (scale 0 leaves only a jerk penalty).
+#[derive(Debug, Clone)]
+pub struct ConstantInertia {
+    pub n: usize,
+    pub scale: f64,
+}
+
+impl PlanningModel for ConstantInertia {
+    fn n(&self) -> usize {
+        self.n
+    }
+    fn scratch<T: Scalar>(&self) -> Scratch<T> {
+        Scratch {
+            ws: None,
+            q: vec![],
+            dq: vec![],
+            ddq: vec![],
+            tau: vec![],
+        }
+    }
+    fn motor_torques<T: Scalar>(
+        &self,
+        _s: &mut Scratch<T>,
+        _q: &[T],
+        _dq: &[T],
+        ddq: &[T],
+        out: &mut [T],
+    ) {
+        for k in 0..self.n {
+            out[k] = ddq[k] * self.scale;
+        }
+    }
+    fn motor_speed(&self, _k: usize, dq: f64) -> f64 {
+        dq
+    }
+}
+
+/// Boundary conditions.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub enum Boundary {
+    /// Position and velocity (zero) fixed at both ends; accelerations free. 4th-order
+    /// Euler-Lagrange equations, 12 conditions: well posed.
+    PositionVelocity,
+    /// All of equation (12): position, zero velocity and zero acceleration at both ends,
+    /// with `jerk_penalty * |dddtheta|^2` (N²·m²·s⁴) added to F: 6th order, 18
+    /// conditions.
+    Full { jerk_penalty: f64 },
+}
+
+impl Boundary {
+    pub fn jerk_penalty(&self) -> f64 {
+        match self {
+            Boundary::PositionVelocity => 0.0,
+            Boundary::Full { jerk_penalty } => *jerk_penalty,
+        }
+    }
+    pub fn label(&self) -> String {
+        match self {
+            Boundary::PositionVelocity => "position+velocity fixed".into(),
+            Boundary::Full { jerk_penalty } => {
+                format!("eq. (12) in full, jerk penalty {jerk_penalty:e}")
+            }
+        }
+    }
+}
+
+/// A point-to-point energy-optimal planning problem.
+#[derive(Debug, Clone)]
+pub struct Problem<'m, M: PlanningModel> {
+    pub model: &'m M,
+    /// Planned joints' start and goal, rad.
+    pub start: Vec<f64>,
+    pub goal: Vec<f64>,
+    /// Running time, s.
+    pub duration: f64,
+    pub boundary: Boundary,
+    /// Motor torque limits |T_m,k| <= limit (N·m), enforced by the direct method.
+    pub torque_limits: Option<Vec<f64>>,
+}
+
+/// Why a solve failed.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum PlanError {
+    #[error("bad planning problem: {0}")]
+    BadInput(String),
+    #[error("{method} did not converge in {iterations} iterations (residual {residual:.3e})")]
+    NoConvergence {
+        method: &'static str,
+        iterations: usize,
+        residual: f64,
+    },
+    #[error(
+        "torque limits infeasible: joint {joint} needs {needed:.2} N m against a limit of {limit:.2} N m"
+    )]
+    LimitsInfeasible {
+        joint: usize,
+        needed: f64,
+        limit: f64,
+    },
+    #[error("{method}: the state became non-finite at t = {time:.4} s")]
+    Diverged { method: &'static str, time: f64 },
+    #[error("{method}: singular matrix ({what})")]
+    Singular {
+        method: &'static str,
+        what: &'static str,
+    },
+}
+
+/// A solved plan.
+#[derive(Debug, Clone)]
+pub struct Solution {
+    pub method: &'static str,
+    pub boundary: Boundary,
+    /// The trajectory of the planned joints.
+    pub trajectory: Sampled,
+    /// Energy index of the planned joints (eq. (10)), N²·m²·s.
+    pub j: f64,
+    /// J plus the jerk penalty term (the objective actually minimised).
+    pub objective: f64,
+    /// Newton (indirect) or Levenberg-Marquardt (direct) iterations.
+    pub iterations: usize,
+    /// Largest violation of the boundary conditions (rad, rad/s, rad/s²).
+    pub boundary_residual: f64,
+    /// Largest |T_m| per planned joint over the trajectory, N·m.
+    pub max_abs_tm: Vec<f64>,
+    /// Whether |T_m| <= limit everywhere (checked at 1 ms), when limits were given.
+    pub limits_met: Option<bool>,
+    /// Indirect: largest norm of the shooting residual; direct: gradient norm.
+    pub solver_residual: f64,
+}
+
+/// Energy metrics of a trajectory under a planning model, by dense sampling (step
+/// `dt`, trapezoidal rule): `(J, E)` with J in N²·m²·s (eq. (10)) and E in J (eq. (9),
+/// `sum_k integral |T_m,k dtheta_m,k| dt`), and the largest |T_m| per joint.
+pub fn energy_metrics<M: PlanningModel>(
+    model: &M,
+    traj: &dyn Trajectory,
+    dt: f64,
+) -> (f64, f64, Vec<f64>) {
+    let n = model.n();
+    let tt = traj.duration();
+    let steps = (tt / dt).ceil().max(1.0) as usize;
+    let h = tt / steps as f64;
+    let mut s = model.scratch::<f64>();
+    let (mut q, mut dq, mut ddq) = (
+        vec![0.0; traj.n()],
+        vec![0.0; traj.n()],
+        vec![0.0; traj.n()],
+    );
+    let mut tm = vec![0.0; n];
+    let (mut j, mut e) = (0.0, 0.0);
+    let mut peak = vec![0.0f64; n];
+    for i in 0..=steps {
+        let t = i as f64 * h;
+        traj.eval(t, &mut q, &mut dq, &mut ddq);
+        model.motor_torques(&mut s, &q[..n], &dq[..n], &ddq[..n], &mut tm);
+        let w = if i == 0 || i == steps { 0.5 * h } else { h };
+        for k in 0..n {
+            j += w * tm[k] * tm[k];
+            e += w * (tm[k] * model.motor_speed(k, dq[k])).abs();
+            peak[k] = peak[k].max(tm[k].abs());
+        }
+    }
+    (j, e, peak)
+}
+
+/// Motor torques and their partial derivatives with respect to q, dq and ddq at one
+/// point, by forward-mode dual numbers (one pass per input): returns
+/// `(T, dT/dq, dT/ddq, dT/dddq)` with `d[i][k] = dT_i / dx_k`.
+pub(crate) fn torque_jacobians<M: PlanningModel>(
+    model: &M,
+    s: &mut Scratch<Dual64>,
+    q: &[f64],
+    dq: &[f64],
+    ddq: &[f64],
+) -> (Vec<f64>, Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<Vec<f64>>) {
+    let n = model.n();
+    let mut t = vec![0.0; n];
+    let mut jac = [
+        vec![vec![0.0; n]; n],
+        vec![vec![0.0; n]; n],
+        vec![vec![0.0; n]; n],
+    ];
+    let mut out = vec![Dual64::from_re(0.0); n];
+    let lift = |x: &[f64]| -> Vec<Dual64> { x.iter().map(|v| Dual64::from_re(*v)).collect() };
+    let (mut a, mut b, mut cc) = (lift(q), lift(dq), lift(ddq));
+    for which in 0..3 {
+        for k in 0..n {
+            let v = match which {
+                0 => &mut a,
+                1 => &mut b,
+                _ => &mut cc,
+            };
+            v[k].eps = 1.0;
+            model.motor_torques(s, &a, &b, &cc, &mut out);
+            let v = match which {
+                0 => &mut a,
+                1 => &mut b,
+                _ => &mut cc,
+            };
+            v[k].eps = 0.0;
+            for i in 0..n {
+                jac[which][i][k] = out[i].eps;
+                t[i] = out[i].re;
+            }
+        }
+    }
+    let [dqj, ddqj, dddqj] = jac;
+    (t, dqj, ddqj, dddqj)
+}
+
+/// Check a problem's inputs.
+pub(crate) fn check_problem<M: PlanningModel>(p: &Problem<M>) -> Result<(), PlanError> {
+    let n = p.model.n();
+    if p.start.len() != n || p.goal.len() != n {
+        return Err(PlanError::BadInput(format!(
+            "start and goal need {n} joints, got {} and {}",
+            p.start.len(),
+            p.goal.len()
+        )));
+    }
+    if !(p.duration.is_finite() && p.duration > 0.0) {
+        return Err(PlanError::BadInput(format!(
+            "duration {} s must be positive",
+            p.duration
+        )));
+    }
+    if p.start.iter().chain(&p.goal).any(|x| !x.is_finite()) {
+        return Err(PlanError::BadInput("start or goal is not finite".into()));
+    }
+    if let Boundary::Full { jerk_penalty } = p.boundary {
+        if !(jerk_penalty.is_finite() && jerk_penalty > 0.0) {
+            return Err(PlanError::BadInput(format!(
+                "the full boundary conditions of eq. (12) need a positive jerk penalty (got {jerk_penalty}): without it no minimiser exists"
+            )));
+        }
+    }
+    if let Some(l) = &p.torque_limits {
+        if l.len() != n || l.iter().any(|x| !(x.is_finite() && *x > 0.0)) {
+            return Err(PlanError::BadInput(
+                "torque limits must be positive, one per planned joint".into(),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Largest |T_m| per joint at 1 ms and whether the limits hold.
+pub(crate) fn limit_check<M: PlanningModel>(
+    model: &M,
+    traj: &dyn Trajectory,
+    limits: &Option<Vec<f64>>,
+) -> (Vec<f64>, Option<bool>) {
+    let (_, _, peak) = energy_metrics(model, traj, 1e-3);
+    let met = limits
+        .as_ref()
+        .map(|l| peak.iter().zip(l).all(|(p, l)| *p <= l * (1.0 + 1e-6)));
+    (peak, met)
+}

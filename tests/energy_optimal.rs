@@ -1,0 +1,192 @@
+//! Energy-optimal planning: closed forms of the constant-inertia problem for both
+//! methods, and the two methods against each other on the palletizer.
+
+mod common;
+use common::*;
+use palletizer_energy::energy_optimal::direct::{self, DirectOptions};
+use palletizer_energy::energy_optimal::indirect::{self, IndirectOptions};
+use palletizer_energy::energy_optimal::{
+    Boundary, ConstantInertia, Problem, RobotModel, energy_metrics,
+};
+use palletizer_energy::rdm::Rdm;
+use palletizer_energy::rigid_core::{CoreKind, RigidCore};
+use palletizer_energy::trajectory::{Poly7, Trajectory, Trapezoid};
+
+fn unit(model: &ConstantInertia, boundary: Boundary) -> Problem<'_, ConstantInertia> {
+    Problem {
+        model,
+        start: vec![0.0],
+        goal: vec![1.0],
+        duration: 1.0,
+        boundary,
+        torque_limits: None,
+    }
+}
+
+/// min integral ddq^2 with q, dq fixed: the cubic 3t^2 - 2t^3, J = 12.
+#[test]
+fn both_methods_find_the_cubic_with_j_12() {
+    let m = ConstantInertia { n: 1, scale: 1.0 };
+    let p = unit(&m, Boundary::PositionVelocity);
+    let (d, _) = direct::solve(
+        &p,
+        &DirectOptions {
+            basis: 6,
+            ..Default::default()
+        },
+        None,
+    )
+    .unwrap();
+    assert!((d.j - 12.0).abs() < 1e-9, "direct {}", d.j);
+    let i = indirect::solve(&p, &IndirectOptions::default()).unwrap();
+    assert!((i.j - 12.0).abs() < 1e-9, "indirect {}", i.j);
+    let (q, _, _) = i.trajectory.at(0.3);
+    assert!((q[0] - (3.0 * 0.09 - 2.0 * 0.027)).abs() < 1e-9);
+}
+
+/// min integral dddq^2 with q, dq, ddq fixed: the quintic 10t^3 - 15t^4 + 6t^5, 720.
+#[test]
+fn both_methods_find_the_quintic_with_720() {
+    let m = ConstantInertia { n: 1, scale: 0.0 };
+    let p = unit(&m, Boundary::Full { jerk_penalty: 1.0 });
+    let (d, _) = direct::solve(
+        &p,
+        &DirectOptions {
+            basis: 4,
+            ..Default::default()
+        },
+        None,
+    )
+    .unwrap();
+    assert!((d.objective - 720.0).abs() < 1e-7, "direct {}", d.objective);
+    let i = indirect::solve(&p, &IndirectOptions::default()).unwrap();
+    assert!(
+        (i.objective - 720.0).abs() < 1e-7,
+        "indirect {}",
+        i.objective
+    );
+}
+
+/// With all of eq. (12) and a jerk penalty eps, J(eps) falls towards 12 as eps -> 0 but
+/// stays above it: the infimum of the unpenalised problem is not attained.
+#[test]
+fn penalised_full_problem_decreases_towards_12() {
+    let m = ConstantInertia { n: 1, scale: 1.0 };
+    let mut last = f64::INFINITY;
+    let mut excess = vec![];
+    for eps in [1e-1, 1e-2, 1e-3, 1e-4] {
+        let p = unit(&m, Boundary::Full { jerk_penalty: eps });
+        let (d, _) = direct::solve(
+            &p,
+            &DirectOptions {
+                basis: 24,
+                quadrature: 80,
+                ..Default::default()
+            },
+            None,
+        )
+        .unwrap();
+        let i = indirect::solve(
+            &p,
+            &IndirectOptions {
+                segments: 8,
+                steps_per_segment: 100,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        assert!(
+            (d.objective - i.objective).abs() < 1e-3 * i.objective,
+            "eps {eps}: {} vs {}",
+            d.objective,
+            i.objective
+        );
+        assert!(
+            i.objective > 12.0 && i.objective < last,
+            "eps {eps}: {}",
+            i.objective
+        );
+        eprintln!("eps {eps:e}: J {} (direct {})", i.objective, d.objective);
+        excess.push(i.objective - 12.0);
+        last = i.objective;
+    }
+    // boundary layers of width sqrt(eps) at both ends: asymptotically J - 12 ~ C sqrt(eps),
+    // so a tenfold decrease of eps divides the excess by a ratio that tends to
+    // sqrt(10) = 3.16 from above (measured: 6.9, 4.3, 3.5)
+    let ratios: Vec<f64> = excess.windows(2).map(|w| w[0] / w[1]).collect();
+    assert!(ratios.windows(2).all(|r| r[1] < r[0]), "{ratios:?}");
+    let last_ratio = *ratios.last().unwrap();
+    assert!(last_ratio > 10f64.sqrt() && last_ratio < 3.6, "{ratios:?}");
+}
+
+fn palletizer_problem() -> (
+    palletizer_energy::description::Description,
+    palletizer_energy::drives::Drives,
+) {
+    let d = palletizer();
+    let dr = drives(&d);
+    (d, dr)
+}
+
+#[test]
+fn on_the_palletizer_both_methods_agree_and_beat_poly7_and_trapezoid() {
+    let (d, dr) = palletizer_problem();
+    let urdf = RigidCore::new(CoreKind::Urdf, Rdm::new(&d).unwrap()).unwrap();
+    let fast = urdf.clone().reduced().unwrap();
+    let model = RobotModel::palletizer(&fast, &dr, 0.0);
+    let start = vec![1.37, 1.30, 2.99];
+    let goal = vec![0.0, 0.83, 2.19];
+    let p = Problem {
+        model: &model,
+        start: start.clone(),
+        goal: goal.clone(),
+        duration: 1.0,
+        boundary: Boundary::PositionVelocity,
+        torque_limits: None,
+    };
+    let (ds, coeffs) = direct::solve(&p, &DirectOptions::default(), None).unwrap();
+    let is = indirect::solve(&p, &IndirectOptions::default()).unwrap();
+    assert!(
+        (ds.j - is.j).abs() < 0.005 * is.j,
+        "direct {} indirect {}",
+        ds.j,
+        is.j
+    );
+    assert!(ds.boundary_residual < 1e-9 && is.boundary_residual < 1e-9);
+    // independent recomputation of J from the returned samples with the URDF RNEA
+    let check = RobotModel::palletizer(&urdf, &dr, 0.0);
+    let (jd, _, _) = energy_metrics(&check, &ds.trajectory, 1e-3);
+    let (ji, _, _) = energy_metrics(&check, &is.trajectory, 1e-3);
+    assert!((jd - ds.j).abs() < 1e-4 * ds.j, "{jd} vs {}", ds.j);
+    assert!((ji - is.j).abs() < 1e-3 * is.j, "{ji} vs {}", is.j);
+    let p7 = Poly7::new(&start, &goal, 1.0).unwrap();
+    let tr = Trapezoid::new(&start, &goal, 1.0, 0.25).unwrap();
+    let (j7, _, _) = energy_metrics(&check, &p7, 1e-3);
+    let (jt, _, _) = energy_metrics(&check, &tr, 1e-3);
+    assert!(
+        ds.j < j7 && ds.j < jt,
+        "optimal {} poly7 {j7} trapezoid {jt}",
+        ds.j
+    );
+    // local optimality: random admissible perturbations never lower J
+    let mut rng = palletizer_energy::rng::SplitMix64::new(5);
+    for _ in 0..20 {
+        let pert: Vec<f64> = coeffs.iter().map(|c| c + rng.range(-1e-3, 1e-3)).collect();
+        let bt = direct::BasisTrajectory {
+            poly7: p7.clone(),
+            coeffs: pert,
+            nb: 10,
+            m: 2,
+        };
+        let (jp, _, _) = energy_metrics(&model, &bt.sample("p", 1e-3), 1e-3);
+        assert!(
+            jp >= ds.j * (1.0 - 1e-9),
+            "perturbed {jp} < optimum {}",
+            ds.j
+        );
+    }
+    eprintln!(
+        "J direct {:.3} indirect {:.3} poly7 {j7:.3} trapezoid {jt:.3}; iterations {} / {}",
+        ds.j, is.j, ds.iterations, is.iterations
+    );
+}
