@@ -23,8 +23,14 @@ fn reduced_core_reproduces_both_source_cores_to_round_off() {
             let ddth: Vec<f64> = (0..4).map(|_| rng.range(-8.0, 8.0)).collect();
             let a = src.inverse_dynamics(&th, &dth, &ddth);
             let b = red.inverse_dynamics(&th, &dth, &ddth);
-            // round-off relative to the sample's largest torque (several kN m)
-            let scale = a.iter().fold(1.0f64, |m, x| m.max(x.abs()));
+            // round-off relative to the size of the terms that make up the torque (the
+            // RNEA itself sums terms of 1e4 N m; measured agreement about 3e-11 relative)
+            // (|M| |ddtheta| is about 1e4 N m; the torque itself may be much smaller)
+            let big_m = src.mass_matrix(&th).amax();
+            let scale = a.iter().fold(
+                big_m * ddth.iter().fold(0.0f64, |m, x| m.max(x.abs())),
+                |m, x| m.max(x.abs()),
+            );
             for k in 0..4 {
                 assert!(
                     (a[k] - b[k]).abs() < 1e-10 * scale,
