@@ -25,7 +25,8 @@ fn reduced_core_reproduces_both_source_cores_to_round_off() {
             let b = red.inverse_dynamics(&th, &dth, &ddth);
             // round-off relative to the size of the terms that make up the torque (the
             // RNEA itself sums terms of 1e4 N m; measured agreement about 3e-11 relative)
-            // (|M| |ddtheta| is about 1e4 N m; the torque itself may be much smaller)
+            // (|M| |ddtheta| is about 1e4 N m; the torque itself may be much smaller);
+            // tolerance: the fit's own verification tolerance
             let big_m = src.mass_matrix(&th).amax();
             let scale = a.iter().fold(
                 big_m * ddth.iter().fold(0.0f64, |m, x| m.max(x.abs())),
@@ -33,7 +34,7 @@ fn reduced_core_reproduces_both_source_cores_to_round_off() {
             );
             for k in 0..4 {
                 assert!(
-                    (a[k] - b[k]).abs() < 1e-10 * scale,
+                    (a[k] - b[k]).abs() < 1e-9 * scale,
                     "{kind:?} joint {k}: {} vs {}",
                     a[k],
                     b[k]
