@@ -6,7 +6,9 @@
 //!
 //! Coordinates are the paper's `theta1..theta3` (identical to the URDF's active joints
 //! 1-3). The paper's model has no wrist: joint 4's torque, and the rows and columns of
-//! joint 4, come from the URDF RDM. Torques are link side, N·m.
+//! joint 4 (the inertial coupling `M_i4 ddtheta_4`), come from the URDF RDM; velocity
+//! terms between the printed block and joint 4 are taken as zero (exact for the shipped
+//! URDF, whose `M_i4` are constant). Torques are link side, N·m.
 
 use crate::rdm::{DynamicsError, Rdm, RneaWorkspace, christoffel_coriolis};
 use crate::scalar::{Scalar, c};
@@ -202,6 +204,13 @@ impl PaperModel {
             gravity_scale,
             &mut g[..n],
         );
+        // coupling of rows 1-3 to the joints beyond the paper's three (URDF M_i4 ddtheta_4,
+        // from an RNEA call with only those accelerations, no velocity, no gravity)
+        let mut dd4 = [c::<T>(0.0); 8];
+        dd4[3..n].copy_from_slice(&ddtheta[3..n]);
+        let mut m4 = [c::<T>(0.0); 8];
+        self.urdf
+            .inverse_dynamics_into(ws, theta, &zero[..n], &dd4[..n], 0.0, &mut m4[..n]);
         // printed M and its Christoffel C, generic
         let (m11, m22, m33, m23) = printed_m(theta[1], theta[2]);
         // dM/dtheta2, dM/dtheta3 of the printed entries (M depends on th2, th3 only)
@@ -214,9 +223,9 @@ impl PaperModel {
         let cor2 = dm11_2 * d1 * d1 * (-0.5) + dm23_3 * d3 * d3;
         let cor3 = dm11_3 * d1 * d1 * (-0.5) + dm23_2 * d2 * d2;
         let (a1, a2, a3) = (ddtheta[0], ddtheta[1], ddtheta[2]);
-        rows[0] = m11 * a1 + cor1 + g[0];
-        rows[1] = m22 * a2 + m23 * a3 + cor2 + g[1];
-        rows[2] = m23 * a2 + m33 * a3 + cor3 + g[2];
+        rows[0] = m11 * a1 + cor1 + g[0] + m4[0];
+        rows[1] = m22 * a2 + m23 * a3 + cor2 + g[1] + m4[1];
+        rows[2] = m23 * a2 + m33 * a3 + cor3 + g[2] + m4[2];
         tau[..3].copy_from_slice(&rows);
     }
 
