@@ -14,6 +14,7 @@
 //! | [`kinematics`] | forward kinematics, closed-form IK | Table 1 |
 //! | [`rdm`] | rigid-body dynamics from the URDF (RNEA) | eq. (1) |
 //! | [`paper_model`] | the published M, C derived from it, printed C | eq. (2)-(6) |
+//! | [`recording`] | Rerun .rrd recordings (the only module using rerun) | |
 //! | [`identification`] | inertial parameters fitted to the published M | eq. (3) |
 //! | [`energy_optimal`] | energy-optimal planning: indirect (EL, RK4, shooting) and direct | eq. (9)-(18) |
 //! | [`drives`] | J_m, K, B, I, torque limits per joint | eq. (7) |
@@ -35,6 +36,7 @@ pub mod output;
 pub mod palletizer;
 pub mod paper_model;
 pub mod rdm;
+pub mod recording;
 pub mod reduced_model;
 pub mod rfcdm;
 pub mod rigid_core;
