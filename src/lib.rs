@@ -14,7 +14,11 @@
 //! | [`kinematics`] | forward kinematics, closed-form IK | Table 1 |
 //! | [`rdm`] | rigid-body dynamics from the URDF (RNEA) | eq. (1) |
 //! | [`paper_model`] | the published M, C derived from it, printed C | eq. (2)-(6) |
+//! | [`virtual_prototype`] | the rapier multibody with reducer springs and rotors | Sec. 2 (ADAMS VPM) |
+//! | [`validation`] | torque validation run: models against the VPM | Fig. 4 |
+//! | [`report`] | printed table, timeseries.csv, summary.json | |
 //! | [`recording`] | Rerun .rrd recordings (the only module using rerun) | |
+//! | [`scenario`] | scenario files | |
 //! | [`identification`] | inertial parameters fitted to the published M | eq. (3) |
 //! | [`energy_optimal`] | energy-optimal planning: indirect (EL, RK4, shooting) and direct | eq. (9)-(18) |
 //! | [`drives`] | J_m, K, B, I, torque limits per joint | eq. (7) |
@@ -29,6 +33,7 @@
 
 pub mod description;
 pub mod drives;
+pub mod energy_comparison;
 pub mod energy_optimal;
 pub mod identification;
 pub mod kinematics;
@@ -38,9 +43,12 @@ pub mod paper_model;
 pub mod rdm;
 pub mod recording;
 pub mod reduced_model;
+pub mod report;
 pub mod rfcdm;
 pub mod rigid_core;
 pub mod rng;
 pub mod scalar;
 pub mod scenario;
 pub mod trajectory;
+pub mod validation;
+pub mod virtual_prototype;

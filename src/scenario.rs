@@ -158,6 +158,102 @@ pub struct ModelEntry {
     pub bound: Option<Spanned<Vec<f64>>>,
 }
 
+/// The pick-and-place task of an energy comparison (Fig. 6).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TaskSection {
+    pub pick: Spanned<EndPoint>,
+    pub place: Spanned<EndPoint>,
+    /// Running time, s; or give `mean_speed` instead.
+    #[serde(default)]
+    pub duration: Option<Spanned<f64>>,
+    /// Maximum mean palletizing speed, m/s: `t_f = d / v_mean,max` (eq. (11)), with d
+    /// the straight-line distance between the tool points.
+    #[serde(default)]
+    pub mean_speed: Option<Spanned<f64>>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BoundaryKind {
+    /// Position and velocity fixed at both ends (accelerations free).
+    PositionVelocity,
+    /// All of eq. (12), with the jerk penalty.
+    Full,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MethodKind {
+    Direct,
+    Indirect,
+}
+
+/// How the energy-optimal trajectory is planned.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlanningSection {
+    /// Rigid core of the planning model (default urdf).
+    #[serde(default)]
+    pub core: Option<CoreKind>,
+    /// Boundary conditions (default full: all of eq. (12) with the jerk penalty).
+    #[serde(default)]
+    pub boundary: Option<BoundaryKind>,
+    /// Jerk penalty for `full`, N²·m²·s⁴ (default 1e-3).
+    #[serde(default)]
+    pub jerk_penalty: Option<Spanned<f64>>,
+    /// Method whose trajectory is played in the virtual prototype (default direct);
+    /// the other one is solved too, as a check, when `check_with_other` (default true).
+    #[serde(default)]
+    pub method: Option<MethodKind>,
+    #[serde(default)]
+    pub check_with_other: Option<bool>,
+    /// Direct method: basis functions per joint (default 12).
+    #[serde(default)]
+    pub basis: Option<Spanned<i64>>,
+    /// Enforce the drive file's motor torque limits (eq. (11); default true).
+    #[serde(default)]
+    pub torque_limits: Option<bool>,
+    /// Trapezoid profile's acceleration fraction (default 0.25).
+    #[serde(default)]
+    pub trapezoid_accel_fraction: Option<Spanned<f64>>,
+}
+
+/// Table 2 analogue: perturbed repetitions in the virtual prototype.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrialsSection {
+    /// Number of trials per trajectory (default 10, as in Table 2).
+    #[serde(default)]
+    pub count: Option<Spanned<i64>>,
+    #[serde(default)]
+    pub seed: Option<u64>,
+    /// Payload mass drawn uniformly within +- this fraction of nominal (default 0.05).
+    #[serde(default)]
+    pub payload_tolerance: Option<Spanned<f64>>,
+    /// Friction coefficients drawn uniformly within +- this fraction (default 0.3).
+    #[serde(default)]
+    pub friction_tolerance: Option<Spanned<f64>>,
+}
+
+/// Regression bounds of an energy comparison, per cent.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EnergyBounds {
+    /// Smallest acceptable reduction of J (model) against poly7, %.
+    #[serde(default)]
+    pub min_reduction_j: Option<Spanned<f64>>,
+    /// Smallest acceptable reduction of E_a (prototype, nominal) against poly7, %.
+    #[serde(default)]
+    pub min_reduction_ea: Option<Spanned<f64>>,
+    /// Smallest acceptable reduction of the trial mean of E_a against poly7, %.
+    #[serde(default)]
+    pub min_reduction_trials: Option<Spanned<f64>>,
+    /// Largest relative difference of J between the two methods, % (default 0.5).
+    #[serde(default)]
+    pub max_method_difference: Option<Spanned<f64>>,
+}
+
 /// The raw scenario file.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -173,6 +269,14 @@ pub struct ScenarioFile {
     pub simulation: Option<SimulationSection>,
     #[serde(default)]
     pub model: Vec<ModelEntry>,
+    #[serde(default)]
+    pub task: Option<TaskSection>,
+    #[serde(default)]
+    pub planning: Option<PlanningSection>,
+    #[serde(default)]
+    pub trials: Option<TrialsSection>,
+    #[serde(default)]
+    pub bounds: Option<EnergyBounds>,
 }
 
 /// A parsed scenario with its file text (for line numbers) and directory.
@@ -252,6 +356,35 @@ impl Scenario {
         }
     }
 
+    fn check_endpoint(&self, key: &str, e: &Spanned<EndPoint>) -> Result<(), ScenarioError> {
+        let ep = e.get_ref();
+        match (&ep.joints, &ep.point) {
+            (Some(j), None) => {
+                if j.get_ref().len() != 4 || j.get_ref().iter().any(|x| !x.is_finite()) {
+                    return Err(self.err(
+                        &format!("{key}.joints"),
+                        j,
+                        "give 4 finite joint angles (rad)",
+                    ));
+                }
+                if ep.theta4.is_some() {
+                    return Err(self.err(key, e, "theta4 goes with 'point', not 'joints'"));
+                }
+            }
+            (None, Some(p)) => {
+                if p.get_ref().len() != 3 || p.get_ref().iter().any(|x| !x.is_finite()) {
+                    return Err(self.err(
+                        &format!("{key}.point"),
+                        p,
+                        "give a point [x, y, z] in m",
+                    ));
+                }
+            }
+            _ => return Err(self.err(key, e, "give exactly one of 'joints' or 'point'")),
+        }
+        Ok(())
+    }
+
     fn check(&self) -> Result<(), ScenarioError> {
         let r = &self.raw;
         let name = r.name.get_ref();
@@ -281,31 +414,7 @@ impl Scenario {
                 }
             }
             for (key, e) in [("trajectory.start", &t.start), ("trajectory.goal", &t.goal)] {
-                let ep = e.get_ref();
-                match (&ep.joints, &ep.point) {
-                    (Some(j), None) => {
-                        if j.get_ref().len() != 4 || j.get_ref().iter().any(|x| !x.is_finite()) {
-                            return Err(self.err(
-                                &format!("{key}.joints"),
-                                j,
-                                "give 4 finite joint angles (rad)",
-                            ));
-                        }
-                        if ep.theta4.is_some() {
-                            return Err(self.err(key, e, "theta4 goes with 'point', not 'joints'"));
-                        }
-                    }
-                    (None, Some(p)) => {
-                        if p.get_ref().len() != 3 || p.get_ref().iter().any(|x| !x.is_finite()) {
-                            return Err(self.err(
-                                &format!("{key}.point"),
-                                p,
-                                "give a point [x, y, z] in m",
-                            ));
-                        }
-                    }
-                    _ => return Err(self.err(key, e, "give exactly one of 'joints' or 'point'")),
-                }
+                self.check_endpoint(key, e)?;
             }
         }
         if let Some(s) = &r.simulation {
@@ -379,7 +488,82 @@ impl Scenario {
                     ));
                 }
             }
-            Kind::EnergyComparison | Kind::PickPointSearch => {}
+            Kind::EnergyComparison => {
+                let t = r.task.as_ref().ok_or_else(|| {
+                    self.missing(
+                        "task",
+                        "an energy_comparison scenario needs a [task] section",
+                    )
+                })?;
+                self.check_endpoint("task.pick", &t.pick)?;
+                self.check_endpoint("task.place", &t.place)?;
+                match (&t.duration, &t.mean_speed) {
+                    (Some(d), None) => {
+                        self.positive("task.duration", d)?;
+                    }
+                    (None, Some(v)) => {
+                        self.positive("task.mean_speed", v)?;
+                    }
+                    _ => {
+                        return Err(self.missing(
+                            "task",
+                            "give exactly one of 'duration' (s) or 'mean_speed' (m/s)",
+                        ));
+                    }
+                }
+                if let Some(p) = &r.planning {
+                    if let Some(v) = &p.jerk_penalty {
+                        self.positive("planning.jerk_penalty", v)?;
+                    }
+                    if let Some(v) = &p.basis {
+                        if !(1..=40).contains(v.get_ref()) {
+                            return Err(self.err(
+                                "planning.basis",
+                                v,
+                                "must be an integer in 1..=40",
+                            ));
+                        }
+                    }
+                    if let Some(v) = &p.trapezoid_accel_fraction {
+                        let x = *v.get_ref();
+                        if !(x > 0.0 && x <= 0.5) {
+                            return Err(self.err(
+                                "planning.trapezoid_accel_fraction",
+                                v,
+                                "must be in (0, 0.5]",
+                            ));
+                        }
+                    }
+                }
+                if let Some(tr) = &r.trials {
+                    if let Some(v) = &tr.count {
+                        if !(0..=1000).contains(v.get_ref()) {
+                            return Err(self.err(
+                                "trials.count",
+                                v,
+                                "must be an integer in 0..=1000",
+                            ));
+                        }
+                    }
+                    for (k, v) in [
+                        ("trials.payload_tolerance", &tr.payload_tolerance),
+                        ("trials.friction_tolerance", &tr.friction_tolerance),
+                    ] {
+                        if let Some(v) = v {
+                            let x = *v.get_ref();
+                            if !(x.is_finite() && (0.0..1.0).contains(&x)) {
+                                return Err(self.err(k, v, "must be a fraction in [0, 1)"));
+                            }
+                        }
+                    }
+                }
+                if !r.model.is_empty() {
+                    return Err(
+                        self.missing("model", "[[model]] belongs to torque_validation scenarios")
+                    );
+                }
+            }
+            Kind::PickPointSearch => {}
         }
         Ok(())
     }

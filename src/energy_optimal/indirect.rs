@@ -395,6 +395,25 @@ fn guess_state<M: PlanningModel>(model: &M, p: &Problem<M>, eps: f64, t: f64) ->
     x
 }
 
+/// Growth rate of the fast modes of the penalised equations at configuration `q` at
+/// rest: `sqrt(lambda_max(A^T A) / eps)`, 1/s.
+fn fast_rate<M: PlanningModel>(model: &M, q: &[f64], eps: f64) -> f64 {
+    let n = model.n();
+    let mut scr = model.scratch::<Dual<f64>>();
+    let zeros = vec![0.0; n];
+    let mut t = vec![Dual::new(0.0, 0.0); n];
+    let mut a = DMatrix::<f64>::zeros(n, n);
+    for k in 0..n {
+        dir_pass(model, &mut scr, q, &zeros, &zeros, 2, k, &mut t);
+        for i in 0..n {
+            a[(i, k)] = t[i].eps;
+        }
+    }
+    let ata = a.transpose() * &a;
+    let lmax = ata.symmetric_eigen().eigenvalues.max().max(0.0);
+    (lmax / eps).sqrt()
+}
+
 /// Integral of uniformly sampled values (step h): Boole's rule (Simpson plus one
 /// Richardson extrapolation) when the interval count is a multiple of 4, else Simpson
 /// (even) or the trapezoid rule.
@@ -419,34 +438,48 @@ fn integrate_samples(f: &[f64], h: f64) -> f64 {
     }
 }
 
-/// Solve with the indirect method.
-pub fn solve<M: PlanningModel>(
+/// Multiple shooting at jerk penalty `eps` (0: position-velocity problem) from the
+/// state guess `guess(t)`; returns the solution and the full states at the RK4 steps.
+fn shoot<M: PlanningModel>(
     p: &Problem<M>,
     opt: &IndirectOptions,
-) -> Result<Solution, PlanError> {
-    check_problem(p)?;
-    if opt.segments < 1 || opt.steps_per_segment < 1 {
-        return Err(PlanError::BadInput(
-            "indirect method: segments and steps must be >= 1".into(),
-        ));
-    }
+    eps: f64,
+    guess: &dyn Fn(f64) -> Vec<f64>,
+) -> Result<(Solution, Vec<Vec<f64>>, f64), PlanError> {
     let model = p.model;
     let n = model.n();
-    let eps = p.boundary.jerk_penalty();
     let order = if eps > 0.0 { 3 } else { 2 }; // derivatives fixed at each end
     let ns = 2 * order * n;
     let nk = order * n;
-    let m = opt.segments;
     let tt = p.duration;
-    let h = tt / (m * opt.steps_per_segment) as f64;
+    // With the jerk penalty the equations have fast modes e^{+-r t}, r = sqrt(lambda_max(
+    // A^T A) / eps) (boundary layers of width 1/r): shooting over a segment amplifies
+    // errors by e^{r L}, so segments are kept to r L <= 4 and steps to r h <= 0.5.
+    let (m, steps) = if eps > 0.0 {
+        let r = fast_rate(model, &p.start, eps);
+        let rl: f64 = std::env::var("PE_RL")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(4.0);
+        let m = opt.segments.max((r * tt / rl).ceil() as usize);
+        // keep the total step count of the default segmentation, or r h <= 0.5
+        let total = opt.segments * opt.steps_per_segment;
+        let steps = total
+            .div_ceil(m)
+            .max((r * tt / (0.5 * m as f64)).ceil() as usize);
+        (m, steps)
+    } else {
+        (opt.segments, opt.steps_per_segment)
+    };
+    let h = tt / (m * steps) as f64;
     let seg_t = tt / m as f64;
     // unknowns: momenta at 0 (ns - nk), then full states at segment starts
     let nz = (ns - nk) + ns * (m - 1);
     let mut z = vec![0.0; nz];
-    let g0 = guess_state(model, p, eps, 0.0);
+    let g0 = guess(0.0);
     z[..ns - nk].copy_from_slice(&g0[nk..]);
     for j in 1..m {
-        let g = guess_state(model, p, eps, j as f64 * seg_t);
+        let g = guess(j as f64 * seg_t);
         z[(ns - nk) + (j - 1) * ns..(ns - nk) + j * ns].copy_from_slice(&g);
     }
     let x_start = |z: &[f64], j: usize| -> Vec<f64> {
@@ -471,7 +504,7 @@ pub fn solve<M: PlanningModel>(
             for j in 0..m {
                 let x0 = x_start(z, j);
                 let (end, sens) = if with_jac {
-                    match segment_jac(model, eps, &x0, h, opt.steps_per_segment)? {
+                    match segment_jac(model, eps, &x0, h, steps)? {
                         Some((e, s)) => (e, Some(s)),
                         None => {
                             return Err(PlanError::Diverged {
@@ -482,7 +515,7 @@ pub fn solve<M: PlanningModel>(
                     }
                 } else {
                     let mut scr = model.scratch::<Dual<f64>>();
-                    match integrate(model, &mut scr, eps, &x0, h, opt.steps_per_segment, None) {
+                    match integrate(model, &mut scr, eps, &x0, h, steps, None) {
                         Some(e) => (e, None),
                         None => {
                             return Err(PlanError::Diverged {
@@ -531,9 +564,39 @@ pub fn solve<M: PlanningModel>(
         };
     let mut iterations = 0;
     let (mut r, mut jac) = residual(&z, true)?;
+    if std::env::var("PE_DEBUG_JAC").is_ok() {
+        let jm = jac.as_ref().unwrap();
+        for k in [0usize, 3, 6, 9, 12, 20, 40] {
+            if k >= nz {
+                continue;
+            }
+            let hh = 1e-6 * (1.0 + z[k].abs());
+            let mut zp = z.clone();
+            zp[k] += hh;
+            let mut zm = z.clone();
+            zm[k] -= hh;
+            let (rp, _) = residual(&zp, false)?;
+            let (rm, _) = residual(&zm, false)?;
+            let fd = (rp - rm) / (2.0 * hh);
+            let col = jm.column(k);
+            eprintln!(
+                "col {k}: |fd| {:.3e} |jac| {:.3e} |diff| {:.3e}",
+                fd.amax(),
+                col.amax(),
+                (fd - col).amax()
+            );
+        }
+    }
     let mut rnorm = r.amax();
     // convergence relative to the size of the unknowns (momenta can be large numbers)
     let scale = |z: &[f64]| 1.0 + z.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+    // Newton's method with exact Jacobians, reused while they still converge fast
+    // (simplified Newton: a fresh Jacobian whenever the residual falls by less than
+    // half, or the line search fails with an old one).
+    let factor = |jm: DMatrix<f64>| jm.lu();
+    let mut lu = factor(jac.take().expect("jacobian"));
+    let mut fresh = true;
+    let mut jacobians = 1usize;
     while rnorm > opt.tolerance * scale(&z) {
         if iterations >= opt.max_iterations {
             return Err(PlanError::NoConvergence {
@@ -543,8 +606,7 @@ pub fn solve<M: PlanningModel>(
             });
         }
         iterations += 1;
-        let jm = jac.take().expect("jacobian");
-        let Some(step) = jm.lu().solve(&(-&r)) else {
+        let Some(step) = lu.solve(&(-&r)) else {
             return Err(PlanError::Singular {
                 method: "indirect",
                 what: "Newton matrix of the shooting residuals",
@@ -552,7 +614,7 @@ pub fn solve<M: PlanningModel>(
         };
         // damped Newton: halve the step until the residual decreases
         let mut alpha = 1.0;
-        let mut accepted = false;
+        let mut accepted = None;
         for _ in 0..30 {
             let cand: Vec<f64> = z
                 .iter()
@@ -563,14 +625,22 @@ pub fn solve<M: PlanningModel>(
                 Ok((rc, _))
                     if rc.amax().is_finite() && rc.norm() < r.norm() * (1.0 - 1e-4 * alpha) =>
                 {
-                    z = cand;
-                    accepted = true;
+                    accepted = Some((cand, rc));
                     break;
                 }
                 _ => alpha *= 0.5,
             }
         }
-        if !accepted {
+        let Some((cand, rc)) = accepted else {
+            if !fresh {
+                // the old Jacobian failed: take a fresh one here and retry
+                let (r2, j2) = residual(&z, true)?;
+                r = r2;
+                lu = factor(j2.expect("jacobian"));
+                fresh = true;
+                jacobians += 1;
+                continue;
+            }
             // at the round-off floor the line search cannot improve: accept if close
             if rnorm <= 1e3 * opt.tolerance * scale(&z) {
                 break;
@@ -580,31 +650,40 @@ pub fn solve<M: PlanningModel>(
                 iterations,
                 residual: rnorm,
             });
+        };
+        let ratio = rc.norm() / r.norm();
+        z = cand;
+        if std::env::var("PE_DEBUG").is_ok() {
+            eprintln!(
+                "newton {iterations}: |r| {rnorm:.3e} -> {:.3e} alpha {alpha} fresh {fresh}",
+                rc.amax()
+            );
         }
-        let (r2, j2) = residual(&z, true)?;
-        r = r2;
-        jac = j2;
+        if ratio > 0.5 {
+            let (r2, j2) = residual(&z, true)?;
+            r = r2;
+            lu = factor(j2.expect("jacobian"));
+            fresh = true;
+            jacobians += 1;
+        } else {
+            r = rc;
+            fresh = false;
+        }
         rnorm = r.amax();
     }
+    let _ = jacobians;
     // Output: the converged RK4 samples of every segment.
     let mut samples = Vec::new();
     for j in 0..m {
         let x0 = x_start(&z, j);
         let mut seg = Vec::new();
         let mut scr = model.scratch::<Dual<f64>>();
-        integrate(
-            model,
-            &mut scr,
-            eps,
-            &x0,
-            h,
-            opt.steps_per_segment,
-            Some(&mut seg),
-        )
-        .ok_or(PlanError::Diverged {
-            method: "indirect",
-            time: j as f64 * seg_t,
-        })?;
+        integrate(model, &mut scr, eps, &x0, h, steps, Some(&mut seg)).ok_or(
+            PlanError::Diverged {
+                method: "indirect",
+                time: j as f64 * seg_t,
+            },
+        )?;
         if j > 0 {
             seg.remove(0);
         }
@@ -655,9 +734,13 @@ pub fn solve<M: PlanningModel>(
     }
     let (jv, jerk) = (integrate_samples(&fj, h), integrate_samples(&fk, h));
     let (peak, met) = limit_check(model, &traj, &p.torque_limits);
-    Ok(Solution {
+    let sol = Solution {
         method: "indirect",
-        boundary: p.boundary,
+        boundary: if eps > 0.0 {
+            super::Boundary::Full { jerk_penalty: eps }
+        } else {
+            super::Boundary::PositionVelocity
+        },
         trajectory: traj,
         j: jv,
         objective: jv + eps * jerk,
@@ -666,5 +749,74 @@ pub fn solve<M: PlanningModel>(
         max_abs_tm: peak,
         limits_met: met,
         solver_residual: rnorm,
-    })
+    };
+    Ok((sol, samples, h))
+}
+
+/// Solve with the indirect method. With the jerk penalty, a continuation in the penalty
+/// starts where one shooting segment suffices and halves it per stage down to the
+/// requested value, each stage started from the previous solution.
+pub fn solve<M: PlanningModel>(
+    p: &Problem<M>,
+    opt: &IndirectOptions,
+) -> Result<Solution, PlanError> {
+    check_problem(p)?;
+    if opt.segments < 1 || opt.steps_per_segment < 1 {
+        return Err(PlanError::BadInput(
+            "indirect method: segments and steps must be >= 1".into(),
+        ));
+    }
+    let model = p.model;
+    let eps = p.boundary.jerk_penalty();
+    if eps == 0.0 {
+        return shoot(p, opt, 0.0, &|t| guess_state(model, p, 0.0, t)).map(|x| x.0);
+    }
+    // fast-mode rate at eps = 1 is sqrt(lambda_max); one segment needs r T <= 8
+    let root_lambda = fast_rate(model, &p.start, 1.0);
+    let eps0 = (root_lambda * p.duration / 8.0).powi(2);
+    if eps >= eps0 {
+        return shoot(p, opt, eps, &|t| guess_state(model, p, eps, t)).map(|x| x.0);
+    }
+    let mut e = eps0;
+    let (mut sol, mut samples, mut h) = shoot(p, opt, e, &|t| guess_state(model, p, e, t))?;
+    let mut total_iter = sol.iterations;
+    while e > eps {
+        let fac: f64 = std::env::var("PE_FAC")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(2.0);
+        let e_new = (e / fac).max(eps);
+        let n = model.n();
+        // inside the boundary layers (width sqrt(eps)) the third derivative grows like
+        // eps^-1/2, so p3 = 2 eps (third derivative) scales like eps^1/2
+        let scale: f64 = std::env::var("PE_SCALE")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or((e_new / e).sqrt());
+        let prev = samples.clone();
+        let hp = h;
+        let guess = move |t: f64| -> Vec<f64> {
+            let x = (t / hp).max(0.0);
+            let k = (x.floor() as usize).min(prev.len() - 2);
+            let w = (x - k as f64).clamp(0.0, 1.0);
+            let mut v: Vec<f64> = prev[k]
+                .iter()
+                .zip(&prev[k + 1])
+                .map(|(a, b)| a + w * (b - a))
+                .collect();
+            // p3 = 2 eps (third derivative) scales with the penalty
+            for v_i in v.iter_mut().skip(5 * n).take(n) {
+                *v_i *= scale;
+            }
+            v
+        };
+        let r = shoot(p, opt, e_new, &guess)?;
+        sol = r.0;
+        samples = r.1;
+        h = r.2;
+        total_iter += sol.iterations;
+        e = e_new;
+    }
+    sol.iterations = total_iter;
+    Ok(sol)
 }

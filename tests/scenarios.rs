@@ -1,0 +1,183 @@
+//! Regression tests on the shipped scenarios: torque-error bounds (Fig. 4) and energy
+//! reductions (Fig. 6 / Table 2), with bounds written in the scenario files (measured
+//! values with a stated margin); bad input gives exit status 2 with a message naming
+//! the file, key and line.
+
+mod common;
+use common::repo;
+use palletizer_energy::energy_comparison;
+use palletizer_energy::scenario::Scenario;
+use palletizer_energy::validation;
+use std::process::Command;
+
+#[test]
+fn door_velocity_torque_errors_hold_their_bounds_and_rfcdm_beats_rdm() {
+    let scn = Scenario::from_file(&repo("scenarios/door_velocity.toml")).unwrap();
+    let v = validation::run(&scn, &mut |_| true).unwrap();
+    for m in &v.models {
+        assert_eq!(
+            m.pass(),
+            Some(true),
+            "{}: {:?} against {:?}",
+            m.name,
+            m.max_error,
+            m.bound
+        );
+    }
+    // the RFCDM is closer to the prototype than the RDM on every joint, on both cores
+    for (rdm, rfcdm) in [("rdm", "rfcdm"), ("rdm_paper", "rfcdm_paper")] {
+        let a = v.models.iter().find(|m| m.name == rdm).unwrap();
+        let b = v.models.iter().find(|m| m.name == rfcdm).unwrap();
+        for k in 0..3 {
+            assert!(
+                b.max_error[k] < a.max_error[k],
+                "joint {}: {rfcdm} {} vs {rdm} {}",
+                k + 1,
+                b.max_error[k],
+                a.max_error[k]
+            );
+        }
+    }
+    // the loops stay closed in the prototype (target below 1e-4 rad)
+    assert!(
+        v.vpm.summary.max_coupling_residual < 1e-4,
+        "{}",
+        v.vpm.summary.max_coupling_residual
+    );
+}
+
+#[test]
+fn energy_optimal_beats_poly7_and_trapezoid_and_the_methods_agree() {
+    let scn = Scenario::from_file(&repo("scenarios/energy_optimal_vs_poly7.toml")).unwrap();
+    let v = energy_comparison::run(&scn, &mut |_| true).unwrap();
+    assert!(v.bounds.all_hold, "{:?}", v.bounds);
+    let j: Vec<f64> = v.metrics.iter().map(|m| m.j).collect();
+    assert!(
+        j[2] < j[0] && j[2] < j[1],
+        "J poly7 {} trapezoid {} optimal {}",
+        j[0],
+        j[1],
+        j[2]
+    );
+    assert!(v.planner.boundary_residual < 1e-9);
+    assert!(v.planner.check_difference_percent.unwrap() < 0.5);
+    assert!(v.metrics[2].within_limits);
+    // J of the played trajectory, recomputed from its 1 ms samples (trapezoidal rule,
+    // quintic-Hermite interpolation), matches what the planner reports from its
+    // Gauss-Legendre quadrature of the exact basis trajectory
+    let rel = (v.metrics[2].j - v.planner.j).abs() / v.planner.j;
+    assert!(rel < 1e-4, "{} vs {}", v.metrics[2].j, v.planner.j);
+    assert_eq!(v.trials.len(), 10);
+}
+
+fn validate(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_validate"))
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn write_variant(name: &str, edit: impl Fn(String) -> String) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("pe-test-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let text = std::fs::read_to_string(repo("scenarios/door_velocity.toml")).unwrap();
+    let text = text.replace(
+        "../robots/",
+        &format!("{}/robots/", env!("CARGO_MANIFEST_DIR")),
+    );
+    let p = dir.join("scenario.toml");
+    std::fs::write(&p, edit(text)).unwrap();
+    p
+}
+
+#[test]
+fn bad_scenarios_exit_2_naming_file_key_and_line() {
+    // unknown key
+    let p = write_variant("unknown", |t| {
+        t.replace("settle = 0.3", "settle = 0.3\nsetle = 1.0")
+    });
+    let (code, _, err) = validate(&[p.to_str().unwrap(), "--no-rrd", "-q"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("scenario.toml") && err.contains("setle") && err.contains("line"),
+        "{err}"
+    );
+    // non-positive duration: file, key and line
+    let p = write_variant("duration", |t| {
+        t.replace("duration = 1.5", "duration = -1.5")
+    });
+    let (code, _, err) = validate(&[p.to_str().unwrap(), "-q"]);
+    assert_eq!(code, 2);
+    assert!(
+        err.contains("trajectory.duration") && err.contains("scenario.toml:"),
+        "{err}"
+    );
+    // unreachable goal: names the point
+    let p = write_variant("unreachable", |t| {
+        t.replace("point = [1.5, 0.0, 0.3]", "point = [4.5, 0.0, 0.3]")
+    });
+    let (code, _, err) = validate(&[p.to_str().unwrap(), "-q"]);
+    assert_eq!(code, 2);
+    assert!(
+        err.contains("4.5000")
+            && err.contains("unreachable")
+            && err.contains("trajectory.goal.point"),
+        "{err}"
+    );
+    // missing robot file
+    let p = write_variant("missing", |t| t.replace("palletizer.urdf", "nope.urdf"));
+    let (code, _, err) = validate(&[p.to_str().unwrap(), "-q"]);
+    assert_eq!(code, 2);
+    assert!(
+        err.contains("nope.urdf") && err.contains("robot.urdf"),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_violated_bound_exits_1_and_outputs_are_complete() {
+    let p = write_variant("tight", |t| {
+        t.replace("bound = [4.7, 20.1, 10.9]", "bound = [0.1, 20.1, 10.9]")
+    });
+    let out = p.parent().unwrap().join("out");
+    let (code, stdout, err) = validate(&[
+        p.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--no-rrd",
+        "-q",
+    ]);
+    assert_eq!(code, 1, "{err}");
+    assert!(stdout.contains("VIOLATED"));
+    let csv = std::fs::read_to_string(out.join("timeseries.csv")).unwrap();
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    for col in [
+        "t",
+        "theta1",
+        "ddtheta3",
+        "q_joint2",
+        "tau_rdm_1",
+        "tm_rfcdm_3",
+        "tau_vpm_2",
+        "tm_vpm_1",
+        "theta_vpm_3",
+    ] {
+        assert!(header.contains(&col), "missing column {col}");
+    }
+    // 1.5 s + 0.3 s settle at 1 ms: 1801 rows plus the header
+    assert_eq!(csv.lines().count(), 1802);
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(json["all_bounds_hold"], false);
+    assert_eq!(json["scenario"], "door_velocity");
+    // no temporary files left behind
+    for e in std::fs::read_dir(&out).unwrap() {
+        let name = e.unwrap().file_name().into_string().unwrap();
+        assert!(!name.contains("partial"), "{name}");
+    }
+}
