@@ -40,6 +40,7 @@ pub mod kinematics;
 pub mod output;
 pub mod palletizer;
 pub mod paper_model;
+pub mod pick_point;
 pub mod rdm;
 pub mod recording;
 pub mod reduced_model;

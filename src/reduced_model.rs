@@ -258,3 +258,143 @@ impl ReducedModel {
         tau[2] -= q3 * 0.5;
     }
 }
+
+/// Second derivatives of the basis: (d2/dth2^2, d2/dth2 dth3, d2/dth3^2).
+#[inline(always)]
+fn basis2(th2: f64, th3: f64) -> ([f64; NB], [f64; NB], [f64; NB]) {
+    let (v, _, _) = basis(th2, th3);
+    let mut b22 = [0.0; NB];
+    let mut b23 = [0.0; NB];
+    let mut b33 = [0.0; NB];
+    for (f, &(a, b)) in FREQ.iter().enumerate() {
+        let (a, b) = (a as f64, b as f64);
+        // d2 cos(a x + b y) = -cos * (a dx + b dy)^2, same for sin
+        for k in [1 + 2 * f, 2 + 2 * f] {
+            b22[k] = -a * a * v[k];
+            b23[k] = -a * b * v[k];
+            b33[k] = -b * b * v[k];
+        }
+    }
+    (b22, b23, b33)
+}
+
+/// Link-side torque and its partial derivatives with respect to theta, dtheta and
+/// ddtheta, in closed form (the derivatives of the trigonometric basis are exact):
+/// `out.0 = tau`, `out.1[i][k] = dtau_i/dtheta_k`, `out.2 = dtau/ddtheta`, `out.3 =
+/// dtau/dddtheta = M`. Checked against dual numbers through
+/// [`ReducedModel::inverse_dynamics`] in the tests. N·m, link side.
+pub type TauJacobian = ([f64; 4], [[f64; 4]; 4], [[f64; 4]; 4], [[f64; 4]; 4]);
+
+impl ReducedModel {
+    pub fn inverse_dynamics_jacobian(
+        &self,
+        q: &[f64; 4],
+        v: &[f64; 4],
+        a: &[f64; 4],
+    ) -> TauJacobian {
+        let (b, b2, b3) = basis(q[1], q[2]);
+        let (b22, b23, b33) = basis2(q[1], q[2]);
+        let mut m = [[0.0; N]; N];
+        let mut d2 = [[0.0; N]; N];
+        let mut d3 = [[0.0; N]; N];
+        let mut d22 = [[0.0; N]; N];
+        let mut d23 = [[0.0; N]; N];
+        let mut d33 = [[0.0; N]; N];
+        for i in 0..N {
+            for j in i..N {
+                let c = &self.m[idx(i, j)];
+                let vals = [
+                    dot(c, &b),
+                    dot(c, &b2),
+                    dot(c, &b3),
+                    dot(c, &b22),
+                    dot(c, &b23),
+                    dot(c, &b33),
+                ];
+                for (mat, x) in [&mut m, &mut d2, &mut d3, &mut d22, &mut d23, &mut d33]
+                    .into_iter()
+                    .zip(vals)
+                {
+                    mat[i][j] = x;
+                    mat[j][i] = x;
+                }
+            }
+        }
+        let mv = |mat: &[[f64; N]; N], x: &[f64; 4]| -> [f64; 4] {
+            let mut o = [0.0; 4];
+            for i in 0..N {
+                for j in 0..N {
+                    o[i] += mat[i][j] * x[j];
+                }
+            }
+            o
+        };
+        let quad = |mat: &[[f64; N]; N], x: &[f64; 4]| -> f64 {
+            mv(mat, x).iter().zip(x).map(|(p, q)| p * q).sum()
+        };
+        // Mdot = D2 v2 + D3 v3;  c = Mdot v - 1/2 [0, v^T D2 v, v^T D3 v, 0]
+        let mut mdot = [[0.0; N]; N];
+        for i in 0..N {
+            for j in 0..N {
+                mdot[i][j] = d2[i][j] * v[1] + d3[i][j] * v[2];
+            }
+        }
+        let ma = mv(&m, a);
+        let mdv = mv(&mdot, v);
+        let d2v = mv(&d2, v);
+        let d3v = mv(&d3, v);
+        let mut tau = [0.0; 4];
+        for i in 0..N {
+            tau[i] = ma[i] + mdv[i] + dot(&self.g[i], &b);
+        }
+        tau[1] -= 0.5 * quad(&d2, v);
+        tau[2] -= 0.5 * quad(&d3, v);
+        // d tau / d v_k
+        let mut jv = [[0.0; 4]; 4];
+        for i in 0..N {
+            for k in 0..N {
+                let mut x = mdot[i][k];
+                if k == 1 {
+                    x += d2v[i];
+                }
+                if k == 2 {
+                    x += d3v[i];
+                }
+                if i == 1 {
+                    x -= d2v[k];
+                }
+                if i == 2 {
+                    x -= d3v[k];
+                }
+                jv[i][k] = x;
+            }
+        }
+        // d tau / d q_p for p = 1 (theta2), 2 (theta3); theta1 and theta4 are cyclic
+        let mut jq = [[0.0; 4]; 4];
+        for (p, (dp, dp2, dp3, gb)) in [
+            (1usize, (&d2, &d22, &d23, &b2)),
+            (2usize, (&d3, &d23, &d33, &b3)),
+        ] {
+            let mut mdot_p = [[0.0; N]; N];
+            for i in 0..N {
+                for j in 0..N {
+                    mdot_p[i][j] = dp2[i][j] * v[1] + dp3[i][j] * v[2];
+                }
+            }
+            let a_term = mv(dp, a);
+            let c_term = mv(&mdot_p, v);
+            for i in 0..N {
+                jq[i][p] = a_term[i] + c_term[i] + dot(&self.g[i], gb);
+            }
+            jq[1][p] -= 0.5 * quad(dp2, v);
+            jq[2][p] -= 0.5 * quad(dp3, v);
+        }
+        let mut ja = [[0.0; 4]; 4];
+        for i in 0..N {
+            for k in 0..N {
+                ja[i][k] = m[i][k];
+            }
+        }
+        (tau, jq, jv, ja)
+    }
+}

@@ -236,6 +236,63 @@ pub struct TrialsSection {
     pub friction_tolerance: Option<Spanned<f64>>,
 }
 
+/// Where the place points come from: the box stack of Sec. 4.2.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StackSection {
+    /// Box size (x, y, z), m (paper: 0.35 x 0.35 x 0.20).
+    pub box_size: Spanned<Vec<f64>>,
+    /// Boxes along x, y and the number of layers (paper: 3, 3, 10).
+    pub counts: Spanned<Vec<i64>>,
+    /// Centre of the stack, m (paper: (1.5, 0, 1)).
+    pub center: Spanned<Vec<f64>>,
+    /// Place point of a box: `center` (the paper's P_ijk) or `top` (top face centre).
+    #[serde(default)]
+    pub place: Option<PlaceKind>,
+    /// Offset added to every place point (tool model), m (default 0).
+    #[serde(default)]
+    pub tool_offset: Option<Spanned<Vec<f64>>>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PlaceKind {
+    Center,
+    Top,
+}
+
+/// The candidate pick points (eq. (20)-(22)).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SearchSection {
+    /// Radius of the candidate sphere around the stack centre, m (paper: 1.0).
+    pub d_min: Spanned<f64>,
+    /// Elevation steps a (eq. (22)), including both poles.
+    pub elevations: Spanned<i64>,
+    /// Azimuth steps b (eq. (22) without the duplicated 2 pi).
+    pub azimuths: Spanned<i64>,
+    /// Maximum mean palletizing speed, m/s: t_f = d / v (eq. (11)).
+    pub mean_speed: Spanned<f64>,
+    /// Refine the best grid point by a continuous local search (default true).
+    #[serde(default)]
+    pub refine: Option<bool>,
+    /// Clearance kept between a pick point and the stack's bounding box, m (default 0.1).
+    #[serde(default)]
+    pub clearance: Option<Spanned<f64>>,
+}
+
+/// What the search's optimum is compared with.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CompareSection {
+    /// A pick point at the workspace edge (paper: (1.1543, 0.3440, 0.11428) m).
+    #[serde(default)]
+    pub edge_point: Option<Spanned<Vec<f64>>>,
+    /// Measure E_a of the whole stack in the virtual prototype (default true).
+    #[serde(default)]
+    pub prototype: Option<bool>,
+}
+
 /// Regression bounds of an energy comparison, per cent.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -277,6 +334,12 @@ pub struct ScenarioFile {
     pub trials: Option<TrialsSection>,
     #[serde(default)]
     pub bounds: Option<EnergyBounds>,
+    #[serde(default)]
+    pub stack: Option<StackSection>,
+    #[serde(default)]
+    pub search: Option<SearchSection>,
+    #[serde(default)]
+    pub compare: Option<CompareSection>,
 }
 
 /// A parsed scenario with its file text (for line numbers) and directory.
@@ -563,7 +626,71 @@ impl Scenario {
                     );
                 }
             }
-            Kind::PickPointSearch => {}
+            Kind::PickPointSearch => {
+                let st = r.stack.as_ref().ok_or_else(|| {
+                    self.missing(
+                        "stack",
+                        "a pick_point_search scenario needs a [stack] section",
+                    )
+                })?;
+                let v = st.box_size.get_ref();
+                if v.len() != 3 || v.iter().any(|x| !(x.is_finite() && *x > 0.0)) {
+                    return Err(self.err(
+                        "stack.box_size",
+                        &st.box_size,
+                        "give 3 positive sizes (m)",
+                    ));
+                }
+                let c = st.counts.get_ref();
+                if c.len() != 3 || c.iter().any(|x| !(1..=1000).contains(x)) {
+                    return Err(self.err("stack.counts", &st.counts, "give 3 counts in 1..=1000"));
+                }
+                for (k, v) in [
+                    ("stack.center", Some(&st.center)),
+                    ("stack.tool_offset", st.tool_offset.as_ref()),
+                ] {
+                    if let Some(v) = v {
+                        if v.get_ref().len() != 3 || v.get_ref().iter().any(|x| !x.is_finite()) {
+                            return Err(self.err(k, v, "give [x, y, z] in m"));
+                        }
+                    }
+                }
+                let se = r.search.as_ref().ok_or_else(|| {
+                    self.missing(
+                        "search",
+                        "a pick_point_search scenario needs a [search] section",
+                    )
+                })?;
+                self.positive("search.d_min", &se.d_min)?;
+                self.positive("search.mean_speed", &se.mean_speed)?;
+                if !(2..=2000).contains(se.elevations.get_ref()) {
+                    return Err(self.err(
+                        "search.elevations",
+                        &se.elevations,
+                        "must be an integer in 2..=2000",
+                    ));
+                }
+                if !(1..=2000).contains(se.azimuths.get_ref()) {
+                    return Err(self.err(
+                        "search.azimuths",
+                        &se.azimuths,
+                        "must be an integer in 1..=2000",
+                    ));
+                }
+                if let Some(v) = &se.clearance {
+                    let x = *v.get_ref();
+                    if !(x.is_finite() && x >= 0.0) {
+                        return Err(self.err("search.clearance", v, "must be >= 0 (m)"));
+                    }
+                }
+                if let Some(cmp) = &r.compare {
+                    if let Some(v) = &cmp.edge_point {
+                        if v.get_ref().len() != 3 || v.get_ref().iter().any(|x| !x.is_finite()) {
+                            return Err(self.err("compare.edge_point", v, "give [x, y, z] in m"));
+                        }
+                    }
+                }
+            }
         }
         Ok(())
     }

@@ -190,3 +190,39 @@ fn on_the_palletizer_both_methods_agree_and_beat_poly7_and_trapezoid() {
         ds.j, is.j, ds.iterations, is.iterations
     );
 }
+
+/// The closed-form derivatives of the reduced core (used by the planner for speed)
+/// against dual numbers through the same model.
+#[test]
+fn closed_form_torque_jacobian_matches_dual_numbers() {
+    use palletizer_energy::energy_optimal::{
+        PlanningModel, torque_jacobians, torque_jacobians_dual,
+    };
+    let (d, dr) = palletizer_problem();
+    let urdf = RigidCore::new(CoreKind::Urdf, Rdm::new(&d).unwrap()).unwrap();
+    let fast = urdf.reduced().unwrap();
+    let model = RobotModel::palletizer(&fast, &dr, 0.3);
+    let mut s = model.scratch::<num_dual::Dual64>();
+    let mut rng = palletizer_energy::rng::SplitMix64::new(17);
+    for _ in 0..50 {
+        let th = random_config(&mut rng, &d);
+        let q = [th[0], th[1], th[2]];
+        let dq: Vec<f64> = (0..3).map(|_| rng.range(-2.0, 2.0)).collect();
+        let ddq: Vec<f64> = (0..3).map(|_| rng.range(-8.0, 8.0)).collect();
+        assert!(model.torque_jacobian_closed_form(&q, &dq, &ddq).is_some());
+        let a = torque_jacobians(&model, &mut s, &q, &dq, &ddq);
+        let b = torque_jacobians_dual(&model, &mut s, &q, &dq, &ddq);
+        for i in 0..3 {
+            assert!((a.t[i] - b.t[i]).abs() < 1e-9 * (1.0 + b.t[i].abs()));
+            for k in 0..3 {
+                for (x, y) in [
+                    (a.jq[i][k], b.jq[i][k]),
+                    (a.jdq[i][k], b.jdq[i][k]),
+                    (a.jddq[i][k], b.jddq[i][k]),
+                ] {
+                    assert!((x - y).abs() < 1e-9 * (1.0 + y.abs()), "{x} vs {y}");
+                }
+            }
+        }
+    }
+}

@@ -13,11 +13,13 @@ use clap::Parser;
 use indicatif::{ProgressBar, ProgressStyle};
 use palletizer_energy::energy_comparison::{self, EnergyComparison};
 use palletizer_energy::output::write_atomic;
+use palletizer_energy::pick_point;
 use palletizer_energy::recording::{
     Quantity, RecordingInput, RobotMotion, Series, Times, write_rrd,
 };
 use palletizer_energy::report::{
-    energy_comparison_csv, energy_comparison_text, torque_validation_csv, torque_validation_text,
+    energy_comparison_csv, energy_comparison_text, pick_point_text, torque_validation_csv,
+    torque_validation_text,
 };
 use palletizer_energy::scenario::{Kind, Scenario};
 use palletizer_energy::validation::{self, RunError, TorqueValidation};
@@ -47,6 +49,32 @@ struct Args {
     /// No progress bar on stderr.
     #[arg(long, short)]
     quiet: bool,
+    /// Pick-point search: evaluate only shard K of N of the grid (rows e with
+    /// e % N == K - 1), e.g. `--shard 3/8` for a batch job array; combine with --merge.
+    #[arg(long, value_name = "K/N")]
+    shard: Option<String>,
+    /// Pick-point search: merge the pick_points.csv of shard output directories instead
+    /// of searching, then refine and compare as a single run would.
+    #[arg(long, value_name = "DIR", num_args = 1..)]
+    merge: Vec<PathBuf>,
+}
+
+fn parse_shard(s: &str) -> Result<(usize, usize), String> {
+    let (k, n) = s
+        .split_once('/')
+        .ok_or_else(|| format!("--shard {s}: expected K/N, e.g. 2/8"))?;
+    let k: usize = k
+        .trim()
+        .parse()
+        .map_err(|_| format!("--shard {s}: K is not a number"))?;
+    let n: usize = n
+        .trim()
+        .parse()
+        .map_err(|_| format!("--shard {s}: N is not a number"))?;
+    if n == 0 || k == 0 || k > n {
+        return Err(format!("--shard {s}: need 1 <= K <= N"));
+    }
+    Ok((k - 1, n))
 }
 
 fn fail(msg: impl std::fmt::Display) -> ExitCode {
@@ -184,11 +212,96 @@ fn main() -> ExitCode {
             }
         }
         Kind::PickPointSearch => {
+            let shard = match args.shard.as_deref().map(parse_shard).transpose() {
+                Ok(s) => s.unwrap_or((0, 1)),
+                Err(e) => return fail(e),
+            };
+            let merged = if args.merge.is_empty() {
+                None
+            } else {
+                let mut all = Vec::new();
+                for d in &args.merge {
+                    let p = d.join("pick_points.csv");
+                    let text = match std::fs::read_to_string(&p) {
+                        Ok(t) => t,
+                        Err(e) => return fail(format!("{}: {e}", p.display())),
+                    };
+                    match pick_point::parse_candidates_csv(&text, &p.display().to_string()) {
+                        Ok(c) => all.extend(c),
+                        Err(e) => return fail(e),
+                    }
+                }
+                Some(all)
+            };
+            let grid_len = scn
+                .raw
+                .search
+                .as_ref()
+                .map(|s| {
+                    pick_point::Grid {
+                        elevations: *s.elevations.get_ref() as usize,
+                        azimuths: *s.azimuths.get_ref() as usize,
+                        d_min: 1.0,
+                    }
+                    .len()
+                })
+                .unwrap_or(0);
+            let boxes = scn
+                .raw
+                .stack
+                .as_ref()
+                .map(|s| s.counts.get_ref().iter().product::<i64>() as u64)
+                .unwrap_or(0);
+            bar.set_length(grid_len as u64 * boxes / shard.1 as u64);
+            bar.set_style(
+                ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} task solves, eta {eta}")
+                    .unwrap_or_else(|_| ProgressStyle::default_bar()),
+            );
+            bar.set_message(format!("{}: search", scn.name()));
+            let stop = interrupted.clone();
+            let done = |n: usize| bar.inc(n as u64);
+            let res = pick_point::run(&scn, shard, merged, &stop, &done);
             bar.finish_and_clear();
-            fail(format!(
-                "{}: scenario kind {:?} is not implemented in this build",
-                scn.file, scn.raw.kind
-            ))
+            let v = match res {
+                Ok(v) => v,
+                Err(e) => return fail(e),
+            };
+            let text = pick_point_text(&v);
+            let json = match serde_json::to_string_pretty(&v) {
+                Ok(j) => j,
+                Err(e) => return fail(format!("summary: {e}")),
+            };
+            let files = (|| -> Result<(), String> {
+                write_atomic(
+                    &out.join("pick_points.csv"),
+                    pick_point::candidates_csv(&v.candidates).as_bytes(),
+                )?;
+                write_atomic(&out.join("summary.json"), json.as_bytes())?;
+                if !args.no_rrd && v.complete() {
+                    let setup = scn.load_robot().map_err(|e| e.to_string())?;
+                    let input = pick_point_recording(&setup, &v, &text);
+                    let path = out.join(format!("{}.rrd", v.scenario));
+                    write_rrd(&path, &input).map_err(|e| e.to_string())?;
+                }
+                Ok(())
+            })();
+            if let Err(e) = files {
+                return fail(e);
+            }
+            if args.json {
+                println!("{json}");
+            } else {
+                print!("{text}");
+                println!("outputs: {}", out.display());
+            }
+            if v.interrupted {
+                eprintln!(
+                    "interrupted: the complete rows are in {}",
+                    out.join("pick_points.csv").display()
+                );
+                return ExitCode::from(130);
+            }
+            ExitCode::SUCCESS
         }
     }
 }
@@ -398,5 +511,51 @@ fn energy_comparison_recording<'a>(
             v.limits[k],
         ));
     }
+    input
+}
+
+fn pick_point_recording<'a>(
+    setup: &'a palletizer_energy::scenario::Setup,
+    v: &pick_point::SearchOutcome,
+    text: &str,
+) -> RecordingInput<'a> {
+    use palletizer_energy::recording::{BoxSet, PointColors, PointSet};
+    let mut input = RecordingInput::new(&setup.desc, v.scenario.clone());
+    input.summary = text.to_string();
+    let pts: Vec<[f64; 3]> = v.candidates.iter().map(|c| c.point).collect();
+    let vals: Vec<Option<f64>> = v
+        .candidates
+        .iter()
+        .map(|c| if c.feasible { Some(c.j_s) } else { None })
+        .collect();
+    input.points.push(PointSet::new(
+        "candidates",
+        pts,
+        PointColors::Value(vals),
+        0.012,
+    ));
+    if let Some(r) = &v.refined {
+        input.points.push(PointSet::new(
+            "optimum",
+            vec![r.point],
+            PointColors::Uniform([255, 40, 40, 255]),
+            0.04,
+        ));
+    }
+    if let Some(e) = &v.edge {
+        input.points.push(PointSet::new(
+            "edge_point",
+            vec![e.point],
+            PointColors::Uniform([255, 170, 0, 255]),
+            0.04,
+        ));
+    }
+    let boxes = v.stack.boxes();
+    input.boxes.push(BoxSet::new(
+        "stack",
+        boxes.iter().map(|b| b.center).collect(),
+        v.stack.box_size,
+        [184, 140, 90, 255],
+    ));
     input
 }

@@ -11,12 +11,12 @@
 //! `sqrt(w_k) T_m(t_k)` (plus `sqrt(eps w_k) dddtheta(t_k)` with the jerk penalty). The
 //! Jacobian is exact: dual numbers through the model give dT_m/d(theta, dtheta,
 //! ddtheta), the basis derivatives are analytic. Motor torque limits (equation (11))
-//! enter as a quadratic penalty on the violation at dense check points, raised until
-//! the violation vanishes.
+//! are enforced at dense check points by an augmented Lagrangian (multiplier updates
+//! with a growing penalty weight) until the violation vanishes.
 
 use super::{
-    Boundary, PlanError, PlanningModel, Problem, Solution, check_problem, limit_check,
-    torque_jacobians,
+    Boundary, MAX_PLANNED, PlanError, PlanningModel, Problem, Solution, TorqueJacobian,
+    check_problem, limit_check, torque_jacobians,
 };
 use crate::trajectory::{Poly7, Sampled};
 use nalgebra::{DMatrix, DVector};
@@ -186,13 +186,25 @@ impl BasisTrajectory {
     }
 }
 
-/// Solve with the direct method. `warm` is an optional coefficient vector (joint-major,
-/// `basis` per joint) to start from. Returns the solution and its coefficients.
-pub fn solve<M: PlanningModel>(
+/// The optimum as basis coefficients (no sampling): what the pick-point search needs.
+#[derive(Debug, Clone)]
+pub struct Coefficients {
+    pub traj: BasisTrajectory,
+    /// J by quadrature, N²·m²·s.
+    pub j: f64,
+    /// J plus the jerk penalty term.
+    pub objective: f64,
+    pub iterations: usize,
+    pub grad_norm: f64,
+}
+
+/// Solve with the direct method and return the coefficients. Torque limits, when
+/// given, are enforced at `opt.limit_points` uniformly spaced check points.
+pub fn solve_coefficients<M: PlanningModel>(
     p: &Problem<M>,
     opt: &DirectOptions,
     warm: Option<&[f64]>,
-) -> Result<(Solution, Vec<f64>), PlanError> {
+) -> Result<Coefficients, PlanError> {
     check_problem(p)?;
     if opt.basis < 1 || opt.quadrature < 4 {
         return Err(PlanError::BadInput(
@@ -227,17 +239,25 @@ pub fn solve<M: PlanningModel>(
         m,
     };
     let mut scratch = model.scratch::<num_dual::Dual64>();
+    let mut scratch_f = model.scratch::<f64>();
     let limits = p.torque_limits.clone();
     let h_lim = tt / opt.limit_points as f64;
     // Residuals and Jacobian at the current coefficients.
     let assemble = |traj: &BasisTrajectory,
                     rho: f64,
+                    mu: &[f64],
                     scratch: &mut super::Scratch<num_dual::Dual64>,
+                    scratch_f: &mut super::Scratch<f64>,
                     with_jac: bool|
      -> (DVector<f64>, DMatrix<f64>, f64, f64) {
         let nq = nodes.len();
         let jerk_rows = if eps > 0.0 { nq * n } else { 0 };
-        let lim_rows = if limits.is_some() { lp.len() * n } else { 0 };
+        // limit rows only while the penalty is on (rho = 0: first round, unconstrained)
+        let lim_rows = if limits.is_some() && rho > 0.0 {
+            lp.len() * n
+        } else {
+            0
+        };
         let rows = nq * n + jerk_rows + lim_rows;
         let mut r = DVector::zeros(rows);
         let mut jac = if with_jac {
@@ -275,18 +295,38 @@ pub fn solve<M: PlanningModel>(
                     mode: u8,
                     r: &mut DVector<f64>,
                     jac: &mut DMatrix<f64>,
-                    scratch: &mut super::Scratch<num_dual::Dual64>| {
+                    scratch: &mut super::Scratch<num_dual::Dual64>,
+                    scratch_f: &mut super::Scratch<f64>,
+                    shift: &[f64]| {
             point(u, b, st);
-            let q: Vec<f64> = st.iter().map(|s| s[0]).collect();
-            let dq: Vec<f64> = st.iter().map(|s| s[1]).collect();
-            let ddq: Vec<f64> = st.iter().map(|s| s[2]).collect();
-            let (t, jq, jdq, jddq) = torque_jacobians(model, scratch, &q, &dq, &ddq);
+            let mut q = [0.0; MAX_PLANNED];
+            let mut dq = [0.0; MAX_PLANNED];
+            let mut ddq = [0.0; MAX_PLANNED];
+            for i in 0..n {
+                q[i] = st[i][0];
+                dq[i] = st[i][1];
+                ddq[i] = st[i][2];
+            }
+            let (q, dq, ddq) = (&q[..n], &dq[..n], &ddq[..n]);
+            // plain torques first; derivatives only where a Jacobian row is needed
+            let mut t = [0.0; MAX_PLANNED];
+            model.motor_torques(scratch_f, q, dq, ddq, &mut t[..n]);
+            // augmented-Lagrangian limit rows: active where |T| - L + mu / rho > 0
+            let violated = mode == 1 && {
+                let l = limits.as_ref().expect("limit rows only with limits");
+                (0..n).any(|i| t[i].abs() - l[i] + shift[i] > 0.0)
+            };
+            let derivs = if with_jac && (mode == 0 || violated) {
+                Some(torque_jacobians(model, scratch, q, dq, ddq))
+            } else {
+                None
+            };
             for i in 0..n {
                 let (val, sign) = match mode {
                     0 => (t[i], 1.0),
                     _ => {
                         let l = limits.as_ref().unwrap()[i];
-                        let v = t[i].abs() - l;
+                        let v = t[i].abs() - l + shift[i];
                         if v > 0.0 {
                             (v, t[i].signum())
                         } else {
@@ -295,7 +335,7 @@ pub fn solve<M: PlanningModel>(
                     }
                 };
                 r[row0 + i] = sw * val;
-                if with_jac && sign != 0.0 {
+                if let (Some(TorqueJacobian { jq, jdq, jddq, .. }), true) = (&derivs, sign != 0.0) {
                     for l in 0..n {
                         for (j, bj) in b.iter().enumerate() {
                             let d = jq[i][l] * bj[0]
@@ -308,9 +348,22 @@ pub fn solve<M: PlanningModel>(
             }
             t
         };
+        let zero_shift = [0.0; MAX_PLANNED];
         for (k, (&u, b)) in nodes.iter().zip(&qb).enumerate() {
             let w = weights[k] * tt;
-            let t = fill(k * n, w.sqrt(), u, b, &mut st, 0, &mut r, &mut jac, scratch);
+            let t = fill(
+                k * n,
+                w.sqrt(),
+                u,
+                b,
+                &mut st,
+                0,
+                &mut r,
+                &mut jac,
+                scratch,
+                scratch_f,
+                &zero_shift,
+            );
             jsum += w * t.iter().map(|x| x * x).sum::<f64>();
             if eps > 0.0 {
                 let sw = (eps * w).sqrt();
@@ -326,7 +379,11 @@ pub fn solve<M: PlanningModel>(
                 }
             }
         }
-        if limits.is_some() {
+        let shift_all: Vec<f64> = mu
+            .iter()
+            .map(|m| if rho > 0.0 { m / rho } else { 0.0 })
+            .collect();
+        if lim_rows > 0 {
             let sw = (rho * h_lim).sqrt();
             for (k, (&u, b)) in lp.iter().zip(&lb).enumerate() {
                 fill(
@@ -339,19 +396,29 @@ pub fn solve<M: PlanningModel>(
                     &mut r,
                     &mut jac,
                     scratch,
+                    scratch_f,
+                    &shift_all[k * n..(k + 1) * n],
                 );
             }
         }
         (r, jac, jsum, jsum + eps * jerk_sum)
     };
     let mut total_iter = 0;
+    // Motor torque limits (eq. (11)) by an augmented Lagrangian over the check points:
+    // rows sqrt(rho h) max(0, |T| - L + mu / rho), multipliers mu >= 0 updated after
+    // each inner solve. Its optimum does not depend on the starting point (a plain
+    // quadratic penalty's does, through the final weight).
     let mut rho = 0.0;
-    let mut rounds = if limits.is_some() { 10 } else { 1 };
+    let mut mu = vec![0.0; lp.len() * n];
+    let mut outer_left = if limits.is_some() { 40 } else { 1 };
     let mut grad_norm = f64::INFINITY;
     let mut last_j;
+    let (mut prev_j, mut prev_viol) = (f64::INFINITY, f64::INFINITY);
     loop {
-        let mut lambda = 1e-4;
-        let (mut r, mut jac, mut jv, _) = assemble(&traj, rho, &mut scratch, true);
+        // a warm start is usually close: start almost undamped (Gauss-Newton)
+        let mut lambda = if warm.is_some() { 1e-9 } else { 1e-4 };
+        let (mut r, mut jac, mut jv, _) =
+            assemble(&traj, rho, &mu, &mut scratch, &mut scratch_f, true);
         let mut cost = r.norm_squared();
         last_j = jv;
         for _ in 0..opt.max_iterations {
@@ -374,12 +441,13 @@ pub fn solve<M: PlanningModel>(
                 for d in 0..np {
                     cand.coeffs[d] += step[d];
                 }
-                let (r2, _, _, _) = assemble(&cand, rho, &mut scratch, false);
+                let (r2, _, _, _) = assemble(&cand, rho, &mu, &mut scratch, &mut scratch_f, false);
                 let c2 = r2.norm_squared();
                 if c2.is_finite() && c2 <= cost {
                     let rel = (cost - c2) / cost.max(1e-300);
                     traj = cand;
-                    let (r3, j3, jv3, _) = assemble(&traj, rho, &mut scratch, true);
+                    let (r3, j3, jv3, _) =
+                        assemble(&traj, rho, &mu, &mut scratch, &mut scratch_f, true);
                     r = r3;
                     jac = j3;
                     jv = jv3;
@@ -395,27 +463,50 @@ pub fn solve<M: PlanningModel>(
                 break;
             }
         }
-        rounds -= 1;
         let Some(l) = &limits else { break };
-        // violation at the check points (and at 1 ms, below)
-        let (peak, met) = limit_check(model, &traj.sample("direct", opt.output_dt), &limits);
-        if met == Some(true) || rounds == 0 {
-            if met != Some(true) {
-                let (k, needed) = peak
+        let gaps = limit_gaps(model, &traj, &lp, l, &mut scratch_f);
+        // largest violation relative to the limit
+        let viol = gaps
+            .iter()
+            .enumerate()
+            .map(|(idx, g)| (g / l[idx % n]).max(0.0))
+            .fold(0.0, f64::max);
+        outer_left -= 1;
+        if rho == 0.0 {
+            if viol <= 1e-6 {
+                break; // the unconstrained optimum respects the limits
+            }
+            rho = 1e3;
+        } else {
+            for (m, g) in mu.iter_mut().zip(&gaps) {
+                *m = (*m + rho * g).max(0.0);
+            }
+            let converged = viol <= 1e-5 && (last_j - prev_j).abs() <= 1e-9 * last_j.abs();
+            if converged {
+                break;
+            }
+            if viol > 0.25 * prev_viol {
+                rho *= 4.0;
+            }
+        }
+        if outer_left == 0 {
+            if viol > 0.005 {
+                let peak = peak_on(model, &traj, &lp, &mut scratch_f);
+                let (k, ratio) = peak
                     .iter()
                     .enumerate()
                     .map(|(k, x)| (k, x / l[k]))
                     .fold((0, 0.0), |a, b| if b.1 > a.1 { b } else { a });
                 return Err(PlanError::LimitsInfeasible {
                     joint: k + 1,
-                    needed: needed * l[k],
+                    needed: ratio * l[k],
                     limit: l[k],
                 });
             }
             break;
         }
-        rho = if rho == 0.0 { 1e3 } else { rho * 10.0 };
-        let _ = jv;
+        prev_j = last_j;
+        prev_viol = viol;
     }
     if !grad_norm.is_finite() {
         return Err(PlanError::NoConvergence {
@@ -424,9 +515,88 @@ pub fn solve<M: PlanningModel>(
             residual: grad_norm,
         });
     }
+    let (_, _, _, obj) = assemble(&traj, 0.0, &mu, &mut scratch, &mut scratch_f, false);
+    Ok(Coefficients {
+        traj,
+        j: last_j,
+        objective: obj,
+        iterations: total_iter,
+        grad_norm,
+    })
+}
+
+/// `|T_m| - L` at the normalised times `us`, point-major (`k * n + joint`).
+fn limit_gaps<M: PlanningModel>(
+    model: &M,
+    traj: &BasisTrajectory,
+    us: &[f64],
+    l: &[f64],
+    s: &mut super::Scratch<f64>,
+) -> Vec<f64> {
+    let n = model.n();
+    let mut st = vec![[0.0; 4]; n];
+    let (mut q, mut dq, mut ddq) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    let mut t = vec![0.0; n];
+    let mut out = Vec::with_capacity(us.len() * n);
+    for &u in us {
+        traj.state(u * traj.poly7.duration, &mut st);
+        for i in 0..n {
+            q[i] = st[i][0];
+            dq[i] = st[i][1];
+            ddq[i] = st[i][2];
+        }
+        model.motor_torques(s, &q, &dq, &ddq, &mut t);
+        for i in 0..n {
+            out.push(t[i].abs() - l[i]);
+        }
+    }
+    out
+}
+
+/// Largest |T_m| per joint at the normalised times `us`.
+fn peak_on<M: PlanningModel>(
+    model: &M,
+    traj: &BasisTrajectory,
+    us: &[f64],
+    s: &mut super::Scratch<f64>,
+) -> Vec<f64> {
+    let n = model.n();
+    let mut st = vec![[0.0; 4]; n];
+    let (mut q, mut dq, mut ddq) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    let mut t = vec![0.0; n];
+    let mut peak = vec![0.0f64; n];
+    for &u in us {
+        traj.state(u * traj.poly7.duration, &mut st);
+        for i in 0..n {
+            q[i] = st[i][0];
+            dq[i] = st[i][1];
+            ddq[i] = st[i][2];
+        }
+        model.motor_torques(s, &q, &dq, &ddq, &mut t);
+        for i in 0..n {
+            peak[i] = peak[i].max(t[i].abs());
+        }
+    }
+    peak
+}
+
+/// Solve with the direct method. `warm` is an optional coefficient vector (joint-major,
+/// `basis` per joint) to start from. Returns the solution (sampled at
+/// `opt.output_dt`, limits checked there) and its coefficients.
+pub fn solve<M: PlanningModel>(
+    p: &Problem<M>,
+    opt: &DirectOptions,
+    warm: Option<&[f64]>,
+) -> Result<(Solution, Vec<f64>), PlanError> {
+    let c = solve_coefficients(p, opt, warm)?;
+    let model = p.model;
+    let n = model.n();
+    let tt = p.duration;
+    let m = c.traj.m;
+    let traj = c.traj;
+    let limits = p.torque_limits.clone();
     let sampled = traj.sample("energy_optimal_direct", opt.output_dt);
     let (peak, met) = limit_check(model, &sampled, &limits);
-    let (_, _, _, obj) = assemble(&traj, 0.0, &mut scratch, false);
     // boundary residual: exact by construction up to round-off; measure it
     let mut st = vec![[0.0; 4]; n];
     let mut bres: f64 = 0.0;
@@ -439,6 +609,7 @@ pub fn solve<M: PlanningModel>(
             }
         }
     }
+    let (last_j, obj, total_iter, grad_norm) = (c.j, c.objective, c.iterations, c.grad_norm);
     let coeffs = traj.coeffs.clone();
     Ok((
         Solution {

@@ -457,11 +457,7 @@ fn shoot<M: PlanningModel>(
     // errors by e^{r L}, so segments are kept to r L <= 4 and steps to r h <= 0.5.
     let (m, steps) = if eps > 0.0 {
         let r = fast_rate(model, &p.start, eps);
-        let rl: f64 = std::env::var("PE_RL")
-            .ok()
-            .and_then(|v| v.parse().ok())
-            .unwrap_or(4.0);
-        let m = opt.segments.max((r * tt / rl).ceil() as usize);
+        let m = opt.segments.max((r * tt / 4.0).ceil() as usize);
         // keep the total step count of the default segmentation, or r h <= 0.5
         let total = opt.segments * opt.steps_per_segment;
         let steps = total
@@ -564,29 +560,6 @@ fn shoot<M: PlanningModel>(
         };
     let mut iterations = 0;
     let (mut r, mut jac) = residual(&z, true)?;
-    if std::env::var("PE_DEBUG_JAC").is_ok() {
-        let jm = jac.as_ref().unwrap();
-        for k in [0usize, 3, 6, 9, 12, 20, 40] {
-            if k >= nz {
-                continue;
-            }
-            let hh = 1e-6 * (1.0 + z[k].abs());
-            let mut zp = z.clone();
-            zp[k] += hh;
-            let mut zm = z.clone();
-            zm[k] -= hh;
-            let (rp, _) = residual(&zp, false)?;
-            let (rm, _) = residual(&zm, false)?;
-            let fd = (rp - rm) / (2.0 * hh);
-            let col = jm.column(k);
-            eprintln!(
-                "col {k}: |fd| {:.3e} |jac| {:.3e} |diff| {:.3e}",
-                fd.amax(),
-                col.amax(),
-                (fd - col).amax()
-            );
-        }
-    }
     let mut rnorm = r.amax();
     // convergence relative to the size of the unknowns (momenta can be large numbers)
     let scale = |z: &[f64]| 1.0 + z.iter().fold(0.0f64, |a, b| a.max(b.abs()));
@@ -596,7 +569,6 @@ fn shoot<M: PlanningModel>(
     let factor = |jm: DMatrix<f64>| jm.lu();
     let mut lu = factor(jac.take().expect("jacobian"));
     let mut fresh = true;
-    let mut jacobians = 1usize;
     while rnorm > opt.tolerance * scale(&z) {
         if iterations >= opt.max_iterations {
             return Err(PlanError::NoConvergence {
@@ -638,7 +610,6 @@ fn shoot<M: PlanningModel>(
                 r = r2;
                 lu = factor(j2.expect("jacobian"));
                 fresh = true;
-                jacobians += 1;
                 continue;
             }
             // at the round-off floor the line search cannot improve: accept if close
@@ -653,25 +624,17 @@ fn shoot<M: PlanningModel>(
         };
         let ratio = rc.norm() / r.norm();
         z = cand;
-        if std::env::var("PE_DEBUG").is_ok() {
-            eprintln!(
-                "newton {iterations}: |r| {rnorm:.3e} -> {:.3e} alpha {alpha} fresh {fresh}",
-                rc.amax()
-            );
-        }
         if ratio > 0.5 {
             let (r2, j2) = residual(&z, true)?;
             r = r2;
             lu = factor(j2.expect("jacobian"));
             fresh = true;
-            jacobians += 1;
         } else {
             r = rc;
             fresh = false;
         }
         rnorm = r.amax();
     }
-    let _ = jacobians;
     // Output: the converged RK4 samples of every segment.
     let mut samples = Vec::new();
     for j in 0..m {
@@ -781,18 +744,11 @@ pub fn solve<M: PlanningModel>(
     let (mut sol, mut samples, mut h) = shoot(p, opt, e, &|t| guess_state(model, p, e, t))?;
     let mut total_iter = sol.iterations;
     while e > eps {
-        let fac: f64 = std::env::var("PE_FAC")
-            .ok()
-            .and_then(|v| v.parse().ok())
-            .unwrap_or(2.0);
-        let e_new = (e / fac).max(eps);
+        let e_new = (e / 2.0).max(eps);
         let n = model.n();
         // inside the boundary layers (width sqrt(eps)) the third derivative grows like
         // eps^-1/2, so p3 = 2 eps (third derivative) scales like eps^1/2
-        let scale: f64 = std::env::var("PE_SCALE")
-            .ok()
-            .and_then(|v| v.parse().ok())
-            .unwrap_or((e_new / e).sqrt());
+        let scale = (e_new / e).sqrt();
         let prev = samples.clone();
         let hp = h;
         let guess = move |t: f64| -> Vec<f64> {

@@ -59,6 +59,16 @@ pub trait PlanningModel: Sync {
     fn scratch<T: Scalar>(&self) -> Scratch<T>;
     /// Motor speed of joint k for link speed `dq` (rad/s at the motor), for E.
     fn motor_speed(&self, k: usize, dq: f64) -> f64;
+    /// Torques and their derivatives in closed form, when the model has one (faster
+    /// than the dual-number passes, and checked against them in the tests).
+    fn torque_jacobian_closed_form(
+        &self,
+        _q: &[f64],
+        _dq: &[f64],
+        _ddq: &[f64],
+    ) -> Option<TorqueJacobian> {
+        None
+    }
 }
 
 /// Scratch memory of a planning model.
@@ -140,6 +150,47 @@ impl PlanningModel for RobotModel<'_> {
     }
     fn motor_speed(&self, k: usize, dq: f64) -> f64 {
         self.drives.drives[k].ratio * dq
+    }
+    fn torque_jacobian_closed_form(
+        &self,
+        q: &[f64],
+        dq: &[f64],
+        ddq: &[f64],
+    ) -> Option<TorqueJacobian> {
+        let RigidCore::Reduced { model, .. } = self.core else {
+            return None;
+        };
+        if self.planned + self.held.len() != 4 {
+            return None;
+        }
+        let p = self.planned;
+        let (mut qq, mut vv, mut aa) = ([0.0; 4], [0.0; 4], [0.0; 4]);
+        for k in 0..p {
+            qq[k] = q[k];
+            vv[k] = dq[k];
+            aa[k] = ddq[k];
+        }
+        for (j, h) in self.held.iter().enumerate() {
+            qq[p + j] = *h;
+        }
+        let (tau, jq, jv, ja) = model.inverse_dynamics_jacobian(&qq, &vv, &aa);
+        let mut r = TorqueJacobian::default();
+        for i in 0..p {
+            let d = &self.drives.drives[i];
+            let inv = 1.0 / d.ratio;
+            r.t[i] = ddq[i] * d.rotor_inertia * d.ratio + tau[i] * inv;
+            for k in 0..p {
+                r.jq[i][k] = jq[i][k] * inv;
+                r.jdq[i][k] = jv[i][k] * inv;
+                r.jddq[i][k] = ja[i][k] * inv
+                    + if i == k {
+                        d.rotor_inertia * d.ratio
+                    } else {
+                        0.0
+                    };
+            }
+        }
+        Some(r)
     }
 }
 
@@ -310,54 +361,90 @@ pub fn energy_metrics<M: PlanningModel>(
     (j, e, peak)
 }
 
+/// Largest number of planned joints (fixed-size buffers in the inner loops).
+pub const MAX_PLANNED: usize = 4;
+
+/// Motor torques and their partial derivatives at one point: `d[i][k] = dT_i / dx_k`
+/// for x = q (`jq`), dq (`jdq`) and ddq (`jddq`).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct TorqueJacobian {
+    pub t: [f64; MAX_PLANNED],
+    pub jq: [[f64; MAX_PLANNED]; MAX_PLANNED],
+    pub jdq: [[f64; MAX_PLANNED]; MAX_PLANNED],
+    pub jddq: [[f64; MAX_PLANNED]; MAX_PLANNED],
+}
+
 /// Motor torques and their partial derivatives with respect to q, dq and ddq at one
-/// point, by forward-mode dual numbers (one pass per input): returns
-/// `(T, dT/dq, dT/ddq, dT/dddq)` with `d[i][k] = dT_i / dx_k`.
-pub(crate) fn torque_jacobians<M: PlanningModel>(
+/// point, by forward-mode dual numbers (one pass per input), without allocation.
+pub fn torque_jacobians<M: PlanningModel>(
     model: &M,
     s: &mut Scratch<Dual64>,
     q: &[f64],
     dq: &[f64],
     ddq: &[f64],
-) -> (Vec<f64>, Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<Vec<f64>>) {
+) -> TorqueJacobian {
+    if let Some(r) = model.torque_jacobian_closed_form(q, dq, ddq) {
+        return r;
+    }
+    torque_jacobians_dual(model, s, q, dq, ddq)
+}
+
+/// [`torque_jacobians`] by dual numbers only (the reference the closed form is checked
+/// against).
+pub fn torque_jacobians_dual<M: PlanningModel>(
+    model: &M,
+    s: &mut Scratch<Dual64>,
+    q: &[f64],
+    dq: &[f64],
+    ddq: &[f64],
+) -> TorqueJacobian {
     let n = model.n();
-    let mut t = vec![0.0; n];
-    let mut jac = [
-        vec![vec![0.0; n]; n],
-        vec![vec![0.0; n]; n],
-        vec![vec![0.0; n]; n],
-    ];
-    let mut out = vec![Dual64::from_re(0.0); n];
-    let lift = |x: &[f64]| -> Vec<Dual64> { x.iter().map(|v| Dual64::from_re(*v)).collect() };
-    let (mut a, mut b, mut cc) = (lift(q), lift(dq), lift(ddq));
+    let mut r = TorqueJacobian::default();
+    let zero = Dual64::from_re(0.0);
+    let mut out = [zero; MAX_PLANNED];
+    let mut a = [zero; MAX_PLANNED];
+    let mut b = [zero; MAX_PLANNED];
+    let mut cc = [zero; MAX_PLANNED];
+    for k in 0..n {
+        a[k] = Dual64::from_re(q[k]);
+        b[k] = Dual64::from_re(dq[k]);
+        cc[k] = Dual64::from_re(ddq[k]);
+    }
     for which in 0..3 {
         for k in 0..n {
-            let v = match which {
-                0 => &mut a,
-                1 => &mut b,
-                _ => &mut cc,
+            match which {
+                0 => a[k].eps = 1.0,
+                1 => b[k].eps = 1.0,
+                _ => cc[k].eps = 1.0,
+            }
+            model.motor_torques(s, &a[..n], &b[..n], &cc[..n], &mut out[..n]);
+            match which {
+                0 => a[k].eps = 0.0,
+                1 => b[k].eps = 0.0,
+                _ => cc[k].eps = 0.0,
+            }
+            let dst = match which {
+                0 => &mut r.jq,
+                1 => &mut r.jdq,
+                _ => &mut r.jddq,
             };
-            v[k].eps = 1.0;
-            model.motor_torques(s, &a, &b, &cc, &mut out);
-            let v = match which {
-                0 => &mut a,
-                1 => &mut b,
-                _ => &mut cc,
-            };
-            v[k].eps = 0.0;
             for i in 0..n {
-                jac[which][i][k] = out[i].eps;
-                t[i] = out[i].re;
+                dst[i][k] = out[i].eps;
+                r.t[i] = out[i].re;
             }
         }
     }
-    let [dqj, ddqj, dddqj] = jac;
-    (t, dqj, ddqj, dddqj)
+    r
 }
 
 /// Check a problem's inputs.
 pub(crate) fn check_problem<M: PlanningModel>(p: &Problem<M>) -> Result<(), PlanError> {
     let n = p.model.n();
+    if n == 0 || n > MAX_PLANNED {
+        return Err(PlanError::BadInput(format!(
+            "1 to {MAX_PLANNED} planned joints, got {n}"
+        )));
+    }
     if p.start.len() != n || p.goal.len() != n {
         return Err(PlanError::BadInput(format!(
             "start and goal need {n} joints, got {} and {}",

@@ -1,0 +1,274 @@
+//! The pick-point search on a small stack and a coarse grid: warm starts do not change
+//! the result (cold evaluation of every candidate agrees), thread count and sharding do
+//! not change it at all, unreachable regions are reported, and a stack symmetric about
+//! the x-z plane gives a J_S map symmetric in beta.
+
+mod common;
+use common::*;
+use palletizer_energy::energy_optimal::RobotModel;
+use palletizer_energy::pick_point::{self, Candidate};
+use palletizer_energy::scenario::Scenario;
+use std::sync::atomic::AtomicBool;
+
+/// The shipped URDF with every origin moved into the arm plane (y = 0): the two
+/// parallelograms, the bracket and the wrist end no longer sit beside the arm, so the
+/// robot's mass distribution is symmetric about the x-z plane (the shipped one is not:
+/// its M13 reaches 0.5 % of M11).
+fn symmetric_urdf(dir: &std::path::Path) -> std::path::PathBuf {
+    let text = std::fs::read_to_string(repo("robots/palletizer.urdf")).unwrap();
+    let mut out = String::new();
+    let mut rest = text.as_str();
+    let key = "<origin xyz=\"";
+    while let Some(i) = rest.find(key) {
+        out.push_str(&rest[..i + key.len()]);
+        let tail = &rest[i + key.len()..];
+        let j = tail.find('"').unwrap();
+        let v: Vec<&str> = tail[..j].split_whitespace().collect();
+        out.push_str(&format!("{} 0 {}", v[0], v[2]));
+        rest = &tail[j..];
+    }
+    out.push_str(rest);
+    let p = dir.join("symmetric.urdf");
+    std::fs::write(&p, out).unwrap();
+    std::fs::copy(
+        repo("robots/palletizer.loops.toml"),
+        dir.join("symmetric.loops.toml"),
+    )
+    .unwrap();
+    p
+}
+
+fn scenario(name: &str, d_min: f64, elevations: usize, azimuths: usize) -> std::path::PathBuf {
+    scenario_with(name, d_min, elevations, azimuths, false)
+}
+
+fn scenario_with(
+    name: &str,
+    d_min: f64,
+    elevations: usize,
+    azimuths: usize,
+    symmetric: bool,
+) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("pe-pp-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let root = env!("CARGO_MANIFEST_DIR");
+    let urdf = if symmetric {
+        symmetric_urdf(&dir).display().to_string()
+    } else {
+        format!("{root}/robots/palletizer.urdf")
+    };
+    let text = format!(
+        r#"name = "{name}"
+kind = "pick_point_search"
+[robot]
+urdf = "{urdf}"
+drives = "{root}/robots/palletizer.drives.toml"
+tool_frame = "wrist_end"
+[stack]
+box_size = [0.35, 0.35, 0.20]
+counts = [2, 2, 2]
+center = [1.4, 0.0, 0.6]
+[search]
+d_min = {d_min}
+elevations = {elevations}
+azimuths = {azimuths}
+mean_speed = 1.5
+refine = false
+[planning]
+boundary = "full"
+jerk_penalty = 1e-2
+basis = 6
+[compare]
+prototype = false
+"#
+    );
+    let p = dir.join("s.toml");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+/// Bit-exact identity of candidate lists (NaN marks infeasible values, so `==` on f64
+/// would fail for identical lists).
+fn bits(c: &[Candidate]) -> Vec<(usize, usize, bool, String, u64, u64, u64, [u64; 3])> {
+    c.iter()
+        .map(|x| {
+            (
+                x.e,
+                x.f,
+                x.feasible,
+                x.reason.clone(),
+                x.j_s.to_bits(),
+                x.e_s.to_bits(),
+                x.worst_torque_ratio.to_bits(),
+                x.point.map(f64::to_bits),
+            )
+        })
+        .collect()
+}
+
+fn run(p: &std::path::Path, shard: (usize, usize), threads: usize) -> Vec<Candidate> {
+    let scn = Scenario::from_file(p).unwrap();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    let stop = AtomicBool::new(false);
+    pool.install(|| pick_point::run(&scn, shard, None, &stop, &|_| {}))
+        .unwrap()
+        .candidates
+}
+
+#[test]
+fn thread_count_and_sharding_do_not_change_the_result() {
+    let p = scenario("shards", 0.8, 6, 8);
+    let one = run(&p, (0, 1), 1);
+    let many = run(&p, (0, 1), 3);
+    assert_eq!(bits(&one), bits(&many));
+    let mut merged: Vec<Candidate> = (0..3).flat_map(|k| run(&p, (k, 3), 2)).collect();
+    merged.sort_by_key(|c| (c.e, c.f));
+    assert_eq!(bits(&one), bits(&merged));
+    // and through the CSV the shards are exchanged with (merge step)
+    let csv = pick_point::candidates_csv(&merged);
+    let back = pick_point::parse_candidates_csv(&csv, "test.csv").unwrap();
+    assert_eq!(back.len(), one.len());
+    for (a, b) in back.iter().zip(&one) {
+        assert_eq!(
+            (a.e, a.f, a.feasible, &a.reason),
+            (b.e, b.f, b.feasible, &b.reason)
+        );
+        assert!(a.j_s.to_bits() == b.j_s.to_bits() || (a.j_s.is_nan() && b.j_s.is_nan()));
+    }
+    assert!(one.iter().any(|c| c.feasible) && one.iter().any(|c| !c.feasible));
+}
+
+#[test]
+fn warm_started_search_equals_cold_exhaustive_evaluation() {
+    let p = scenario("cold", 0.8, 6, 8);
+    let cands = run(&p, (0, 1), 2);
+    // evaluate every candidate independently, cold, through the same context
+    let scn = Scenario::from_file(&p).unwrap();
+    let setup = scn.load_robot().unwrap();
+    let rdm = palletizer_energy::rdm::Rdm::new(&setup.desc).unwrap();
+    let core = palletizer_energy::rigid_core::RigidCore::new(
+        palletizer_energy::rigid_core::CoreKind::Urdf,
+        rdm,
+    )
+    .unwrap()
+    .reduced()
+    .unwrap();
+    let model = RobotModel::palletizer(&core, &setup.drives, 0.0);
+    let stack = pick_point::Stack {
+        box_size: [0.35, 0.35, 0.2],
+        counts: [2, 2, 2],
+        center: [1.4, 0.0, 0.6],
+        place: palletizer_energy::scenario::PlaceKind::Center,
+        tool_offset: [0.0; 3],
+    };
+    let boxes = stack.boxes();
+    let box_theta = boxes
+        .iter()
+        .map(|b| setup.kin.inverse(b.place, 0.0).unwrap())
+        .collect();
+    let ctx = pick_point::Context {
+        model: &model,
+        kin: &setup.kin,
+        stack,
+        boxes: boxes.clone(),
+        box_theta,
+        grid: pick_point::Grid {
+            elevations: 6,
+            azimuths: 8,
+            d_min: 0.8,
+        },
+        mean_speed: 1.5,
+        boundary: palletizer_energy::energy_optimal::Boundary::Full { jerk_penalty: 1e-2 },
+        limits: Some(vec![100.0, 70.0, 70.0]),
+        options: palletizer_energy::energy_optimal::direct::DirectOptions {
+            basis: 6,
+            quadrature: 12,
+            max_iterations: 40,
+            tolerance: 1e-8,
+            limit_points: pick_point::CHECK_POINTS,
+            output_dt: 1e-3,
+        },
+        clearance: 0.1,
+        joint_limits: (0..3)
+            .map(|k| (setup.kin.lower[k], setup.kin.upper[k]))
+            .collect(),
+    };
+    let mut best_cold: Option<(f64, (usize, usize))> = None;
+    for c in &cands {
+        let mut warm = vec![None; boxes.len()];
+        let cold = ctx.evaluate(c.point, &mut warm);
+        assert_eq!(
+            cold.is_ok(),
+            c.feasible,
+            "{:?}: {:?} vs {}",
+            (c.e, c.f),
+            cold,
+            c.reason
+        );
+        if let Ok((j, _, _)) = cold {
+            // LM stops at a relative decrease of 1e-8 of the objective: J_S agrees
+            // to 1e-5 whether started cold or from the neighbour
+            assert!(
+                (j - c.j_s).abs() < 1e-5 * j,
+                "{:?}: cold {j} warm {}",
+                (c.e, c.f),
+                c.j_s
+            );
+            if best_cold.is_none_or(|(b, _)| j < b) {
+                best_cold = Some((j, (c.e, c.f)));
+            }
+        }
+    }
+    let b = pick_point::best(&cands).unwrap();
+    assert_eq!(best_cold.unwrap().1, (b.e, b.f));
+}
+
+#[test]
+fn an_unreachable_sphere_is_reported_infeasible_with_the_reason() {
+    // a sphere of 3 m around the stack lies entirely outside the arm's reach
+    let p = scenario("far", 3.0, 4, 4);
+    let c = run(&p, (0, 1), 2);
+    assert!(!c.is_empty());
+    for x in &c {
+        assert!(!x.feasible);
+        assert!(
+            x.reason.contains("unreachable")
+                || x.reason.contains("limit")
+                || x.reason.contains("axis"),
+            "{}",
+            x.reason
+        );
+        assert!(x.j_s.is_nan());
+    }
+}
+
+#[test]
+fn a_stack_symmetric_about_the_xz_plane_gives_a_symmetric_map_in_beta() {
+    let p = scenario_with("sym", 0.8, 6, 8, true);
+    let c = run(&p, (0, 1), 2);
+    let b = 8;
+    let mut pairs = 0;
+    for x in &c {
+        if x.e == 0 || x.e == 5 || x.f == 0 {
+            continue;
+        }
+        let mirror = c.iter().find(|y| y.e == x.e && y.f == b - x.f).unwrap();
+        assert_eq!(x.feasible, mirror.feasible, "{:?}", (x.e, x.f));
+        if x.feasible {
+            // mirror candidates are solved from different warm starts: equal to the
+            // solver's tolerance (LM stops at a relative decrease of 1e-8)
+            assert!(
+                (x.j_s - mirror.j_s).abs() < 1e-5 * x.j_s,
+                "{:?}: {} vs {}",
+                (x.e, x.f),
+                x.j_s,
+                mirror.j_s
+            );
+            pairs += 1;
+        }
+    }
+    assert!(pairs > 0);
+}
