@@ -547,6 +547,10 @@ pub struct StackComparison {
     pub optimal_ea_positive: Option<f64>,
     pub poly7_ea_signed: Option<f64>,
     pub poly7_ea_positive: Option<f64>,
+    /// The energy-optimal task trajectories from the optimum, box by box (joints 1-3;
+    /// joint 4 at 0), for playback.
+    #[serde(skip)]
+    pub tasks: Vec<BasisTrajectory>,
 }
 
 /// What a pick-point search produced.
@@ -845,6 +849,7 @@ pub fn run(
             optimal_ea_positive: None,
             poly7_ea_signed: None,
             poly7_ea_positive: None,
+            tasks: tasks.iter().map(|t| t.traj.clone()).collect(),
         };
         if scn
             .raw

@@ -550,12 +550,37 @@ fn pick_point_recording<'a>(
             0.04,
         ));
     }
+    // the whole stack from the optimum, task after task, playable on sim_time (20 ms)
+    if let Some(c) = &v.comparison {
+        let dt = 0.02;
+        let (mut times, mut theta) = (Vec::new(), Vec::new());
+        let mut t0 = 0.0;
+        let mut st = vec![[0.0; 4]; 3];
+        for task in &c.tasks {
+            let dur = task.poly7.duration;
+            let steps = (dur / dt).ceil() as usize;
+            for i in 0..=steps {
+                let t = dur * i as f64 / steps as f64;
+                task.state(t, &mut st);
+                times.push(t0 + t);
+                theta.push(vec![st[0][0], st[1][0], st[2][0], 0.0]);
+            }
+            t0 += dur + dt;
+        }
+        input.robots.push(
+            RobotMotion::new("optimum", Times::Seconds(times), theta)
+                .with_tool_path(setup.kin.tool.clone()),
+        );
+    }
     let boxes = v.stack.boxes();
-    input.boxes.push(BoxSet::new(
+    let mut stack = BoxSet::new(
         "stack",
         boxes.iter().map(|b| b.center).collect(),
         v.stack.box_size,
         [184, 140, 90, 255],
-    ));
+    );
+    // wireframe, so the candidate points behind the stack stay visible
+    stack.wireframe = true;
+    input.boxes.push(stack);
     input
 }

@@ -1,6 +1,8 @@
 //! Shared helpers of the integration tests: paths of the shipped files.
 #![allow(dead_code)]
 
+pub mod rrd;
+
 use palletizer_energy::description::{Description, LoopSidecar};
 use palletizer_energy::drives::Drives;
 use std::path::PathBuf;

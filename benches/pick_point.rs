@@ -1,0 +1,90 @@
+//! Speed of the pick-point search's unit of work: one candidate pick point over the
+//! paper's 90-box stack (90 energy-optimal task solves), warm-started from a neighbour
+//! 1 cm away as in a grid row, and cold. The paper-scale search (100 x 100 candidates)
+//! is timed by `validate scenarios/pick_point_search.toml` itself (target: < 60 s on 2
+//! cores); this bench gives the time per solve on one core.
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use palletizer_energy::energy_optimal::RobotModel;
+use palletizer_energy::energy_optimal::direct::DirectOptions;
+use palletizer_energy::pick_point::{CHECK_POINTS, Context, Grid, Stack};
+use palletizer_energy::rdm::Rdm;
+use palletizer_energy::rigid_core::{CoreKind, RigidCore};
+use palletizer_energy::scenario::{PlaceKind, Scenario};
+use std::path::Path;
+
+fn bench(c: &mut Criterion) {
+    let scn = Scenario::from_file(Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scenarios/pick_point_search.toml"
+    )))
+    .unwrap();
+    let setup = scn.load_robot().unwrap();
+    let core = RigidCore::new(CoreKind::Urdf, Rdm::new(&setup.desc).unwrap())
+        .unwrap()
+        .reduced()
+        .unwrap();
+    let model = RobotModel::palletizer(&core, &setup.drives, 0.0);
+    let stack = Stack {
+        box_size: [0.35, 0.35, 0.2],
+        counts: [3, 3, 10],
+        center: [1.45, 0.0, 1.0],
+        place: PlaceKind::Center,
+        tool_offset: [0.0; 3],
+    };
+    let boxes = stack.boxes();
+    let box_theta = boxes
+        .iter()
+        .map(|b| setup.kin.inverse(b.place, 0.0).unwrap())
+        .collect();
+    let ctx = Context {
+        model: &model,
+        kin: &setup.kin,
+        stack,
+        boxes: boxes.clone(),
+        box_theta,
+        grid: Grid {
+            elevations: 100,
+            azimuths: 100,
+            d_min: 1.0,
+        },
+        mean_speed: 1.5,
+        boundary: palletizer_energy::energy_optimal::Boundary::Full { jerk_penalty: 1e-2 },
+        limits: Some(vec![100.0, 70.0, 70.0]),
+        options: DirectOptions {
+            basis: 8,
+            quadrature: 16,
+            max_iterations: 40,
+            tolerance: 1e-8,
+            limit_points: CHECK_POINTS,
+            output_dt: 1e-3,
+        },
+        clearance: 0.1,
+        joint_limits: (0..3)
+            .map(|k| (setup.kin.lower[k], setup.kin.upper[k]))
+            .collect(),
+    };
+    // near the optimum of the shipped search
+    let p0 = [0.83, -0.78, 0.90];
+    let p1 = [0.84, -0.79, 0.90];
+    let mut warm = vec![None; boxes.len()];
+    ctx.evaluate(p0, &mut warm).unwrap();
+    let mut g = c.benchmark_group("pick_point_candidate_90_solves");
+    g.sample_size(10);
+    g.bench_function("warm", |b| {
+        b.iter(|| {
+            let mut w = warm.clone();
+            ctx.evaluate(p1, &mut w).unwrap()
+        })
+    });
+    g.bench_function("cold", |b| {
+        b.iter(|| {
+            let mut w = vec![None; boxes.len()];
+            ctx.evaluate(p1, &mut w).unwrap()
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
