@@ -45,7 +45,7 @@ impl Default for IndirectOptions {
     fn default() -> Self {
         IndirectOptions {
             segments: 4,
-            steps_per_segment: 50,
+            steps_per_segment: 25,
             max_iterations: 40,
             tolerance: 1e-10,
         }
