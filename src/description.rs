@@ -658,6 +658,22 @@ impl Description {
             })
     }
 
+    /// Active coordinates in the middle of each joint's range (0 where unlimited): a
+    /// representative configuration for regularity checks.
+    pub fn mid_range(&self) -> Vec<f64> {
+        self.active
+            .iter()
+            .map(|&k| {
+                let j = &self.joints[k];
+                if j.lower.is_finite() && j.upper.is_finite() {
+                    0.5 * (j.lower + j.upper)
+                } else {
+                    0.0
+                }
+            })
+            .collect()
+    }
+
     /// Value of every joint (0 for fixed joints) for active coordinates `theta`.
     pub fn joint_values(&self, theta: &[f64]) -> Vec<f64> {
         self.joints

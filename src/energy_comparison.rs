@@ -12,11 +12,11 @@ use crate::description::Description;
 use crate::drives::Drives;
 use crate::energy_optimal::direct::{self, DirectOptions};
 use crate::energy_optimal::indirect::{self, IndirectOptions};
-use crate::energy_optimal::{Boundary, Problem, RobotModel, Solution, energy_metrics};
+use crate::energy_optimal::{Problem, RobotModel, Solution, energy_metrics};
 use crate::rdm::Rdm;
 use crate::rigid_core::{CoreKind, RigidCore};
 use crate::rng::SplitMix64;
-use crate::scenario::{BoundaryKind, MethodKind, Scenario, ScenarioError};
+use crate::scenario::{MethodKind, Scenario, ScenarioError};
 use crate::trajectory::{Poly7, Sampled, Trajectory, Trapezoid};
 use crate::validation::RunError;
 use crate::virtual_prototype::{
@@ -180,6 +180,31 @@ pub fn mean_std(x: &[f64]) -> (f64, f64) {
     (m, v.sqrt())
 }
 
+/// Play `plan` through the virtual prototype in drive mode (b): the PD + feedforward
+/// position loop on the motors (25 Hz bandwidth, damping 0.8), commands and
+/// feedforward from the nominal rigid model `nominal` / `nominal_drives`, for the
+/// plan's duration plus `settle`. `desc` and `drives` are the simulated (possibly
+/// perturbed) robot.
+pub fn play_servo(
+    plan: &dyn Trajectory,
+    desc: &Description,
+    drives: &Drives,
+    nominal: &Rdm,
+    nominal_drives: &Drives,
+    settings: &VpmSettings,
+    settle: f64,
+) -> Result<VpmRecord, VpmError> {
+    let t_end = plan.duration() + settle;
+    let (q0, _, _) = plan.at(0.0);
+    let m = nominal.mass_matrix(&q0);
+    let mjj: Vec<f64> = (0..nominal.n()).map(|k| m[(k, k)]).collect();
+    let gains = ServoGains::from_bandwidth(nominal_drives, &mjj, 25.0, 0.8);
+    let commands =
+        ServoCommands::from_plan(plan, nominal_drives, nominal, settings.output_dt, t_end)?;
+    let mut vpm = VirtualPrototype::new(desc, drives, settings)?;
+    vpm.simulate(plan, &DriveMode::Servo { gains, commands }, t_end)
+}
+
 struct Prototype<'a> {
     desc: &'a Description,
     drives: &'a Drives,
@@ -189,7 +214,6 @@ struct Prototype<'a> {
 }
 
 impl Prototype<'_> {
-    /// Play `plan` in drive mode (b): PD + feedforward from the nominal rigid model.
     fn play(
         &self,
         plan: &dyn Trajectory,
@@ -198,26 +222,19 @@ impl Prototype<'_> {
         nominal: &Rdm,
         nominal_drives: &Drives,
     ) -> Result<VpmRecord, RunError> {
-        let vpm_err = |e: VpmError| RunError::Vpm {
+        play_servo(
+            plan,
+            desc,
+            drives,
+            nominal,
+            nominal_drives,
+            &self.settings,
+            self.settle,
+        )
+        .map_err(|e| RunError::Vpm {
             file: self.file.clone(),
             source: e,
-        };
-        let t_end = plan.duration() + self.settle;
-        let (q0, _, _) = plan.at(0.0);
-        let m = nominal.mass_matrix(&q0);
-        let mjj: Vec<f64> = (0..nominal.n()).map(|k| m[(k, k)]).collect();
-        let gains = ServoGains::from_bandwidth(nominal_drives, &mjj, 25.0, 0.8);
-        let commands = ServoCommands::from_plan(
-            plan,
-            nominal_drives,
-            nominal,
-            self.settings.output_dt,
-            t_end,
-        )
-        .map_err(vpm_err)?;
-        let mut vpm = VirtualPrototype::new(desc, drives, &self.settings).map_err(vpm_err)?;
-        vpm.simulate(plan, &DriveMode::Servo { gains, commands }, t_end)
-            .map_err(vpm_err)
+        })
     }
 }
 
@@ -265,10 +282,7 @@ pub fn run(
         message: m,
     };
     let planning = scn.raw.planning.clone();
-    let core_kind = planning
-        .as_ref()
-        .and_then(|p| p.core)
-        .unwrap_or(CoreKind::Urdf);
+    let core_kind = scn.planning_core();
     let rdm = Rdm::new(&setup.desc).map_err(|e| model_err(e.to_string()))?;
     let core = RigidCore::new(core_kind, rdm.clone())
         .map_err(|e| model_err(e.to_string()))?
@@ -281,24 +295,8 @@ pub fn run(
         drives.drives[1].torque_limit,
         drives.drives[2].torque_limit,
     ];
-    let use_limits = planning
-        .as_ref()
-        .and_then(|p| p.torque_limits)
-        .unwrap_or(true);
-    let boundary = match planning
-        .as_ref()
-        .and_then(|p| p.boundary)
-        .unwrap_or(BoundaryKind::Full)
-    {
-        BoundaryKind::PositionVelocity => Boundary::PositionVelocity,
-        BoundaryKind::Full => Boundary::Full {
-            jerk_penalty: planning
-                .as_ref()
-                .and_then(|p| p.jerk_penalty.as_ref())
-                .map(|v| *v.get_ref())
-                .unwrap_or(1e-3),
-        },
-    };
+    let use_limits = scn.planning_torque_limits();
+    let boundary = scn.planning_boundary(1e-3);
     let method = planning
         .as_ref()
         .and_then(|p| p.method)
@@ -307,11 +305,7 @@ pub fn run(
         .as_ref()
         .and_then(|p| p.check_with_other)
         .unwrap_or(true);
-    let basis = planning
-        .as_ref()
-        .and_then(|p| p.basis.as_ref())
-        .map(|v| *v.get_ref() as usize)
-        .unwrap_or(12);
+    let basis = scn.planning_basis(12);
     let problem = Problem {
         model: &model,
         start: pick[..3].to_vec(),

@@ -524,14 +524,13 @@ pub fn best(cands: &[Candidate]) -> Option<&Candidate> {
 // ---------------------------------------------------------------------------------
 // The scenario run.
 
-use crate::energy_comparison::WithHeld;
+use crate::energy_comparison::{WithHeld, play_servo};
 use crate::energy_optimal::energy_metrics;
 use crate::rdm::Rdm;
 use crate::rigid_core::{CoreKind, RigidCore};
-use crate::scenario::{BoundaryKind, Scenario, ScenarioError};
+use crate::scenario::{Scenario, ScenarioError};
 use crate::trajectory::{Poly7, Trajectory};
 use crate::validation::RunError;
-use crate::virtual_prototype::{DriveMode, ServoCommands, ServoGains, VirtualPrototype};
 
 /// Whole-stack comparison from the optimal pick point: energy-optimal against
 /// 7th-degree polynomial trajectories, model and virtual prototype.
@@ -646,44 +645,20 @@ pub fn run(
         file: scn.file.clone(),
         message: m,
     };
-    let planning = scn.raw.planning.clone();
-    let core_kind = planning
-        .as_ref()
-        .and_then(|p| p.core)
-        .unwrap_or(CoreKind::Urdf);
+    let core_kind = scn.planning_core();
     let rdm = Rdm::new(&setup.desc).map_err(|e| model_err(e.to_string()))?;
     let core = RigidCore::new(core_kind, rdm.clone())
         .map_err(|e| model_err(e.to_string()))?
         .reduced()
         .map_err(|e| model_err(e.to_string()))?;
     let model = RobotModel::palletizer(&core, &setup.drives, 0.0);
-    let boundary = match planning
-        .as_ref()
-        .and_then(|p| p.boundary)
-        .unwrap_or(BoundaryKind::Full)
-    {
-        BoundaryKind::PositionVelocity => Boundary::PositionVelocity,
-        BoundaryKind::Full => Boundary::Full {
-            jerk_penalty: planning
-                .as_ref()
-                .and_then(|p| p.jerk_penalty.as_ref())
-                .map(|v| *v.get_ref())
-                .unwrap_or(1e-2),
-        },
-    };
-    let use_limits = planning
-        .as_ref()
-        .and_then(|p| p.torque_limits)
-        .unwrap_or(true);
+    let boundary = scn.planning_boundary(1e-2);
+    let use_limits = scn.planning_torque_limits();
     let limits: Vec<f64> = setup.drives.drives[..3]
         .iter()
         .map(|d| d.torque_limit)
         .collect();
-    let basis = planning
-        .as_ref()
-        .and_then(|p| p.basis.as_ref())
-        .map(|v| *v.get_ref() as usize)
-        .unwrap_or(8);
+    let basis = scn.planning_basis(8);
     let grid = Grid {
         elevations: *se.elevations.get_ref() as usize,
         azimuths: *se.azimuths.get_ref() as usize,
@@ -867,23 +842,19 @@ pub fn run(
                 .unwrap_or(true);
             let settle = 0.1;
             let play = |plan: &dyn Trajectory| -> Result<(f64, f64), RunError> {
-                let vpm_err = |e| RunError::Vpm {
+                let rec = play_servo(
+                    plan,
+                    &setup.desc,
+                    &setup.drives,
+                    &rdm,
+                    &setup.drives,
+                    &settings,
+                    settle,
+                )
+                .map_err(|e| RunError::Vpm {
                     file: scn.file.clone(),
                     source: e,
-                };
-                let t_end = plan.duration() + settle;
-                let (q0, _, _) = plan.at(0.0);
-                let m = rdm.mass_matrix(&q0);
-                let mjj: Vec<f64> = (0..rdm.n()).map(|k| m[(k, k)]).collect();
-                let gains = ServoGains::from_bandwidth(&setup.drives, &mjj, 25.0, 0.8);
-                let commands =
-                    ServoCommands::from_plan(plan, &setup.drives, &rdm, settings.output_dt, t_end)
-                        .map_err(vpm_err)?;
-                let mut vpm = VirtualPrototype::new(&setup.desc, &setup.drives, &settings)
-                    .map_err(vpm_err)?;
-                let rec = vpm
-                    .simulate(plan, &DriveMode::Servo { gains, commands }, t_end)
-                    .map_err(vpm_err)?;
+                })?;
                 Ok((rec.summary.energy_signed, rec.summary.energy_positive))
             };
             let opt: Vec<WithHeld> = tasks

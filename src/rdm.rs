@@ -216,18 +216,7 @@ impl Rdm {
             .collect();
         let rdm = Self::with_link_params(desc, &params)?;
         // A joint that moves no inertia makes M singular: say which.
-        let theta0: Vec<f64> = desc
-            .active
-            .iter()
-            .map(|&k| {
-                let j = &desc.joints[k];
-                if j.lower.is_finite() && j.upper.is_finite() {
-                    0.5 * (j.lower + j.upper)
-                } else {
-                    0.0
-                }
-            })
-            .collect();
+        let theta0: Vec<f64> = desc.mid_range();
         let m = rdm.mass_matrix(&theta0);
         if m.clone().cholesky().is_none() {
             let k = (0..rdm.n)

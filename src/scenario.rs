@@ -804,6 +804,52 @@ impl Scenario {
     }
 }
 
+impl Scenario {
+    /// Rigid core of the planning model (default urdf).
+    pub fn planning_core(&self) -> CoreKind {
+        self.raw
+            .planning
+            .as_ref()
+            .and_then(|p| p.core)
+            .unwrap_or(CoreKind::Urdf)
+    }
+
+    /// Boundary conditions of the planning problem (default: all of eq. (12) with the
+    /// jerk penalty, `default_penalty` unless the scenario gives one).
+    pub fn planning_boundary(&self, default_penalty: f64) -> crate::energy_optimal::Boundary {
+        use crate::energy_optimal::Boundary;
+        let p = self.raw.planning.as_ref();
+        match p.and_then(|p| p.boundary).unwrap_or(BoundaryKind::Full) {
+            BoundaryKind::PositionVelocity => Boundary::PositionVelocity,
+            BoundaryKind::Full => Boundary::Full {
+                jerk_penalty: p
+                    .and_then(|p| p.jerk_penalty.as_ref())
+                    .map(|v| *v.get_ref())
+                    .unwrap_or(default_penalty),
+            },
+        }
+    }
+
+    /// Whether the motor torque limits are enforced (default true).
+    pub fn planning_torque_limits(&self) -> bool {
+        self.raw
+            .planning
+            .as_ref()
+            .and_then(|p| p.torque_limits)
+            .unwrap_or(true)
+    }
+
+    /// Direct method basis size (default `default`).
+    pub fn planning_basis(&self, default: usize) -> usize {
+        self.raw
+            .planning
+            .as_ref()
+            .and_then(|p| p.basis.as_ref())
+            .map(|v| *v.get_ref() as usize)
+            .unwrap_or(default)
+    }
+}
+
 /// What a scenario's robot section loads.
 #[derive(Debug, Clone)]
 pub struct Setup {

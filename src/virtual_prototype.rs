@@ -1096,18 +1096,7 @@ impl VirtualPrototype {
             v: vec![0.0; ndofs],
         };
         // The mass matrix must be regular in a representative configuration.
-        let theta0: Vec<f64> = desc
-            .active
-            .iter()
-            .map(|&k| {
-                let j = &desc.joints[k];
-                if j.lower.is_finite() && j.upper.is_finite() {
-                    0.5 * (j.lower + j.upper)
-                } else {
-                    0.0
-                }
-            })
-            .collect();
+        let theta0: Vec<f64> = desc.mid_range();
         vpm.set_configuration(&theta0)?;
         vpm.check_regular(&theta0)?;
         if settings.compensate_regularisation && !vpm.regularised.is_empty() {

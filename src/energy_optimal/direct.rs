@@ -143,12 +143,16 @@ pub struct BasisTrajectory {
 }
 
 impl BasisTrajectory {
-    /// q, dq, ddq, dddq of joint i at time t.
+    /// q, dq, ddq, dddq of every joint at time t.
     pub fn state(&self, t: f64, out: &mut [[f64; 4]]) {
+        let u = (t / self.poly7.duration).clamp(0.0, 1.0);
+        self.state_with(u, &basis_at(self.nb, self.m, u), out);
+    }
+
+    /// As [`Self::state`] at normalised time u, with the basis values `b` at u given.
+    pub fn state_with(&self, u: f64, b: &[[f64; 4]], out: &mut [[f64; 4]]) {
         let tt = self.poly7.duration;
-        let u = (t / tt).clamp(0.0, 1.0);
         let pr = Poly7::profile(u);
-        let b = basis_at(self.nb, self.m, u);
         let n = self.poly7.start.len();
         for i in 0..n {
             let d = self.poly7.goal[i] - self.poly7.start[i];
@@ -268,25 +272,7 @@ pub fn solve_coefficients<M: PlanningModel>(
         let mut st = vec![[0.0; 4]; n];
         let mut jsum = 0.0;
         let mut jerk_sum = 0.0;
-        let point = |u: f64, b: &Vec<[f64; 4]>, st: &mut Vec<[f64; 4]>| {
-            let pr = Poly7::profile(u);
-            for i in 0..n {
-                let d = traj.poly7.goal[i] - traj.poly7.start[i];
-                let mut v = [
-                    traj.poly7.start[i] + d * pr[0],
-                    d * pr[1],
-                    d * pr[2],
-                    d * pr[3],
-                ];
-                for (j, bj) in b.iter().enumerate() {
-                    let cij = traj.coeffs[i * nb + j];
-                    for k in 0..4 {
-                        v[k] += cij * bj[k];
-                    }
-                }
-                st[i] = [v[0], v[1] / tt, v[2] / (tt * tt), v[3] / (tt * tt * tt)];
-            }
-        };
+        let point = |u: f64, b: &Vec<[f64; 4]>, st: &mut Vec<[f64; 4]>| traj.state_with(u, b, st);
         let fill = |row0: usize,
                     sw: f64,
                     u: f64,
