@@ -220,7 +220,7 @@ impl Rdm {
         let m = rdm.mass_matrix(&theta0);
         if m.clone().cholesky().is_none() {
             let k = (0..rdm.n)
-                .min_by(|&a, &b| m[(a, a)].partial_cmp(&m[(b, b)]).unwrap())
+                .min_by(|&a, &b| m[(a, a)].total_cmp(&m[(b, b)]))
                 .unwrap_or(0);
             return Err(DynamicsError::Singular {
                 file: desc.file.clone(),
