@@ -226,3 +226,79 @@ fn closed_form_torque_jacobian_matches_dual_numbers() {
         }
     }
 }
+
+/// The indirect solution satisfies the Euler-Lagrange equations (14) of F = T_m^T T_m:
+/// `F_q - d/dt F_dq + d^2/dt^2 F_ddq = 0`, evaluated independently of the solver: with
+/// the URDF RNEA (the solver used the closed-form core) and dual-number partials at the
+/// RK4 samples, the time derivatives by central differences on the 10 ms sample grid.
+#[test]
+fn indirect_solution_satisfies_its_euler_lagrange_equations() {
+    use palletizer_energy::energy_optimal::{PlanningModel, torque_jacobians_dual};
+    let (d, dr) = palletizer_problem();
+    let urdf = RigidCore::new(CoreKind::Urdf, Rdm::new(&d).unwrap()).unwrap();
+    let fast = urdf.clone().reduced().unwrap();
+    let model = RobotModel::palletizer(&fast, &dr, 0.0);
+    let p = Problem {
+        model: &model,
+        start: vec![1.37, 1.30, 2.99],
+        goal: vec![0.0, 0.83, 2.19],
+        duration: 1.0,
+        boundary: Boundary::PositionVelocity,
+        torque_limits: None,
+    };
+    let sol = indirect::solve(&p, &IndirectOptions::default()).unwrap();
+    let check = RobotModel::palletizer(&urdf, &dr, 0.0);
+    let mut s = check.scratch::<num_dual::Dual64>();
+    let mut residual = |q: &[Vec<f64>], dq: &[Vec<f64>], ddq: &[Vec<f64>], h: f64| -> (f64, f64) {
+        // gradients of F = |T|^2 at each sample
+        let grads: Vec<[[f64; 3]; 3]> = (0..q.len())
+            .map(|k| {
+                let j = torque_jacobians_dual(&check, &mut s, &q[k], &dq[k], &ddq[k]);
+                let mut g = [[0.0; 3]; 3];
+                for x in 0..3 {
+                    for i in 0..3 {
+                        for m in 0..3 {
+                            let d = [j.jq[m][i], j.jdq[m][i], j.jddq[m][i]][x];
+                            g[x][i] += 2.0 * j.t[m] * d;
+                        }
+                    }
+                }
+                g
+            })
+            .collect();
+        let mut worst: f64 = 0.0;
+        let mut scale: f64 = 0.0;
+        for k in 2..q.len() - 2 {
+            for i in 0..3 {
+                let fq = grads[k][0][i];
+                let dfdq = (grads[k + 1][1][i] - grads[k - 1][1][i]) / (2.0 * h);
+                let ddfddq =
+                    (grads[k + 1][2][i] - 2.0 * grads[k][2][i] + grads[k - 1][2][i]) / (h * h);
+                worst = worst.max((fq - dfdq + ddfddq).abs());
+                scale = scale.max(fq.abs()).max(dfdq.abs());
+            }
+        }
+        (worst, scale)
+    };
+    let tr = &sol.trajectory;
+    let (worst, scale) = residual(&tr.q, &tr.dq, &tr.ddq, tr.dt);
+    // the same check fails for a trajectory that is not optimal: the 7th-degree polynomial
+    let p7 = Poly7::new(&p.start, &p.goal, 1.0).unwrap();
+    let samples: Vec<(Vec<f64>, Vec<f64>, Vec<f64>)> =
+        (0..tr.q.len()).map(|k| p7.at(k as f64 * tr.dt)).collect();
+    let (q7, rest): (Vec<Vec<f64>>, Vec<(Vec<f64>, Vec<f64>)>) =
+        samples.into_iter().map(|(a, b, c)| (a, (b, c))).unzip();
+    let (dq7, ddq7): (Vec<Vec<f64>>, Vec<Vec<f64>>) = rest.into_iter().unzip();
+    let (worst7, scale7) = residual(&q7, &dq7, &ddq7, tr.dt);
+    assert!(
+        worst7 > 0.1 * scale7,
+        "poly7 EL residual {worst7:.3e} of {scale7:.3e}"
+    );
+    // central differences on a 10 ms grid: O(h^2) truncation, 7e-4 of the terms' size
+    // here; 1 % leaves a margin (and the polynomial misses by far more, checked above)
+    assert!(
+        worst < 0.01 * scale,
+        "EL residual {worst:.3e} against terms of {scale:.3e}"
+    );
+    eprintln!("EL residual {worst:.3e} of {scale:.3e}; poly7 {worst7:.3e} of {scale7:.3e}");
+}
