@@ -261,18 +261,18 @@ impl ReducedModel {
 
 /// Second derivatives of the basis: (d2/dth2^2, d2/dth2 dth3, d2/dth3^2).
 #[inline(always)]
-fn basis2(th2: f64, th3: f64) -> ([f64; NB], [f64; NB], [f64; NB]) {
-    let (v, _, _) = basis(th2, th3);
-    let mut b22 = [0.0; NB];
-    let mut b23 = [0.0; NB];
-    let mut b33 = [0.0; NB];
+fn basis2<T: Scalar>(v: &[T; NB]) -> ([T; NB], [T; NB], [T; NB]) {
+    let zero = c::<T>(0.0);
+    let mut b22 = [zero; NB];
+    let mut b23 = [zero; NB];
+    let mut b33 = [zero; NB];
     for (f, &(a, b)) in FREQ.iter().enumerate() {
         let (a, b) = (a as f64, b as f64);
         // d2 cos(a x + b y) = -cos * (a dx + b dy)^2, same for sin
         for k in [1 + 2 * f, 2 + 2 * f] {
-            b22[k] = -a * a * v[k];
-            b23[k] = -a * b * v[k];
-            b33[k] = -b * b * v[k];
+            b22[k] = v[k] * (-a * a);
+            b23[k] = v[k] * (-a * b);
+            b33[k] = v[k] * (-b * b);
         }
     }
     (b22, b23, b33)
@@ -280,36 +280,41 @@ fn basis2(th2: f64, th3: f64) -> ([f64; NB], [f64; NB], [f64; NB]) {
 
 /// Link-side torque and its partial derivatives with respect to theta, dtheta and
 /// ddtheta, in closed form (the derivatives of the trigonometric basis are exact):
-/// `out.0 = tau`, `out.1[i][k] = dtau_i/dtheta_k`, `out.2 = dtau/ddtheta`, `out.3 =
-/// dtau/dddtheta = M`. Checked against dual numbers through
-/// [`ReducedModel::inverse_dynamics`] in the tests. N·m, link side.
-pub type TauJacobian = ([f64; 4], [[f64; 4]; 4], [[f64; 4]; 4], [[f64; 4]; 4]);
+/// `.0 = tau`, `.1[i][k] = dtau_i/dtheta_k`, `.2 = dtau/ddtheta`, `.3 = dtau/dddtheta
+/// = M`. Checked against dual numbers through [`ReducedModel::inverse_dynamics`] in
+/// the tests. N·m, link side.
+pub type TauJacobian<T = f64> = ([T; 4], [[T; 4]; 4], [[T; 4]; 4], [[T; 4]; 4]);
+
+type Mat<T> = [[T; N]; N];
 
 impl ReducedModel {
-    pub fn inverse_dynamics_jacobian(
+    /// See [`TauJacobian`]; generic over the scalar so that dual numbers can carry
+    /// derivatives of these derivatives (the indirect method's sensitivities).
+    pub fn inverse_dynamics_jacobian<T: Scalar>(
         &self,
-        q: &[f64; 4],
-        v: &[f64; 4],
-        a: &[f64; 4],
-    ) -> TauJacobian {
+        q: &[T; 4],
+        v: &[T; 4],
+        a: &[T; 4],
+    ) -> TauJacobian<T> {
+        let zero = c::<T>(0.0);
         let (b, b2, b3) = basis(q[1], q[2]);
-        let (b22, b23, b33) = basis2(q[1], q[2]);
-        let mut m = [[0.0; N]; N];
-        let mut d2 = [[0.0; N]; N];
-        let mut d3 = [[0.0; N]; N];
-        let mut d22 = [[0.0; N]; N];
-        let mut d23 = [[0.0; N]; N];
-        let mut d33 = [[0.0; N]; N];
+        let (b22, b23, b33) = basis2(&b);
+        let mut m: Mat<T> = [[zero; N]; N];
+        let mut d2 = m;
+        let mut d3 = m;
+        let mut d22 = m;
+        let mut d23 = m;
+        let mut d33 = m;
         for i in 0..N {
             for j in i..N {
-                let c = &self.m[idx(i, j)];
+                let cf = &self.m[idx(i, j)];
                 let vals = [
-                    dot(c, &b),
-                    dot(c, &b2),
-                    dot(c, &b3),
-                    dot(c, &b22),
-                    dot(c, &b23),
-                    dot(c, &b33),
+                    dot(cf, &b),
+                    dot(cf, &b2),
+                    dot(cf, &b3),
+                    dot(cf, &b22),
+                    dot(cf, &b23),
+                    dot(cf, &b33),
                 ];
                 for (mat, x) in [&mut m, &mut d2, &mut d3, &mut d22, &mut d23, &mut d33]
                     .into_iter()
@@ -320,8 +325,8 @@ impl ReducedModel {
                 }
             }
         }
-        let mv = |mat: &[[f64; N]; N], x: &[f64; 4]| -> [f64; 4] {
-            let mut o = [0.0; 4];
+        let mv = |mat: &Mat<T>, x: &[T; 4]| -> [T; 4] {
+            let mut o = [zero; 4];
             for i in 0..N {
                 for j in 0..N {
                     o[i] += mat[i][j] * x[j];
@@ -329,11 +334,16 @@ impl ReducedModel {
             }
             o
         };
-        let quad = |mat: &[[f64; N]; N], x: &[f64; 4]| -> f64 {
-            mv(mat, x).iter().zip(x).map(|(p, q)| p * q).sum()
+        let quad = |mat: &Mat<T>, x: &[T; 4]| -> T {
+            let y = mv(mat, x);
+            let mut s = zero;
+            for i in 0..N {
+                s += y[i] * x[i];
+            }
+            s
         };
         // Mdot = D2 v2 + D3 v3;  c = Mdot v - 1/2 [0, v^T D2 v, v^T D3 v, 0]
-        let mut mdot = [[0.0; N]; N];
+        let mut mdot: Mat<T> = [[zero; N]; N];
         for i in 0..N {
             for j in 0..N {
                 mdot[i][j] = d2[i][j] * v[1] + d3[i][j] * v[2];
@@ -343,14 +353,14 @@ impl ReducedModel {
         let mdv = mv(&mdot, v);
         let d2v = mv(&d2, v);
         let d3v = mv(&d3, v);
-        let mut tau = [0.0; 4];
+        let mut tau = [zero; 4];
         for i in 0..N {
             tau[i] = ma[i] + mdv[i] + dot(&self.g[i], &b);
         }
-        tau[1] -= 0.5 * quad(&d2, v);
-        tau[2] -= 0.5 * quad(&d3, v);
+        tau[1] -= quad(&d2, v) * 0.5;
+        tau[2] -= quad(&d3, v) * 0.5;
         // d tau / d v_k
-        let mut jv = [[0.0; 4]; 4];
+        let mut jv = [[zero; 4]; 4];
         for i in 0..N {
             for k in 0..N {
                 let mut x = mdot[i][k];
@@ -370,12 +380,12 @@ impl ReducedModel {
             }
         }
         // d tau / d q_p for p = 1 (theta2), 2 (theta3); theta1 and theta4 are cyclic
-        let mut jq = [[0.0; 4]; 4];
+        let mut jq = [[zero; 4]; 4];
         for (p, (dp, dp2, dp3, gb)) in [
             (1usize, (&d2, &d22, &d23, &b2)),
             (2usize, (&d3, &d23, &d33, &b3)),
         ] {
-            let mut mdot_p = [[0.0; N]; N];
+            let mut mdot_p: Mat<T> = [[zero; N]; N];
             for i in 0..N {
                 for j in 0..N {
                     mdot_p[i][j] = dp2[i][j] * v[1] + dp3[i][j] * v[2];
@@ -386,15 +396,9 @@ impl ReducedModel {
             for i in 0..N {
                 jq[i][p] = a_term[i] + c_term[i] + dot(&self.g[i], gb);
             }
-            jq[1][p] -= 0.5 * quad(dp2, v);
-            jq[2][p] -= 0.5 * quad(dp3, v);
+            jq[1][p] -= quad(dp2, v) * 0.5;
+            jq[2][p] -= quad(dp3, v) * 0.5;
         }
-        let mut ja = [[0.0; 4]; 4];
-        for i in 0..N {
-            for k in 0..N {
-                ja[i][k] = m[i][k];
-            }
-        }
-        (tau, jq, jv, ja)
+        (tau, jq, jv, m)
     }
 }

@@ -126,11 +126,25 @@ fn rhs<S: Scalar, M: PlanningModel>(
     x: &[S],
     out: &mut [S],
 ) -> bool {
+    match rhs_closed_form(model, eps, x, out) {
+        Some(ok) => ok,
+        None => rhs_dual(model, scr, eps, x, out),
+    }
+}
+
+/// [`rhs`] by dual-number passes through the model's torques (any model).
+fn rhs_dual<S: Scalar, M: PlanningModel>(
+    model: &M,
+    scr: &mut Scratch<Dual<S>>,
+    eps: f64,
+    x: &[S],
+    out: &mut [S],
+) -> bool {
     let n = model.n();
     let zero = c::<S>(0.0);
-    let mut t = vec![Dual::new(zero, zero); n];
     let q = &x[0..n];
     let dq = &x[n..2 * n];
+    let mut t = vec![Dual::new(zero, zero); n];
     if eps == 0.0 {
         let p1 = &x[2 * n..3 * n];
         let p2 = &x[3 * n..4 * n];
@@ -210,6 +224,78 @@ fn rhs<S: Scalar, M: PlanningModel>(
         }
     }
     out.iter().all(|v| re(v).is_finite())
+}
+
+/// [`rhs`] from the model's closed-form torque Jacobian, when it has one (one or two
+/// evaluations instead of 3n dual-number passes); `None` if it has none. Same
+/// equations, term for term, as the dual-number path below it in [`rhs`], which the
+/// tests compare it with.
+fn rhs_closed_form<S: Scalar, M: PlanningModel>(
+    model: &M,
+    eps: f64,
+    x: &[S],
+    out: &mut [S],
+) -> Option<bool> {
+    let n = model.n();
+    let zero = c::<S>(0.0);
+    let q = &x[0..n];
+    let dq = &x[n..2 * n];
+    if eps == 0.0 {
+        let p1 = &x[2 * n..3 * n];
+        let p2 = &x[3 * n..4 * n];
+        let zeros = vec![zero; n];
+        // A = dT/dddq and b = T(q, dq, 0)
+        let j0 = model.torque_jacobian_closed_form(q, dq, &zeros)?;
+        let mut at = vec![zero; n * n];
+        let mut a = vec![zero; n * n];
+        for i in 0..n {
+            for k in 0..n {
+                a[i * n + k] = j0.jddq[i][k];
+                at[i * n + k] = j0.jddq[k][i];
+            }
+        }
+        let mut ts: Vec<S> = p2.iter().map(|v| *v * 0.5).collect();
+        if !solve_small(&mut at, &mut ts, n) {
+            return Some(false);
+        }
+        let mut ddq: Vec<S> = (0..n).map(|i| ts[i] - j0.t[i]).collect();
+        if !solve_small(&mut a, &mut ddq, n) {
+            return Some(false);
+        }
+        let j = model.torque_jacobian_closed_form(q, dq, &ddq)?;
+        for k in 0..n {
+            let (mut gq, mut gdq) = (zero, zero);
+            for i in 0..n {
+                gq += ts[i] * j.jq[i][k];
+                gdq += ts[i] * j.jdq[i][k];
+            }
+            out[k] = dq[k];
+            out[n + k] = ddq[k];
+            out[2 * n + k] = gq * 2.0;
+            out[3 * n + k] = gdq * 2.0 - p1[k];
+        }
+    } else {
+        let ddq = &x[2 * n..3 * n];
+        let p1 = &x[3 * n..4 * n];
+        let p2 = &x[4 * n..5 * n];
+        let p3 = &x[5 * n..6 * n];
+        let j = model.torque_jacobian_closed_form(q, dq, ddq)?;
+        for k in 0..n {
+            let (mut gq, mut gdq, mut gddq) = (zero, zero, zero);
+            for i in 0..n {
+                gq += j.t[i] * j.jq[i][k];
+                gdq += j.t[i] * j.jdq[i][k];
+                gddq += j.t[i] * j.jddq[i][k];
+            }
+            out[k] = dq[k];
+            out[n + k] = ddq[k];
+            out[2 * n + k] = p3[k] * (0.5 / eps);
+            out[3 * n + k] = gq * 2.0;
+            out[4 * n + k] = gdq * 2.0 - p1[k];
+            out[5 * n + k] = gddq * 2.0 - p2[k];
+        }
+    }
+    Some(out.iter().all(|v| re(v).is_finite()))
 }
 
 /// RK4 over one segment from `x0` (steps of `h`); returns the end state and, if
@@ -775,4 +861,72 @@ pub fn solve<M: PlanningModel>(
     }
     sol.iterations = total_iter;
     Ok(sol)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::description::Description;
+    use crate::drives::Drives;
+    use crate::energy_optimal::RobotModel;
+    use crate::rdm::Rdm;
+    use crate::rigid_core::{CoreKind, RigidCore};
+    use crate::rng::SplitMix64;
+    use num_dual::Dual64;
+    use std::path::PathBuf;
+
+    /// The closed-form right-hand side (used whenever the core has one) against the
+    /// dual-number one, in values and, through one more dual number, in the derivatives
+    /// that Newton's sensitivities take of it; both boundary kinds. Both are exact, so
+    /// they agree to rounding: 1e-9 relative.
+    #[test]
+    fn closed_form_rhs_matches_dual_number_rhs() {
+        let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+        let d = Description::from_file(root.join("robots/palletizer.urdf")).unwrap();
+        let dr = Drives::from_file(&root.join("robots/palletizer.drives.toml"), &d).unwrap();
+        let core = RigidCore::new(CoreKind::Urdf, Rdm::new(&d).unwrap())
+            .unwrap()
+            .reduced()
+            .unwrap();
+        let model = RobotModel::palletizer(&core, &dr, 0.3);
+        let mut rng = SplitMix64::new(23);
+        let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * (1.0 + a.abs().max(b.abs()));
+        for eps in [0.0, 1e-4] {
+            let ns = if eps == 0.0 { 12 } else { 18 };
+            for trial in 0..20 {
+                let mut x: Vec<f64> = (0..ns).map(|_| rng.range(-3.0, 3.0)).collect();
+                x[0] = rng.range(-1.0, 1.0);
+                x[1] = rng.range(0.9, 1.6);
+                x[2] = x[1] + rng.range(1.0, 2.0);
+                for v in x.iter_mut().skip(6) {
+                    *v *= 500.0; // momenta and accelerations of a realistic size
+                }
+                let seed = trial % ns;
+                let xd: Vec<Dual64> = x
+                    .iter()
+                    .enumerate()
+                    .map(|(i, v)| Dual64::new(*v, if i == seed { 1.0 } else { 0.0 }))
+                    .collect();
+                let mut a = vec![Dual64::from_re(0.0); ns];
+                let mut b = a.clone();
+                let mut scr = model.scratch::<Dual<Dual64>>();
+                assert_eq!(rhs_closed_form(&model, eps, &xd, &mut a), Some(true));
+                assert!(rhs_dual(&model, &mut scr, eps, &xd, &mut b));
+                for i in 0..ns {
+                    assert!(
+                        close(a[i].re, b[i].re),
+                        "eps {eps} x{i}: {} vs {}",
+                        a[i].re,
+                        b[i].re
+                    );
+                    assert!(
+                        close(a[i].eps, b[i].eps),
+                        "eps {eps} dx{i}/dx{seed}: {} vs {}",
+                        a[i].eps,
+                        b[i].eps
+                    );
+                }
+            }
+        }
+    }
 }

@@ -60,13 +60,14 @@ pub trait PlanningModel: Sync {
     /// Motor speed of joint k for link speed `dq` (rad/s at the motor), for E.
     fn motor_speed(&self, k: usize, dq: f64) -> f64;
     /// Torques and their derivatives in closed form, when the model has one (faster
-    /// than the dual-number passes, and checked against them in the tests).
-    fn torque_jacobian_closed_form(
+    /// than the dual-number passes, and checked against them in the tests). Generic, so
+    /// that the indirect method's sensitivities can differentiate it once more.
+    fn torque_jacobian_closed_form<T: Scalar>(
         &self,
-        _q: &[f64],
-        _dq: &[f64],
-        _ddq: &[f64],
-    ) -> Option<TorqueJacobian> {
+        _q: &[T],
+        _dq: &[T],
+        _ddq: &[T],
+    ) -> Option<TorqueJacobian<T>> {
         None
     }
 }
@@ -151,12 +152,12 @@ impl PlanningModel for RobotModel<'_> {
     fn motor_speed(&self, k: usize, dq: f64) -> f64 {
         self.drives.drives[k].ratio * dq
     }
-    fn torque_jacobian_closed_form(
+    fn torque_jacobian_closed_form<T: Scalar>(
         &self,
-        q: &[f64],
-        dq: &[f64],
-        ddq: &[f64],
-    ) -> Option<TorqueJacobian> {
+        q: &[T],
+        dq: &[T],
+        ddq: &[T],
+    ) -> Option<TorqueJacobian<T>> {
         let RigidCore::Reduced { model, .. } = self.core else {
             return None;
         };
@@ -164,30 +165,29 @@ impl PlanningModel for RobotModel<'_> {
             return None;
         }
         let p = self.planned;
-        let (mut qq, mut vv, mut aa) = ([0.0; 4], [0.0; 4], [0.0; 4]);
+        let zero = c::<T>(0.0);
+        let (mut qq, mut vv, mut aa) = ([zero; 4], [zero; 4], [zero; 4]);
         for k in 0..p {
             qq[k] = q[k];
             vv[k] = dq[k];
             aa[k] = ddq[k];
         }
         for (j, h) in self.held.iter().enumerate() {
-            qq[p + j] = *h;
+            qq[p + j] = c(*h);
         }
         let (tau, jq, jv, ja) = model.inverse_dynamics_jacobian(&qq, &vv, &aa);
-        let mut r = TorqueJacobian::default();
+        let mut r = TorqueJacobian::<T>::zero();
         for i in 0..p {
             let d = &self.drives.drives[i];
             let inv = 1.0 / d.ratio;
-            r.t[i] = ddq[i] * d.rotor_inertia * d.ratio + tau[i] * inv;
+            r.t[i] = ddq[i] * (d.rotor_inertia * d.ratio) + tau[i] * inv;
             for k in 0..p {
                 r.jq[i][k] = jq[i][k] * inv;
                 r.jdq[i][k] = jv[i][k] * inv;
-                r.jddq[i][k] = ja[i][k] * inv
-                    + if i == k {
-                        d.rotor_inertia * d.ratio
-                    } else {
-                        0.0
-                    };
+                r.jddq[i][k] = ja[i][k] * inv;
+                if i == k {
+                    r.jddq[i][k] += d.rotor_inertia * d.ratio;
+                }
             }
         }
         Some(r)
@@ -366,12 +366,24 @@ pub const MAX_PLANNED: usize = 4;
 
 /// Motor torques and their partial derivatives at one point: `d[i][k] = dT_i / dx_k`
 /// for x = q (`jq`), dq (`jdq`) and ddq (`jddq`).
-#[derive(Debug, Clone, Copy, Default)]
-pub struct TorqueJacobian {
-    pub t: [f64; MAX_PLANNED],
-    pub jq: [[f64; MAX_PLANNED]; MAX_PLANNED],
-    pub jdq: [[f64; MAX_PLANNED]; MAX_PLANNED],
-    pub jddq: [[f64; MAX_PLANNED]; MAX_PLANNED],
+#[derive(Debug, Clone, Copy)]
+pub struct TorqueJacobian<T = f64> {
+    pub t: [T; MAX_PLANNED],
+    pub jq: [[T; MAX_PLANNED]; MAX_PLANNED],
+    pub jdq: [[T; MAX_PLANNED]; MAX_PLANNED],
+    pub jddq: [[T; MAX_PLANNED]; MAX_PLANNED],
+}
+
+impl<T: Scalar> TorqueJacobian<T> {
+    pub fn zero() -> Self {
+        let z = c::<T>(0.0);
+        TorqueJacobian {
+            t: [z; MAX_PLANNED],
+            jq: [[z; MAX_PLANNED]; MAX_PLANNED],
+            jdq: [[z; MAX_PLANNED]; MAX_PLANNED],
+            jddq: [[z; MAX_PLANNED]; MAX_PLANNED],
+        }
+    }
 }
 
 /// Motor torques and their partial derivatives with respect to q, dq and ddq at one
@@ -399,7 +411,7 @@ pub fn torque_jacobians_dual<M: PlanningModel>(
     ddq: &[f64],
 ) -> TorqueJacobian {
     let n = model.n();
-    let mut r = TorqueJacobian::default();
+    let mut r = TorqueJacobian::<f64>::zero();
     let zero = Dual64::from_re(0.0);
     let mut out = [zero; MAX_PLANNED];
     let mut a = [zero; MAX_PLANNED];
