@@ -22,7 +22,10 @@
 //! the end conditions. Every derivative (inside the right-hand side, and the
 //! sensitivities for Newton's Jacobian) is exact, by nested dual numbers.
 
-use super::{PlanError, PlanningModel, Problem, Scratch, Solution, check_problem, limit_check};
+use super::{
+    MAX_PLANNED, PlanError, PlanningModel, Problem, Scratch, Solution, TorqueJacobian,
+    check_problem, limit_check,
+};
 use crate::scalar::{Scalar, c, re};
 use crate::trajectory::Sampled;
 use nalgebra::{DMatrix, DVector};
@@ -117,8 +120,42 @@ fn dir_pass<S: Scalar, M: PlanningModel>(
     model.motor_torques(scr, &a, &b, &d, out);
 }
 
+/// Motor torques at (q, dq, ddq) and the derivatives asked for by `need` (q, dq, ddq):
+/// from the model's closed form when it has one and `closed_form` is set, otherwise by
+/// one dual-number pass per joint and derivative kind.
+#[allow(clippy::too_many_arguments)]
+fn torque_derivatives<S: Scalar, M: PlanningModel>(
+    model: &M,
+    scr: &mut Scratch<Dual<S>>,
+    q: &[S],
+    dq: &[S],
+    ddq: &[S],
+    need: [bool; 3],
+    closed_form: bool,
+) -> TorqueJacobian<S> {
+    if closed_form && let Some(j) = model.torque_jacobian_closed_form(q, dq, ddq) {
+        return j;
+    }
+    let n = model.n();
+    let zero = c::<S>(0.0);
+    let mut t = vec![Dual::new(zero, zero); n];
+    let mut r = TorqueJacobian::<S>::zero();
+    for which in (0..3).filter(|w| need[*w]) {
+        for k in 0..n {
+            dir_pass(model, scr, q, dq, ddq, which, k, &mut t);
+            for i in 0..n {
+                r.t[i] = t[i].re;
+                let d = [&mut r.jq, &mut r.jdq, &mut r.jddq];
+                d[which][i][k] = t[i].eps;
+            }
+        }
+    }
+    r
+}
+
 /// Right-hand side of the first-order Euler-Lagrange system (see the module docs).
-/// `x` has 4n (position-velocity) or 6n (full, with `eps > 0`) components.
+/// `x` has 4n (position-velocity) or 6n (full, with `eps > 0`) components. The torque
+/// derivatives come from the core's closed form when it has one.
 fn rhs<S: Scalar, M: PlanningModel>(
     model: &M,
     scr: &mut Scratch<Dual<S>>,
@@ -126,176 +163,77 @@ fn rhs<S: Scalar, M: PlanningModel>(
     x: &[S],
     out: &mut [S],
 ) -> bool {
-    match rhs_closed_form(model, eps, x, out) {
-        Some(ok) => ok,
-        None => rhs_dual(model, scr, eps, x, out),
-    }
+    rhs_with(model, scr, eps, x, out, true)
 }
 
-/// [`rhs`] by dual-number passes through the model's torques (any model).
-fn rhs_dual<S: Scalar, M: PlanningModel>(
+/// [`rhs`], with the closed-form torque derivatives or (`closed_form = false`, for the
+/// tests) the dual-number ones.
+fn rhs_with<S: Scalar, M: PlanningModel>(
     model: &M,
     scr: &mut Scratch<Dual<S>>,
     eps: f64,
     x: &[S],
     out: &mut [S],
+    closed_form: bool,
 ) -> bool {
     let n = model.n();
     let zero = c::<S>(0.0);
     let q = &x[0..n];
     let dq = &x[n..2 * n];
-    let mut t = vec![Dual::new(zero, zero); n];
-    if eps == 0.0 {
-        let p1 = &x[2 * n..3 * n];
-        let p2 = &x[3 * n..4 * n];
-        // A (column k = dT/dddq_k) and b = T(q, dq, 0)
-        let zeros = vec![zero; n];
-        let mut a = vec![zero; n * n];
-        let mut b = vec![zero; n];
-        for k in 0..n {
-            dir_pass(model, scr, q, dq, &zeros, 2, k, &mut t);
-            for i in 0..n {
-                a[i * n + k] = t[i].eps;
-                b[i] = t[i].re;
-            }
-        }
-        // T* = A^-T p2 / 2
-        let mut at = vec![zero; n * n];
+    // grad of F = |T|^2 with respect to q, dq, ddq: 2 J^T w with w = T (or T* below)
+    let grad = |j: &[[S; MAX_PLANNED]; MAX_PLANNED], w: &[S], k: usize| -> S {
+        let mut g = zero;
         for i in 0..n {
-            for k in 0..n {
-                at[i * n + k] = a[k * n + i];
-            }
+            g += w[i] * j[i][k];
         }
-        let mut ts: Vec<S> = p2.iter().map(|v| *v * 0.5).collect();
-        if !solve_small(&mut at, &mut ts, n) {
-            return false;
-        }
-        // ddq = A^-1 (T* - b)
-        let mut rhs_v: Vec<S> = (0..n).map(|i| ts[i] - b[i]).collect();
-        let mut a2 = a.clone();
-        if !solve_small(&mut a2, &mut rhs_v, n) {
-            return false;
-        }
-        let ddq = rhs_v;
-        for k in 0..n {
-            dir_pass(model, scr, q, dq, &ddq, 0, k, &mut t);
-            let mut gq = zero;
-            for i in 0..n {
-                gq += ts[i] * t[i].eps;
-            }
-            dir_pass(model, scr, q, dq, &ddq, 1, k, &mut t);
-            let mut gdq = zero;
-            for i in 0..n {
-                gdq += ts[i] * t[i].eps;
-            }
-            out[k] = dq[k];
-            out[n + k] = ddq[k];
-            out[2 * n + k] = gq * 2.0;
-            out[3 * n + k] = gdq * 2.0 - p1[k];
-        }
-    } else {
-        let ddq = &x[2 * n..3 * n];
-        let p1 = &x[3 * n..4 * n];
-        let p2 = &x[4 * n..5 * n];
-        let p3 = &x[5 * n..6 * n];
-        let mut tv = vec![zero; n];
-        // T at the state (any pass gives it)
-        let mut grads = [vec![zero; n], vec![zero; n], vec![zero; n]];
-        for which in 0..3 {
-            for k in 0..n {
-                dir_pass(model, scr, q, dq, ddq, which, k, &mut t);
-                let mut g = zero;
-                for i in 0..n {
-                    tv[i] = t[i].re;
-                }
-                for i in 0..n {
-                    g += tv[i] * t[i].eps;
-                }
-                grads[which][k] = g * 2.0;
-            }
-        }
-        for k in 0..n {
-            out[k] = dq[k];
-            out[n + k] = ddq[k];
-            out[2 * n + k] = p3[k] * (0.5 / eps);
-            out[3 * n + k] = grads[0][k];
-            out[4 * n + k] = grads[1][k] - p1[k];
-            out[5 * n + k] = grads[2][k] - p2[k];
-        }
-    }
-    out.iter().all(|v| re(v).is_finite())
-}
-
-/// [`rhs`] from the model's closed-form torque Jacobian, when it has one (one or two
-/// evaluations instead of 3n dual-number passes); `None` if it has none. Same
-/// equations, term for term, as the dual-number path below it in [`rhs`], which the
-/// tests compare it with.
-fn rhs_closed_form<S: Scalar, M: PlanningModel>(
-    model: &M,
-    eps: f64,
-    x: &[S],
-    out: &mut [S],
-) -> Option<bool> {
-    let n = model.n();
-    let zero = c::<S>(0.0);
-    let q = &x[0..n];
-    let dq = &x[n..2 * n];
+        g * 2.0
+    };
     if eps == 0.0 {
         let p1 = &x[2 * n..3 * n];
         let p2 = &x[3 * n..4 * n];
-        let zeros = vec![zero; n];
         // A = dT/dddq and b = T(q, dq, 0)
-        let j0 = model.torque_jacobian_closed_form(q, dq, &zeros)?;
-        let mut at = vec![zero; n * n];
+        let zeros = vec![zero; n];
+        let j0 = torque_derivatives(model, scr, q, dq, &zeros, [false, false, true], closed_form);
         let mut a = vec![zero; n * n];
+        let mut at = vec![zero; n * n];
         for i in 0..n {
             for k in 0..n {
                 a[i * n + k] = j0.jddq[i][k];
                 at[i * n + k] = j0.jddq[k][i];
             }
         }
+        // T* = A^-T p2 / 2, ddq = A^-1 (T* - b)
         let mut ts: Vec<S> = p2.iter().map(|v| *v * 0.5).collect();
         if !solve_small(&mut at, &mut ts, n) {
-            return Some(false);
+            return false;
         }
         let mut ddq: Vec<S> = (0..n).map(|i| ts[i] - j0.t[i]).collect();
         if !solve_small(&mut a, &mut ddq, n) {
-            return Some(false);
+            return false;
         }
-        let j = model.torque_jacobian_closed_form(q, dq, &ddq)?;
+        let j = torque_derivatives(model, scr, q, dq, &ddq, [true, true, false], closed_form);
         for k in 0..n {
-            let (mut gq, mut gdq) = (zero, zero);
-            for i in 0..n {
-                gq += ts[i] * j.jq[i][k];
-                gdq += ts[i] * j.jdq[i][k];
-            }
             out[k] = dq[k];
             out[n + k] = ddq[k];
-            out[2 * n + k] = gq * 2.0;
-            out[3 * n + k] = gdq * 2.0 - p1[k];
+            out[2 * n + k] = grad(&j.jq, &ts, k);
+            out[3 * n + k] = grad(&j.jdq, &ts, k) - p1[k];
         }
     } else {
         let ddq = &x[2 * n..3 * n];
         let p1 = &x[3 * n..4 * n];
         let p2 = &x[4 * n..5 * n];
         let p3 = &x[5 * n..6 * n];
-        let j = model.torque_jacobian_closed_form(q, dq, ddq)?;
+        let j = torque_derivatives(model, scr, q, dq, ddq, [true; 3], closed_form);
         for k in 0..n {
-            let (mut gq, mut gdq, mut gddq) = (zero, zero, zero);
-            for i in 0..n {
-                gq += j.t[i] * j.jq[i][k];
-                gdq += j.t[i] * j.jdq[i][k];
-                gddq += j.t[i] * j.jddq[i][k];
-            }
             out[k] = dq[k];
             out[n + k] = ddq[k];
             out[2 * n + k] = p3[k] * (0.5 / eps);
-            out[3 * n + k] = gq * 2.0;
-            out[4 * n + k] = gdq * 2.0 - p1[k];
-            out[5 * n + k] = gddq * 2.0 - p2[k];
+            out[3 * n + k] = grad(&j.jq, &j.t, k);
+            out[4 * n + k] = grad(&j.jdq, &j.t, k) - p1[k];
+            out[5 * n + k] = grad(&j.jddq, &j.t, k) - p2[k];
         }
     }
-    Some(out.iter().all(|v| re(v).is_finite()))
+    out.iter().all(|v| re(v).is_finite())
 }
 
 /// RK4 over one segment from `x0` (steps of `h`); returns the end state and, if
@@ -910,8 +848,13 @@ mod tests {
                 let mut a = vec![Dual64::from_re(0.0); ns];
                 let mut b = a.clone();
                 let mut scr = model.scratch::<Dual<Dual64>>();
-                assert_eq!(rhs_closed_form(&model, eps, &xd, &mut a), Some(true));
-                assert!(rhs_dual(&model, &mut scr, eps, &xd, &mut b));
+                assert!(
+                    model
+                        .torque_jacobian_closed_form(&xd[..3], &xd[3..6], &xd[6..9])
+                        .is_some()
+                );
+                assert!(rhs_with(&model, &mut scr, eps, &xd, &mut a, true));
+                assert!(rhs_with(&model, &mut scr, eps, &xd, &mut b, false));
                 for i in 0..ns {
                     assert!(
                         close(a[i].re, b[i].re),
