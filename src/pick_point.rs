@@ -489,26 +489,31 @@ impl Context<'_> {
 
 /// A short category of an infeasibility reason, for summaries.
 pub fn reason_category(reason: &str) -> &'static str {
+    // first match wins, in this order
+    const CATEGORIES: [(&[&str], &str); 8] = [
+        (
+            &["inside the stack"],
+            "pick point inside the stack (or its clearance)",
+        ),
+        (&["singular"], "pick point at the singular full reach"),
+        (&["unreachable"], "pick point out of reach"),
+        (&["on the waist axis"], "pick point on the waist axis"),
+        (&["torque limit"], "a task exceeds a motor torque limit"),
+        (&["leaves its range"], "a task leaves a joint's range"),
+        (
+            &["outside its limits"],
+            "pick point outside the joint limits",
+        ),
+        (
+            &["combined limit", "violated"],
+            "parallelogram limit (theta3 - theta2)",
+        ),
+    ];
     let r = reason.to_lowercase();
-    if r.contains("inside the stack") {
-        "pick point inside the stack (or its clearance)"
-    } else if r.contains("singular") {
-        "pick point at the singular full reach"
-    } else if r.contains("unreachable") {
-        "pick point out of reach"
-    } else if r.contains("on the waist axis") {
-        "pick point on the waist axis"
-    } else if r.contains("torque limit") {
-        "a task exceeds a motor torque limit"
-    } else if r.contains("leaves its range") {
-        "a task leaves a joint's range"
-    } else if r.contains("outside its limits") {
-        "pick point outside the joint limits"
-    } else if r.contains("combined limit") || r.contains("violated") {
-        "parallelogram limit (theta3 - theta2)"
-    } else {
-        "solver failure"
-    }
+    CATEGORIES
+        .iter()
+        .find(|(needles, _)| needles.iter().any(|n| r.contains(n)))
+        .map_or("solver failure", |(_, category)| category)
 }
 
 /// The best feasible candidate (smallest J_S; ties by grid order).

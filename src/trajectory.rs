@@ -106,15 +106,40 @@ impl Trajectory for Poly7 {
         "poly7"
     }
     fn eval(&self, t: f64, q: &mut [f64], dq: &mut [f64], ddq: &mut [f64]) {
-        let tt = self.duration;
-        let [s, ds, dds, _] = Self::profile(t / tt);
-        let inside = t > 0.0 && t < tt;
-        for k in 0..self.start.len() {
-            let d = self.goal[k] - self.start[k];
-            q[k] = self.start[k] + d * s;
-            dq[k] = if inside { d * ds / tt } else { 0.0 };
-            ddq[k] = if inside { d * dds / (tt * tt) } else { 0.0 };
-        }
+        let [s, ds, dds, _] = Self::profile(t / self.duration);
+        synchronised(
+            &self.start,
+            &self.goal,
+            self.duration,
+            t,
+            [s, ds, dds],
+            q,
+            dq,
+            ddq,
+        );
+    }
+}
+
+/// All joints on one normalised profile `s(u)`, `u = t / T` (given with its first two
+/// derivatives in u): `q = start + (goal - start) s`, rates scaled by 1/T and 1/T^2, at
+/// rest outside (0, T). rad, rad/s, rad/s^2.
+#[allow(clippy::too_many_arguments)]
+fn synchronised(
+    start: &[f64],
+    goal: &[f64],
+    tt: f64,
+    t: f64,
+    [s, ds, dds]: [f64; 3],
+    q: &mut [f64],
+    dq: &mut [f64],
+    ddq: &mut [f64],
+) {
+    let inside = t > 0.0 && t < tt;
+    for k in 0..start.len() {
+        let d = goal[k] - start[k];
+        q[k] = start[k] + d * s;
+        dq[k] = if inside { d * ds / tt } else { 0.0 };
+        ddq[k] = if inside { d * dds / (tt * tt) } else { 0.0 };
     }
 }
 
@@ -178,15 +203,17 @@ impl Trajectory for Trapezoid {
         "trapezoid"
     }
     fn eval(&self, t: f64, q: &mut [f64], dq: &mut [f64], ddq: &mut [f64]) {
-        let tt = self.duration;
-        let [s, ds, dds] = self.profile(t / tt);
-        let inside = t > 0.0 && t < tt;
-        for k in 0..self.start.len() {
-            let d = self.goal[k] - self.start[k];
-            q[k] = self.start[k] + d * s;
-            dq[k] = if inside { d * ds / tt } else { 0.0 };
-            ddq[k] = if inside { d * dds / (tt * tt) } else { 0.0 };
-        }
+        let profile = self.profile(t / self.duration);
+        synchronised(
+            &self.start,
+            &self.goal,
+            self.duration,
+            t,
+            profile,
+            q,
+            dq,
+            ddq,
+        );
     }
 }
 

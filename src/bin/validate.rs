@@ -107,232 +107,219 @@ fn main() -> ExitCode {
         );
         b
     };
+    let ctx = Ctx {
+        args: &args,
+        scn: &scn,
+        out: &out,
+        bar: &bar,
+        interrupted: &interrupted,
+    };
     match scn.raw.kind {
-        Kind::TorqueValidation => {
-            bar.set_message(format!("{}: virtual prototype", scn.name()));
-            let flag = interrupted.clone();
-            let mut progress = |f: f64| {
-                bar.set_position((f * 1000.0) as u64);
-                !flag.load(Ordering::SeqCst)
-            };
-            let t0 = std::time::Instant::now();
-            let res = validation::run(&scn, &mut progress);
-            bar.finish_and_clear();
-            let v = match res {
-                Ok(v) => v,
-                Err(RunError::Interrupted) => {
-                    eprintln!("interrupted: nothing written");
-                    return ExitCode::from(130);
-                }
-                Err(e) => return fail(e),
-            };
-            let run_time = t0.elapsed().as_secs_f64();
-            let text = torque_validation_text(&v);
-            let summary = v.summary();
-            let json = match serde_json::to_string_pretty(&summary) {
-                Ok(j) => j,
-                Err(e) => return fail(format!("summary: {e}")),
-            };
-            if let Err(e) = write_outputs(&out, &v, &text, &json, &scn, args.no_rrd, run_time) {
-                return fail(e);
+        Kind::TorqueValidation => torque_validation(&ctx),
+        Kind::EnergyComparison => energy_comparison(&ctx),
+        Kind::PickPointSearch => pick_point_search(&ctx),
+    }
+    .unwrap_or_else(|code| code)
+}
+
+/// What every kind of run needs from `main`.
+struct Ctx<'a> {
+    args: &'a Args,
+    scn: &'a Scenario,
+    out: &'a Path,
+    bar: &'a ProgressBar,
+    interrupted: &'a Arc<AtomicBool>,
+}
+
+impl Ctx<'_> {
+    fn stopped(&self) -> bool {
+        self.interrupted.load(Ordering::SeqCst)
+    }
+
+    /// A run's result: interrupted -> exit 130 with nothing written, failed -> 2.
+    fn result<V>(&self, res: Result<V, RunError>) -> Result<V, ExitCode> {
+        self.bar.finish_and_clear();
+        match res {
+            Ok(v) => Ok(v),
+            Err(RunError::Interrupted) => {
+                eprintln!("interrupted: nothing written");
+                Err(ExitCode::from(130))
             }
-            if args.json {
-                println!("{json}");
-            } else {
-                print!("{text}");
-                println!("outputs: {}", out.display());
-            }
-            if v.all_pass() {
-                ExitCode::SUCCESS
-            } else {
-                ExitCode::from(1)
-            }
+            Err(e) => Err(fail(e)),
         }
-        Kind::EnergyComparison => {
-            let flag = interrupted.clone();
-            bar.set_length(1);
-            let mut progress = |stage: &str| {
-                bar.set_message(format!("{}: {stage}", scn.name()));
-                bar.tick();
-                !flag.load(Ordering::SeqCst)
-            };
-            let t0 = std::time::Instant::now();
-            let res = energy_comparison::run(&scn, &mut progress);
-            bar.finish_and_clear();
-            let v = match res {
-                Ok(v) => v,
-                Err(RunError::Interrupted) => {
-                    eprintln!("interrupted: nothing written");
-                    return ExitCode::from(130);
-                }
-                Err(e) => return fail(e),
-            };
-            let run_time = t0.elapsed().as_secs_f64();
-            let text = energy_comparison_text(&v);
-            let json = match serde_json::to_string_pretty(&v.summary()) {
-                Ok(j) => j,
-                Err(e) => return fail(format!("summary: {e}")),
-            };
-            let csv = match energy_comparison_csv(&v).text() {
-                Ok(c) => c,
-                Err(e) => return fail(e),
-            };
-            let files = (|| -> Result<(), String> {
-                write_atomic(&out.join("timeseries.csv"), csv.as_bytes())?;
-                write_atomic(&out.join("summary.json"), json.as_bytes())?;
-                if !args.no_rrd {
-                    let setup = scn.load_robot().map_err(|e| e.to_string())?;
-                    let t1 = std::time::Instant::now();
-                    let input = energy_comparison_recording(&setup.desc, &v, &text);
-                    let path = out.join(format!("{}.rrd", v.scenario));
-                    write_rrd(&path, &input).map_err(|e| e.to_string())?;
-                    eprintln!(
-                        "recording {} written in {:.2} s ({:.0} % of the {:.2} s run)",
-                        path.display(),
-                        t1.elapsed().as_secs_f64(),
-                        100.0 * t1.elapsed().as_secs_f64() / run_time.max(1e-9),
-                        run_time
-                    );
-                }
-                Ok(())
-            })();
-            if let Err(e) = files {
-                return fail(e);
+    }
+
+    /// Write `files` (name, contents) and, unless `--no-rrd` or `record` is false, the
+    /// recording `build` makes, each atomically; the recording's cost is reported
+    /// against the run time.
+    fn write(
+        &self,
+        files: &[(&str, &str)],
+        record: bool,
+        name: &str,
+        run_time: f64,
+        build: impl for<'d> FnOnce(&'d palletizer_energy::scenario::Setup) -> RecordingInput<'d>,
+    ) -> Result<(), ExitCode> {
+        (|| -> Result<(), String> {
+            for (file, text) in files {
+                write_atomic(&self.out.join(file), text.as_bytes())?;
             }
-            if args.json {
-                println!("{json}");
-            } else {
-                print!("{text}");
-                println!("outputs: {}", out.display());
-            }
-            if v.bounds.all_hold {
-                ExitCode::SUCCESS
-            } else {
-                ExitCode::from(1)
-            }
-        }
-        Kind::PickPointSearch => {
-            let shard = match args.shard.as_deref().map(parse_shard).transpose() {
-                Ok(s) => s.unwrap_or((0, 1)),
-                Err(e) => return fail(e),
-            };
-            let merged = if args.merge.is_empty() {
-                None
-            } else {
-                let mut all = Vec::new();
-                for d in &args.merge {
-                    let p = d.join("pick_points.csv");
-                    let text = match std::fs::read_to_string(&p) {
-                        Ok(t) => t,
-                        Err(e) => return fail(format!("{}: {e}", p.display())),
-                    };
-                    match pick_point::parse_candidates_csv(&text, &p.display().to_string()) {
-                        Ok(c) => all.extend(c),
-                        Err(e) => return fail(e),
-                    }
-                }
-                Some(all)
-            };
-            let grid_len = scn
-                .raw
-                .search
-                .as_ref()
-                .map(|s| {
-                    pick_point::Grid {
-                        elevations: *s.elevations.get_ref() as usize,
-                        azimuths: *s.azimuths.get_ref() as usize,
-                        d_min: 1.0,
-                    }
-                    .len()
-                })
-                .unwrap_or(0);
-            let boxes = scn
-                .raw
-                .stack
-                .as_ref()
-                .map(|s| s.counts.get_ref().iter().product::<i64>() as u64)
-                .unwrap_or(0);
-            bar.set_length(grid_len as u64 * boxes / shard.1 as u64);
-            bar.set_style(
-                ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} task solves, eta {eta}")
-                    .unwrap_or_else(|_| ProgressStyle::default_bar()),
-            );
-            bar.set_message(format!("{}: search", scn.name()));
-            let stop = interrupted.clone();
-            let done = |n: usize| bar.inc(n as u64);
-            let res = pick_point::run(&scn, shard, merged, &stop, &done);
-            bar.finish_and_clear();
-            let v = match res {
-                Ok(v) => v,
-                Err(e) => return fail(e),
-            };
-            let text = pick_point_text(&v);
-            let json = match serde_json::to_string_pretty(&v) {
-                Ok(j) => j,
-                Err(e) => return fail(format!("summary: {e}")),
-            };
-            let files = (|| -> Result<(), String> {
-                write_atomic(
-                    &out.join("pick_points.csv"),
-                    pick_point::candidates_csv(&v.candidates).as_bytes(),
-                )?;
-                write_atomic(&out.join("summary.json"), json.as_bytes())?;
-                if !args.no_rrd && v.complete() {
-                    let setup = scn.load_robot().map_err(|e| e.to_string())?;
-                    let input = pick_point_recording(&setup, &v, &text);
-                    let path = out.join(format!("{}.rrd", v.scenario));
-                    write_rrd(&path, &input).map_err(|e| e.to_string())?;
-                }
-                Ok(())
-            })();
-            if let Err(e) = files {
-                return fail(e);
-            }
-            if args.json {
-                println!("{json}");
-            } else {
-                print!("{text}");
-                println!("outputs: {}", out.display());
-            }
-            if v.interrupted {
+            if record && !self.args.no_rrd {
+                let setup = self.scn.load_robot().map_err(|e| e.to_string())?;
+                let t0 = std::time::Instant::now();
+                let input = build(&setup);
+                let path = self.out.join(format!("{name}.rrd"));
+                write_rrd(&path, &input).map_err(|e| e.to_string())?;
+                let dt = t0.elapsed().as_secs_f64();
                 eprintln!(
-                    "interrupted: the complete rows are in {}",
-                    out.join("pick_points.csv").display()
+                    "recording {} written in {dt:.2} s ({:.0} % of the {run_time:.2} s run)",
+                    path.display(),
+                    100.0 * dt / run_time.max(1e-9),
                 );
-                return ExitCode::from(130);
             }
-            ExitCode::SUCCESS
+            Ok(())
+        })()
+        .map_err(fail)
+    }
+
+    /// Print the report (or the JSON summary with `--json`).
+    fn print(&self, text: &str, json: &str) {
+        if self.args.json {
+            println!("{json}");
+        } else {
+            print!("{text}");
+            println!("outputs: {}", self.out.display());
         }
     }
 }
 
-fn write_outputs(
-    out: &Path,
-    v: &TorqueValidation,
-    text: &str,
-    json: &str,
-    scn: &Scenario,
-    no_rrd: bool,
-    run_time: f64,
-) -> Result<(), String> {
-    let csv = torque_validation_csv(v).text()?;
-    write_atomic(&out.join("timeseries.csv"), csv.as_bytes())?;
-    write_atomic(&out.join("summary.json"), json.as_bytes())?;
-    if !no_rrd {
-        let setup = scn.load_robot().map_err(|e| e.to_string())?;
-        let t0 = std::time::Instant::now();
-        let input = torque_validation_recording(&setup.desc, v, text);
-        let path = out.join(format!("{}.rrd", v.scenario));
-        write_rrd(&path, &input).map_err(|e| e.to_string())?;
-        eprintln!(
-            "recording {} written in {:.2} s ({:.0} % of the {:.2} s run)",
-            path.display(),
-            t0.elapsed().as_secs_f64(),
-            100.0 * t0.elapsed().as_secs_f64() / run_time.max(1e-9),
-            run_time
-        );
+fn summary_json<T: serde::Serialize>(v: &T) -> Result<String, ExitCode> {
+    serde_json::to_string_pretty(v).map_err(|e| fail(format!("summary: {e}")))
+}
+
+fn pass_code(pass: bool) -> ExitCode {
+    if pass {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
     }
-    Ok(())
+}
+
+/// Fig. 4: model torques against the virtual prototype.
+fn torque_validation(ctx: &Ctx) -> Result<ExitCode, ExitCode> {
+    let scn = ctx.scn;
+    ctx.bar
+        .set_message(format!("{}: virtual prototype", scn.name()));
+    let mut progress = |f: f64| {
+        ctx.bar.set_position((f * 1000.0) as u64);
+        !ctx.stopped()
+    };
+    let t0 = std::time::Instant::now();
+    let v = ctx.result(validation::run(scn, &mut progress))?;
+    let run_time = t0.elapsed().as_secs_f64();
+    let text = torque_validation_text(&v);
+    let json = summary_json(&v.summary())?;
+    let csv = torque_validation_csv(&v).text().map_err(fail)?;
+    let files = [("timeseries.csv", csv.as_str()), ("summary.json", &json)];
+    ctx.write(&files, true, &v.scenario, run_time, |s| {
+        torque_validation_recording(&s.desc, &v, &text)
+    })?;
+    ctx.print(&text, &json);
+    Ok(pass_code(v.all_pass()))
+}
+
+/// Fig. 6 / Table 2: energy-optimal against 7th-degree polynomial and trapezoid.
+fn energy_comparison(ctx: &Ctx) -> Result<ExitCode, ExitCode> {
+    let scn = ctx.scn;
+    ctx.bar.set_length(1);
+    let mut progress = |stage: &str| {
+        ctx.bar.set_message(format!("{}: {stage}", scn.name()));
+        ctx.bar.tick();
+        !ctx.stopped()
+    };
+    let t0 = std::time::Instant::now();
+    let v = ctx.result(energy_comparison::run(scn, &mut progress))?;
+    let run_time = t0.elapsed().as_secs_f64();
+    let text = energy_comparison_text(&v);
+    let json = summary_json(&v.summary())?;
+    let csv = energy_comparison_csv(&v).text().map_err(fail)?;
+    let files = [("timeseries.csv", csv.as_str()), ("summary.json", &json)];
+    ctx.write(&files, true, &v.scenario, run_time, |s| {
+        energy_comparison_recording(&s.desc, &v, &text)
+    })?;
+    ctx.print(&text, &json);
+    Ok(pass_code(v.bounds.all_hold))
+}
+
+/// Section 4: energy-optimal pick point over the box stack.
+fn pick_point_search(ctx: &Ctx) -> Result<ExitCode, ExitCode> {
+    let (scn, args, bar) = (ctx.scn, ctx.args, ctx.bar);
+    let shard = args
+        .shard
+        .as_deref()
+        .map(parse_shard)
+        .transpose()
+        .map_err(fail)?
+        .unwrap_or((0, 1));
+    let merged = if args.merge.is_empty() {
+        None
+    } else {
+        let mut all = Vec::new();
+        for d in &args.merge {
+            let p = d.join("pick_points.csv");
+            let text =
+                std::fs::read_to_string(&p).map_err(|e| fail(format!("{}: {e}", p.display())))?;
+            all.extend(
+                pick_point::parse_candidates_csv(&text, &p.display().to_string()).map_err(fail)?,
+            );
+        }
+        Some(all)
+    };
+    let grid_len = scn
+        .raw
+        .search
+        .as_ref()
+        .map(|s| {
+            pick_point::Grid {
+                elevations: *s.elevations.get_ref() as usize,
+                azimuths: *s.azimuths.get_ref() as usize,
+                d_min: 1.0,
+            }
+            .len()
+        })
+        .unwrap_or(0);
+    let boxes = scn
+        .raw
+        .stack
+        .as_ref()
+        .map(|s| s.counts.get_ref().iter().product::<i64>() as u64)
+        .unwrap_or(0);
+    bar.set_length(grid_len as u64 * boxes / shard.1 as u64);
+    bar.set_style(
+        ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} task solves, eta {eta}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    bar.set_message(format!("{}: search", scn.name()));
+    let done = |n: usize| bar.inc(n as u64);
+    let t0 = std::time::Instant::now();
+    let v = ctx.result(pick_point::run(scn, shard, merged, ctx.interrupted, &done))?;
+    let run_time = t0.elapsed().as_secs_f64();
+    let text = pick_point_text(&v);
+    let json = summary_json(&v)?;
+    let csv = pick_point::candidates_csv(&v.candidates);
+    let files = [("pick_points.csv", csv.as_str()), ("summary.json", &json)];
+    ctx.write(&files, v.complete(), &v.scenario, run_time, |s| {
+        pick_point_recording(s, &v, &text)
+    })?;
+    ctx.print(&text, &json);
+    if v.interrupted {
+        eprintln!(
+            "interrupted: the complete rows are in {}",
+            ctx.out.join("pick_points.csv").display()
+        );
+        return Ok(ExitCode::from(130));
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 fn torque_validation_recording<'a>(

@@ -511,19 +511,19 @@ pub fn solve_coefficients<M: PlanningModel>(
     })
 }
 
-/// `|T_m| - L` at the normalised times `us`, point-major (`k * n + joint`).
-fn limit_gaps<M: PlanningModel>(
+/// Motor torques T_m (N·m, motor side) at each of the normalised times `us`, handed to
+/// `f` in order.
+fn torques_on<M: PlanningModel>(
     model: &M,
     traj: &BasisTrajectory,
     us: &[f64],
-    l: &[f64],
     s: &mut super::Scratch<f64>,
-) -> Vec<f64> {
+    mut f: impl FnMut(&[f64]),
+) {
     let n = model.n();
     let mut st = vec![[0.0; 4]; n];
     let (mut q, mut dq, mut ddq) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
     let mut t = vec![0.0; n];
-    let mut out = Vec::with_capacity(us.len() * n);
     for &u in us {
         traj.state(u * traj.poly7.duration, &mut st);
         for i in 0..n {
@@ -532,10 +532,22 @@ fn limit_gaps<M: PlanningModel>(
             ddq[i] = st[i][2];
         }
         model.motor_torques(s, &q, &dq, &ddq, &mut t);
-        for i in 0..n {
-            out.push(t[i].abs() - l[i]);
-        }
+        f(&t);
     }
+}
+
+/// `|T_m| - L` at the normalised times `us`, point-major (`k * n + joint`).
+fn limit_gaps<M: PlanningModel>(
+    model: &M,
+    traj: &BasisTrajectory,
+    us: &[f64],
+    l: &[f64],
+    s: &mut super::Scratch<f64>,
+) -> Vec<f64> {
+    let mut out = Vec::with_capacity(us.len() * model.n());
+    torques_on(model, traj, us, s, |t| {
+        out.extend(t.iter().zip(l).map(|(t, l)| t.abs() - l))
+    });
     out
 }
 
@@ -546,23 +558,12 @@ fn peak_on<M: PlanningModel>(
     us: &[f64],
     s: &mut super::Scratch<f64>,
 ) -> Vec<f64> {
-    let n = model.n();
-    let mut st = vec![[0.0; 4]; n];
-    let (mut q, mut dq, mut ddq) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
-    let mut t = vec![0.0; n];
-    let mut peak = vec![0.0f64; n];
-    for &u in us {
-        traj.state(u * traj.poly7.duration, &mut st);
-        for i in 0..n {
-            q[i] = st[i][0];
-            dq[i] = st[i][1];
-            ddq[i] = st[i][2];
+    let mut peak = vec![0.0f64; model.n()];
+    torques_on(model, traj, us, s, |t| {
+        for (p, t) in peak.iter_mut().zip(t) {
+            *p = p.max(t.abs());
         }
-        model.motor_torques(s, &q, &dq, &ddq, &mut t);
-        for i in 0..n {
-            peak[i] = peak[i].max(t[i].abs());
-        }
-    }
+    });
     peak
 }
 
