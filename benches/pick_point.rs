@@ -7,10 +7,12 @@
 use criterion::{Criterion, criterion_group, criterion_main};
 use palletizer_energy::energy_optimal::RobotModel;
 use palletizer_energy::energy_optimal::direct::DirectOptions;
-use palletizer_energy::pick_point::{CHECK_POINTS, Context, Grid, Stack};
+use palletizer_energy::experiments::pick_point::config::PlaceKind;
+use palletizer_energy::experiments::pick_point::{CHECK_POINTS, Context, Grid, Stack};
+use palletizer_energy::experiments::robot::kinematics;
 use palletizer_energy::rdm::Rdm;
 use palletizer_energy::rigid_core::{CoreKind, RigidCore};
-use palletizer_energy::scenario::{PlaceKind, Scenario};
+use palletizer_energy::scenario::Scenario;
 use std::path::Path;
 
 fn bench(c: &mut Criterion) {
@@ -20,6 +22,7 @@ fn bench(c: &mut Criterion) {
     )))
     .unwrap();
     let setup = scn.load_robot().unwrap();
+    let kin = kinematics(&setup).unwrap();
     let core = RigidCore::new(CoreKind::Urdf, Rdm::new(&setup.desc).unwrap())
         .unwrap()
         .reduced()
@@ -35,11 +38,11 @@ fn bench(c: &mut Criterion) {
     let boxes = stack.boxes();
     let box_theta = boxes
         .iter()
-        .map(|b| setup.kin.inverse(b.place, 0.0).unwrap())
+        .map(|b| kin.inverse(b.place, 0.0).unwrap())
         .collect();
     let ctx = Context {
         model: &model,
-        kin: &setup.kin,
+        kin: &kin,
         stack,
         boxes: boxes.clone(),
         box_theta,
@@ -60,9 +63,7 @@ fn bench(c: &mut Criterion) {
             output_dt: 1e-3,
         },
         clearance: 0.1,
-        joint_limits: (0..3)
-            .map(|k| (setup.kin.lower[k], setup.kin.upper[k]))
-            .collect(),
+        joint_limits: (0..3).map(|k| (kin.lower[k], kin.upper[k])).collect(),
     };
     // near the optimum of the shipped search
     let p0 = [0.83, -0.78, 0.90];

@@ -31,25 +31,23 @@
 //! Units are SI throughout; angles follow `../shared/paper/NOTES.md` (see
 //! [`kinematics`]). Every torque says whether it is link side or motor side.
 
+pub mod csv;
 pub mod description;
 pub mod drives;
-pub mod energy_comparison;
 pub mod energy_optimal;
+pub mod experiments;
 pub mod identification;
 pub mod kinematics;
 pub mod output;
 pub mod palletizer;
 pub mod paper_model;
-pub mod pick_point;
 pub mod rdm;
 pub mod recording;
 pub mod reduced_model;
-pub mod report;
 pub mod rfcdm;
 pub mod rigid_core;
 pub mod rng;
 pub mod scalar;
 pub mod scenario;
 pub mod trajectory;
-pub mod validation;
 pub mod virtual_prototype;

@@ -6,9 +6,9 @@
 mod common;
 use common::*;
 use palletizer_energy::energy_optimal::RobotModel;
-use palletizer_energy::pick_point::{self, Candidate};
-use palletizer_energy::scenario::Scenario;
-use std::sync::atomic::AtomicBool;
+use palletizer_energy::experiments::pick_point::{self, Candidate, Job};
+use palletizer_energy::experiments::{Silent, robot::kinematics};
+use palletizer_energy::scenario::{ExperimentConfig, Scenario};
 
 /// The shipped URDF with every origin moved into the arm plane (y = 0): the two
 /// parallelograms, the bracket and the wrist end no longer sit beside the arm, so the
@@ -112,8 +112,16 @@ fn run(p: &std::path::Path, shard: (usize, usize), threads: usize) -> Vec<Candid
         .num_threads(threads)
         .build()
         .unwrap();
-    let stop = AtomicBool::new(false);
-    pool.install(|| pick_point::run(&scn, shard, None, &stop, &|_| {}))
+    let ExperimentConfig::PickPointSearch(config) = &scn.experiment else {
+        panic!("a pick-point search")
+    };
+    let robot = scn.load_robot().unwrap();
+    let job = Job {
+        config,
+        shard,
+        merged: None,
+    };
+    pool.install(|| pick_point::run(job, &robot, &Silent))
         .unwrap()
         .candidates
 }
@@ -148,6 +156,7 @@ fn warm_started_search_equals_cold_exhaustive_evaluation() {
     // evaluate every candidate independently, cold, through the same context
     let scn = Scenario::from_file(&p).unwrap();
     let setup = scn.load_robot().unwrap();
+    let kin = kinematics(&setup).unwrap();
     let rdm = palletizer_energy::rdm::Rdm::new(&setup.desc).unwrap();
     let core = palletizer_energy::rigid_core::RigidCore::new(
         palletizer_energy::rigid_core::CoreKind::Urdf,
@@ -161,17 +170,17 @@ fn warm_started_search_equals_cold_exhaustive_evaluation() {
         box_size: [0.35, 0.35, 0.2],
         counts: [2, 2, 2],
         center: [1.4, 0.0, 0.6],
-        place: palletizer_energy::scenario::PlaceKind::Center,
+        place: pick_point::config::PlaceKind::Center,
         tool_offset: [0.0; 3],
     };
     let boxes = stack.boxes();
     let box_theta = boxes
         .iter()
-        .map(|b| setup.kin.inverse(b.place, 0.0).unwrap())
+        .map(|b| kin.inverse(b.place, 0.0).unwrap())
         .collect();
     let ctx = pick_point::Context {
         model: &model,
-        kin: &setup.kin,
+        kin: &kin,
         stack,
         boxes: boxes.clone(),
         box_theta,
@@ -192,9 +201,7 @@ fn warm_started_search_equals_cold_exhaustive_evaluation() {
             output_dt: 1e-3,
         },
         clearance: 0.1,
-        joint_limits: (0..3)
-            .map(|k| (setup.kin.lower[k], setup.kin.upper[k]))
-            .collect(),
+        joint_limits: (0..3).map(|k| (kin.lower[k], kin.upper[k])).collect(),
     };
     let mut best_cold: Option<(f64, (usize, usize))> = None;
     for c in &cands {

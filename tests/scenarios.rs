@@ -5,15 +5,17 @@
 
 mod common;
 use common::repo;
-use palletizer_energy::energy_comparison;
-use palletizer_energy::scenario::Scenario;
-use palletizer_energy::validation;
+use palletizer_energy::experiments::{Silent, energy_comparison, torque_validation};
+use palletizer_energy::scenario::{ExperimentConfig, Scenario};
 use std::process::Command;
 
 #[test]
 fn door_velocity_torque_errors_hold_their_bounds_and_rfcdm_beats_rdm() {
     let scn = Scenario::from_file(&repo("scenarios/door_velocity.toml")).unwrap();
-    let v = validation::run(&scn, &mut |_| true).unwrap();
+    let ExperimentConfig::TorqueValidation(cfg) = &scn.experiment else {
+        panic!("a torque validation")
+    };
+    let v = torque_validation::run(cfg, &scn.load_robot().unwrap(), &Silent).unwrap();
     for m in &v.models {
         assert_eq!(
             m.pass(),
@@ -49,7 +51,10 @@ fn door_velocity_torque_errors_hold_their_bounds_and_rfcdm_beats_rdm() {
 #[test]
 fn energy_optimal_beats_poly7_and_trapezoid_and_the_methods_agree() {
     let scn = Scenario::from_file(&repo("scenarios/energy_optimal_vs_poly7.toml")).unwrap();
-    let v = energy_comparison::run(&scn, &mut |_| true).unwrap();
+    let ExperimentConfig::EnergyComparison(cfg) = &scn.experiment else {
+        panic!("an energy comparison")
+    };
+    let v = energy_comparison::run(cfg, &scn.load_robot().unwrap(), &Silent).unwrap();
     assert!(v.bounds.all_hold, "{:?}", v.bounds);
     let j: Vec<f64> = v.metrics.iter().map(|m| m.j).collect();
     assert!(

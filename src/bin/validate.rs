@@ -1,5 +1,5 @@
-//! `validate`: run a scenario, print its report, write `timeseries.csv`,
-//! `summary.json` and a Rerun recording.
+//! `validate`: run a scenario, print its report, write its tables (`timeseries.csv` or
+//! `pick_points.csv`), `summary.json` and a Rerun recording.
 //!
 //! ```text
 //! cargo run --release --bin validate -- scenarios/door_velocity.toml [--out DIR] [--json] [--no-rrd]
@@ -7,22 +7,19 @@
 //!
 //! Exit status: 0 when every regression bound holds, 1 when one is violated, 2 on bad
 //! input or a failed run (the message names the file, key and line, or the time and
-//! joint of a simulation that diverged), 130 when interrupted (nothing is written).
+//! joint of a simulation that diverged), 130 when interrupted (nothing is written, but
+//! for a search's complete rows).
 
 use clap::Parser;
 use indicatif::{ProgressBar, ProgressStyle};
-use palletizer_energy::energy_comparison::{self, EnergyComparison};
+use palletizer_energy::experiments::config::Robot;
+use palletizer_energy::experiments::pick_point::{self, Job, parse_candidates_csv};
+use palletizer_energy::experiments::{
+    Experiment, Progress, RunError, Verdict, energy_comparison, torque_validation,
+};
 use palletizer_energy::output::write_atomic;
-use palletizer_energy::pick_point;
-use palletizer_energy::recording::{
-    Quantity, RecordingInput, RobotMotion, Series, Times, write_rrd,
-};
-use palletizer_energy::report::{
-    energy_comparison_csv, energy_comparison_text, pick_point_text, torque_validation_csv,
-    torque_validation_text,
-};
-use palletizer_energy::scenario::{Kind, Scenario};
-use palletizer_energy::validation::{self, RunError, TorqueValidation};
+use palletizer_energy::recording::write_rrd;
+use palletizer_energy::scenario::{ExperimentConfig, Scenario};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::Arc;
@@ -82,6 +79,36 @@ fn fail(msg: impl std::fmt::Display) -> ExitCode {
     ExitCode::from(2)
 }
 
+/// The progress bar on stderr, and the Ctrl-C flag.
+struct Bar {
+    bar: ProgressBar,
+    name: String,
+    interrupted: Arc<AtomicBool>,
+    /// Stage messages tick the bar (runs without a measure of their work).
+    tick: bool,
+}
+
+impl Progress for Bar {
+    fn stage(&self, name: &str) {
+        self.bar.set_message(format!("{}: {name}", self.name));
+        if self.tick {
+            self.bar.tick();
+        }
+    }
+    fn total(&self, total: u64) {
+        self.bar.set_length(total);
+    }
+    fn advance(&self, n: u64) {
+        self.bar.inc(n);
+    }
+    fn fraction(&self, f: f64) {
+        self.bar.set_position((f * 1000.0) as u64);
+    }
+    fn stopped(&self) -> bool {
+        self.interrupted.load(Ordering::SeqCst)
+    }
+}
+
 fn main() -> ExitCode {
     let args = Args::parse();
     let interrupted = Arc::new(AtomicBool::new(false));
@@ -93,167 +120,83 @@ fn main() -> ExitCode {
         Ok(s) => s,
         Err(e) => return fail(e),
     };
+    let robot = match scn.load_robot() {
+        Ok(r) => r,
+        Err(e) => return fail(e),
+    };
     let out = args
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("out").join(scn.name()));
-    let bar = if args.quiet {
-        ProgressBar::hidden()
-    } else {
-        let b = ProgressBar::new(1000);
-        b.set_style(
-            ProgressStyle::with_template("{msg} [{bar:40}] {percent}% eta {eta}")
-                .unwrap_or_else(|_| ProgressStyle::default_bar()),
-        );
-        b
+    let bar = Bar {
+        bar: if args.quiet {
+            ProgressBar::hidden()
+        } else {
+            let b = ProgressBar::new(1000);
+            b.set_style(style("{msg} [{bar:40}] {percent}% eta {eta}"));
+            b
+        },
+        name: scn.name().to_string(),
+        interrupted,
+        tick: false,
     };
     let ctx = Ctx {
         args: &args,
         scn: &scn,
+        robot: &robot,
         out: &out,
-        bar: &bar,
-        interrupted: &interrupted,
     };
-    match scn.raw.kind {
-        Kind::TorqueValidation => torque_validation(&ctx),
-        Kind::EnergyComparison => energy_comparison(&ctx),
-        Kind::PickPointSearch => pick_point_search(&ctx),
+    match run(&ctx, bar) {
+        Ok(code) | Err(code) => code,
     }
-    .unwrap_or_else(|code| code)
 }
 
-/// What every kind of run needs from `main`.
+fn style(template: &str) -> ProgressStyle {
+    ProgressStyle::with_template(template).unwrap_or_else(|_| ProgressStyle::default_bar())
+}
+
+/// What a run needs from `main`.
 struct Ctx<'a> {
     args: &'a Args,
     scn: &'a Scenario,
+    robot: &'a Robot,
     out: &'a Path,
-    bar: &'a ProgressBar,
-    interrupted: &'a Arc<AtomicBool>,
 }
 
-impl Ctx<'_> {
-    fn stopped(&self) -> bool {
-        self.interrupted.load(Ordering::SeqCst)
-    }
-
-    /// A run's result: interrupted -> exit 130 with nothing written, failed -> 2.
-    fn result<V>(&self, res: Result<V, RunError>) -> Result<V, ExitCode> {
-        self.bar.finish_and_clear();
-        match res {
-            Ok(v) => Ok(v),
-            Err(RunError::Interrupted) => {
-                eprintln!("interrupted: nothing written");
-                Err(ExitCode::from(130))
-            }
-            Err(e) => Err(fail(e)),
+/// The scenario's kind  =>  its experiment's run  =>  outputs and exit status.
+fn run(ctx: &Ctx, mut bar: Bar) -> Result<ExitCode, ExitCode> {
+    let t0 = std::time::Instant::now();
+    match &ctx.scn.experiment {
+        ExperimentConfig::TorqueValidation(cfg) => {
+            bar.stage("virtual prototype");
+            let v = torque_validation::run(cfg, ctx.robot, &bar);
+            finish(ctx, &bar, v, t0)
         }
-    }
-
-    /// Write `files` (name, contents) and, unless `--no-rrd` or `record` is false, the
-    /// recording `build` makes, each atomically; the recording's cost is reported
-    /// against the run time.
-    fn write(
-        &self,
-        files: &[(&str, &str)],
-        record: bool,
-        name: &str,
-        run_time: f64,
-        build: impl for<'d> FnOnce(&'d palletizer_energy::scenario::Setup) -> RecordingInput<'d>,
-    ) -> Result<(), ExitCode> {
-        (|| -> Result<(), String> {
-            for (file, text) in files {
-                write_atomic(&self.out.join(file), text.as_bytes())?;
-            }
-            if record && !self.args.no_rrd {
-                let setup = self.scn.load_robot().map_err(|e| e.to_string())?;
-                let t0 = std::time::Instant::now();
-                let input = build(&setup);
-                let path = self.out.join(format!("{name}.rrd"));
-                write_rrd(&path, &input).map_err(|e| e.to_string())?;
-                let dt = t0.elapsed().as_secs_f64();
-                eprintln!(
-                    "recording {} written in {dt:.2} s ({:.0} % of the {run_time:.2} s run)",
-                    path.display(),
-                    100.0 * dt / run_time.max(1e-9),
-                );
-            }
-            Ok(())
-        })()
-        .map_err(fail)
-    }
-
-    /// Print the report (or the JSON summary with `--json`).
-    fn print(&self, text: &str, json: &str) {
-        if self.args.json {
-            println!("{json}");
-        } else {
-            print!("{text}");
-            println!("outputs: {}", self.out.display());
+        ExperimentConfig::EnergyComparison(cfg) => {
+            bar.bar.set_length(1);
+            bar.tick = true;
+            let v = energy_comparison::run(cfg, ctx.robot, &bar);
+            finish(ctx, &bar, v, t0)
+        }
+        ExperimentConfig::PickPointSearch(cfg) => {
+            let job = pick_point_job(ctx.args, cfg)?;
+            let grid = pick_point::Grid {
+                elevations: *cfg.search.elevations.get_ref() as usize,
+                azimuths: *cfg.search.azimuths.get_ref() as usize,
+                d_min: 1.0,
+            };
+            let boxes: i64 = cfg.stack.counts.get_ref().iter().product();
+            bar.total(grid.len() as u64 * boxes as u64 / job.shard.1 as u64);
+            bar.bar
+                .set_style(style("{msg} [{bar:40}] {pos}/{len} task solves, eta {eta}"));
+            let v = pick_point::run(job, ctx.robot, &bar);
+            finish(ctx, &bar, v, t0)
         }
     }
 }
 
-fn summary_json<T: serde::Serialize>(v: &T) -> Result<String, ExitCode> {
-    serde_json::to_string_pretty(v).map_err(|e| fail(format!("summary: {e}")))
-}
-
-fn pass_code(pass: bool) -> ExitCode {
-    if pass {
-        ExitCode::SUCCESS
-    } else {
-        ExitCode::from(1)
-    }
-}
-
-/// Fig. 4: model torques against the virtual prototype.
-fn torque_validation(ctx: &Ctx) -> Result<ExitCode, ExitCode> {
-    let scn = ctx.scn;
-    ctx.bar
-        .set_message(format!("{}: virtual prototype", scn.name()));
-    let mut progress = |f: f64| {
-        ctx.bar.set_position((f * 1000.0) as u64);
-        !ctx.stopped()
-    };
-    let t0 = std::time::Instant::now();
-    let v = ctx.result(validation::run(scn, &mut progress))?;
-    let run_time = t0.elapsed().as_secs_f64();
-    let text = torque_validation_text(&v);
-    let json = summary_json(&v.summary())?;
-    let csv = torque_validation_csv(&v).text().map_err(fail)?;
-    let files = [("timeseries.csv", csv.as_str()), ("summary.json", &json)];
-    ctx.write(&files, true, &v.scenario, run_time, |s| {
-        torque_validation_recording(&s.desc, &v, &text)
-    })?;
-    ctx.print(&text, &json);
-    Ok(pass_code(v.all_pass()))
-}
-
-/// Fig. 6 / Table 2: energy-optimal against 7th-degree polynomial and trapezoid.
-fn energy_comparison(ctx: &Ctx) -> Result<ExitCode, ExitCode> {
-    let scn = ctx.scn;
-    ctx.bar.set_length(1);
-    let mut progress = |stage: &str| {
-        ctx.bar.set_message(format!("{}: {stage}", scn.name()));
-        ctx.bar.tick();
-        !ctx.stopped()
-    };
-    let t0 = std::time::Instant::now();
-    let v = ctx.result(energy_comparison::run(scn, &mut progress))?;
-    let run_time = t0.elapsed().as_secs_f64();
-    let text = energy_comparison_text(&v);
-    let json = summary_json(&v.summary())?;
-    let csv = energy_comparison_csv(&v).text().map_err(fail)?;
-    let files = [("timeseries.csv", csv.as_str()), ("summary.json", &json)];
-    ctx.write(&files, true, &v.scenario, run_time, |s| {
-        energy_comparison_recording(&s.desc, &v, &text)
-    })?;
-    ctx.print(&text, &json);
-    Ok(pass_code(v.bounds.all_hold))
-}
-
-/// Section 4: energy-optimal pick point over the box stack.
-fn pick_point_search(ctx: &Ctx) -> Result<ExitCode, ExitCode> {
-    let (scn, args, bar) = (ctx.scn, ctx.args, ctx.bar);
+/// The pick-point search `--shard` and `--merge` ask for.
+fn pick_point_job<'a>(args: &Args, cfg: &'a pick_point::Config) -> Result<Job<'a>, ExitCode> {
     let shard = args
         .shard
         .as_deref()
@@ -269,305 +212,91 @@ fn pick_point_search(ctx: &Ctx) -> Result<ExitCode, ExitCode> {
             let p = d.join("pick_points.csv");
             let text =
                 std::fs::read_to_string(&p).map_err(|e| fail(format!("{}: {e}", p.display())))?;
-            all.extend(
-                pick_point::parse_candidates_csv(&text, &p.display().to_string()).map_err(fail)?,
-            );
+            all.extend(parse_candidates_csv(&text, &p.display().to_string()).map_err(fail)?);
         }
         Some(all)
     };
-    let grid_len = scn
-        .raw
-        .search
-        .as_ref()
-        .map(|s| {
-            pick_point::Grid {
-                elevations: *s.elevations.get_ref() as usize,
-                azimuths: *s.azimuths.get_ref() as usize,
-                d_min: 1.0,
-            }
-            .len()
-        })
-        .unwrap_or(0);
-    let boxes = scn
-        .raw
-        .stack
-        .as_ref()
-        .map(|s| s.counts.get_ref().iter().product::<i64>() as u64)
-        .unwrap_or(0);
-    bar.set_length(grid_len as u64 * boxes / shard.1 as u64);
-    bar.set_style(
-        ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} task solves, eta {eta}")
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
-    bar.set_message(format!("{}: search", scn.name()));
-    let done = |n: usize| bar.inc(n as u64);
-    let t0 = std::time::Instant::now();
-    let v = ctx.result(pick_point::run(scn, shard, merged, ctx.interrupted, &done))?;
+    Ok(Job {
+        config: cfg,
+        shard,
+        merged,
+    })
+}
+
+/// A failed run's message: bad input names the scenario file, key and line.
+fn run_error(scn: &Scenario, e: RunError) -> ExitCode {
+    match e {
+        RunError::Interrupted => {
+            eprintln!("interrupted: nothing written");
+            ExitCode::from(130)
+        }
+        RunError::Input { key, span, message } => fail(scn.err_at(&key, span, message)),
+        e => fail(format!("{}: {e}", scn.file)),
+    }
+}
+
+/// A run's result  =>  report, files (tables, summary.json, recording), exit status.
+fn finish<E: Experiment>(
+    ctx: &Ctx,
+    bar: &Bar,
+    res: Result<E, RunError>,
+    t0: std::time::Instant,
+) -> Result<ExitCode, ExitCode> {
+    bar.bar.finish_and_clear();
+    let v = res.map_err(|e| run_error(ctx.scn, e))?;
     let run_time = t0.elapsed().as_secs_f64();
-    let text = pick_point_text(&v);
-    let json = summary_json(&v)?;
-    let csv = pick_point::candidates_csv(&v.candidates);
-    let files = [("pick_points.csv", csv.as_str()), ("summary.json", &json)];
-    ctx.write(&files, v.complete(), &v.scenario, run_time, |s| {
-        pick_point_recording(s, &v, &text)
-    })?;
-    ctx.print(&text, &json);
-    if v.interrupted {
-        eprintln!(
-            "interrupted: the complete rows are in {}",
-            ctx.out.join("pick_points.csv").display()
-        );
-        return Ok(ExitCode::from(130));
+    let text = v.report();
+    let json = v
+        .summary_json()
+        .map_err(|e| fail(format!("summary: {e}")))?;
+    let tables = v.tables().map_err(fail)?;
+    for f in &tables {
+        write_atomic(&ctx.out.join(f.name), f.text.as_bytes()).map_err(fail)?;
     }
-    Ok(ExitCode::SUCCESS)
+    write_atomic(&ctx.out.join("summary.json"), json.as_bytes()).map_err(fail)?;
+    if !ctx.args.no_rrd {
+        write_recording(ctx, &v, &text, run_time)?;
+    }
+    if ctx.args.json {
+        println!("{json}");
+    } else {
+        print!("{text}");
+        println!("outputs: {}", ctx.out.display());
+    }
+    Ok(match v.verdict() {
+        Verdict::Pass => ExitCode::SUCCESS,
+        Verdict::Violated => ExitCode::from(1),
+        Verdict::Partial => {
+            eprintln!(
+                "interrupted: the complete rows are in {}",
+                ctx.out.join("pick_points.csv").display()
+            );
+            ExitCode::from(130)
+        }
+    })
 }
 
-fn torque_validation_recording<'a>(
-    desc: &'a palletizer_energy::description::Description,
-    v: &TorqueValidation,
+/// The `.rrd`, when the run has one; its cost is reported against the run time.
+fn write_recording<E: Experiment>(
+    ctx: &Ctx,
+    v: &E,
     text: &str,
-) -> RecordingInput<'a> {
-    let mut input = RecordingInput::new(desc, v.scenario.clone());
-    input.summary = text.to_string();
-    let times = || Times::Seconds(v.t.clone());
-    input
-        .robots
-        .push(RobotMotion::new("plan", times(), v.plan_q.clone()).with_tool_path("tcp"));
-    let measured: Vec<Vec<f64>> = v.vpm.samples.iter().map(|s| s.theta_l.clone()).collect();
-    input.robots.push(
-        RobotMotion::new("vpm", times(), measured)
-            .ghost()
-            .with_tool_path("tcp"),
+    run_time: f64,
+) -> Result<(), ExitCode> {
+    let t0 = std::time::Instant::now();
+    let Some(input) = v
+        .recording(ctx.robot, text)
+        .map_err(|e| run_error(ctx.scn, e))?
+    else {
+        return Ok(());
+    };
+    let path = ctx.out.join(format!("{}.rrd", v.scenario()));
+    write_rrd(&path, &input).map_err(fail)?;
+    let dt = t0.elapsed().as_secs_f64();
+    eprintln!(
+        "recording {} written in {dt:.2} s ({:.0} % of the {run_time:.2} s run)",
+        path.display(),
+        100.0 * dt / run_time.max(1e-9),
     );
-    let n = v.active_names.len().min(4);
-    let t_end = *v.t.last().unwrap_or(&0.0);
-    for k in 0..n {
-        let col = |rows: &Vec<Vec<f64>>| rows.iter().map(|r| r[k]).collect::<Vec<f64>>();
-        input.series.push(Series::joint(
-            k,
-            Quantity::Angle,
-            "plan",
-            times(),
-            col(&v.plan_q),
-        ));
-        input.series.push(Series::joint(
-            k,
-            Quantity::Angle,
-            "vpm",
-            times(),
-            v.vpm.samples.iter().map(|s| s.theta_l[k]).collect(),
-        ));
-        let vpm_tau: Vec<f64> = v.vpm.samples.iter().map(|s| s.spring_torque[k]).collect();
-        input.series.push(Series::joint(
-            k,
-            Quantity::Torque,
-            "vpm",
-            times(),
-            vpm_tau.clone(),
-        ));
-        input.series.push(Series::joint(
-            k,
-            Quantity::MotorTorque,
-            "vpm",
-            times(),
-            v.vpm.samples.iter().map(|s| s.motor_torque[k]).collect(),
-        ));
-        input.series.push(Series::joint(
-            k,
-            Quantity::Power,
-            "vpm",
-            times(),
-            v.vpm.samples.iter().map(|s| s.motor_power[k]).collect(),
-        ));
-        for m in &v.models {
-            let tau = col(&m.tau);
-            let err: Vec<f64> = tau.iter().zip(&vpm_tau).map(|(a, b)| a - b).collect();
-            input
-                .series
-                .push(Series::joint(k, Quantity::Torque, &m.name, times(), tau));
-            input.series.push(Series::joint(
-                k,
-                Quantity::TorqueError,
-                &m.name,
-                times(),
-                err,
-            ));
-            input.series.push(Series::joint(
-                k,
-                Quantity::MotorTorque,
-                &m.name,
-                times(),
-                col(&m.t_m),
-            ));
-        }
-        let lim = v.drives.drives[k].torque_limit;
-        input
-            .series
-            .push(Series::motor_torque_limit(k, 0.0, t_end, -lim, lim));
-    }
-    // cumulative energy of the prototype's motors (eq. (23), signed)
-    let dt = v.vpm.output_dt;
-    let mut acc = 0.0;
-    let cumulative: Vec<f64> = v
-        .vpm
-        .samples
-        .iter()
-        .enumerate()
-        .map(|(i, s)| {
-            if i > 0 {
-                acc += s.motor_power.iter().sum::<f64>() * dt;
-            }
-            acc
-        })
-        .collect();
-    input
-        .series
-        .push(Series::energy("vpm", times(), cumulative));
-    input
-}
-
-fn energy_comparison_recording<'a>(
-    desc: &'a palletizer_energy::description::Description,
-    v: &EnergyComparison,
-    text: &str,
-) -> RecordingInput<'a> {
-    let mut input = RecordingInput::new(desc, v.scenario.clone());
-    input.summary = text.to_string();
-    for (i, (tr, (m, rec))) in v
-        .trajectories
-        .iter()
-        .zip(v.metrics.iter().zip(&v.records))
-        .enumerate()
-    {
-        let t = rec.times();
-        let theta: Vec<Vec<f64>> = t.iter().map(|&ti| tr.at(ti).0).collect();
-        let robot = RobotMotion::new(format!("plan_{}", m.name), Times::Seconds(t.clone()), theta)
-            .with_tool_path("tcp");
-        input.robots.push(if i == v.trajectories.len() - 1 {
-            robot
-        } else {
-            robot.ghost()
-        });
-        for k in 0..3 {
-            input.series.push(Series::joint(
-                k,
-                Quantity::Angle,
-                &m.name,
-                Times::Seconds(t.clone()),
-                t.iter().map(|&ti| tr.at(ti).0[k]).collect(),
-            ));
-            input.series.push(Series::joint(
-                k,
-                Quantity::MotorTorque,
-                &m.name,
-                Times::Seconds(t.clone()),
-                rec.series(|s| &s.motor_torque, k),
-            ));
-            input.series.push(Series::joint(
-                k,
-                Quantity::Power,
-                &m.name,
-                Times::Seconds(t.clone()),
-                rec.series(|s| &s.motor_power, k),
-            ));
-        }
-        let dt = rec.output_dt;
-        let mut acc = 0.0;
-        let cum: Vec<f64> = rec
-            .samples
-            .iter()
-            .enumerate()
-            .map(|(j, s)| {
-                if j > 0 {
-                    acc += s.motor_power.iter().map(|p| p.max(0.0)).sum::<f64>() * dt;
-                }
-                acc
-            })
-            .collect();
-        input
-            .series
-            .push(Series::energy(&m.name, Times::Seconds(t.clone()), cum));
-    }
-    let t_end = v.records[0].times().last().copied().unwrap_or(v.duration);
-    for k in 0..3 {
-        input.series.push(Series::motor_torque_limit(
-            k,
-            0.0,
-            t_end,
-            -v.limits[k],
-            v.limits[k],
-        ));
-    }
-    input
-}
-
-fn pick_point_recording<'a>(
-    setup: &'a palletizer_energy::scenario::Setup,
-    v: &pick_point::SearchOutcome,
-    text: &str,
-) -> RecordingInput<'a> {
-    use palletizer_energy::recording::{BoxSet, PointColors, PointSet};
-    let mut input = RecordingInput::new(&setup.desc, v.scenario.clone());
-    input.summary = text.to_string();
-    let pts: Vec<[f64; 3]> = v.candidates.iter().map(|c| c.point).collect();
-    let vals: Vec<Option<f64>> = v
-        .candidates
-        .iter()
-        .map(|c| if c.feasible { Some(c.j_s) } else { None })
-        .collect();
-    input.points.push(PointSet::new(
-        "candidates",
-        pts,
-        PointColors::Value(vals),
-        0.012,
-    ));
-    if let Some(r) = &v.refined {
-        input.points.push(PointSet::new(
-            "optimum",
-            vec![r.point],
-            PointColors::Uniform([255, 40, 40, 255]),
-            0.04,
-        ));
-    }
-    if let Some(e) = &v.edge {
-        input.points.push(PointSet::new(
-            "edge_point",
-            vec![e.point],
-            PointColors::Uniform([255, 170, 0, 255]),
-            0.04,
-        ));
-    }
-    // the whole stack from the optimum, task after task, playable on sim_time (20 ms)
-    if let Some(c) = &v.comparison {
-        let dt = 0.02;
-        let (mut times, mut theta) = (Vec::new(), Vec::new());
-        let mut t0 = 0.0;
-        let mut st = vec![[0.0; 4]; 3];
-        for task in &c.tasks {
-            let dur = task.poly7.duration;
-            let steps = (dur / dt).ceil() as usize;
-            for i in 0..=steps {
-                let t = dur * i as f64 / steps as f64;
-                task.state(t, &mut st);
-                times.push(t0 + t);
-                theta.push(vec![st[0][0], st[1][0], st[2][0], 0.0]);
-            }
-            t0 += dur + dt;
-        }
-        input.robots.push(
-            RobotMotion::new("optimum", Times::Seconds(times), theta)
-                .with_tool_path(setup.kin.tool.clone()),
-        );
-    }
-    let boxes = v.stack.boxes();
-    let mut stack = BoxSet::new(
-        "stack",
-        boxes.iter().map(|b| b.center).collect(),
-        v.stack.box_size,
-        [184, 140, 90, 255],
-    );
-    // wireframe, so the candidate points behind the stack stay visible
-    stack.wireframe = true;
-    input.boxes.push(stack);
-    input
+    Ok(())
 }

@@ -1,0 +1,120 @@
+//! Energy comparison, the paper's Fig. 6 and Table 2: one pick-and-place task planned as
+//! a 7th-degree polynomial, a trapezoidal-velocity profile and an energy-optimal
+//! trajectory ([`crate::energy_optimal`]); each is evaluated by the model (J of
+//! eq. (10), E of eq. (9), peak motor torque against the limits of eq. (11)) and played
+//! through the virtual prototype, whose motors are driven by the PD + feedforward
+//! position loop (drive mode (b)) with the simulation-only friction on, giving E_a of
+//! eq. (23). The Table 2 analogue repeats the prototype runs of the polynomial and the
+//! optimum with seeded perturbations of payload mass and friction while the planner
+//! keeps the nominal model.
+//!
+//! `config` is what the scenario gives; `plan` solves the energy-optimal problem (and
+//! checks it with the other method); `run` drives the stages; `trials` is Table 2;
+//! `report` and `recording` present the result.
+
+pub mod config;
+pub mod plan;
+pub mod recording;
+pub mod report;
+pub mod run;
+pub mod trials;
+
+pub use config::Config;
+pub use run::run;
+
+use super::playback::TrajectoryClone;
+use crate::rigid_core::CoreKind;
+use crate::virtual_prototype::VpmRecord;
+use serde::Serialize;
+
+/// One trajectory's metrics.
+#[derive(Debug, Clone, Serialize)]
+pub struct TrajectoryMetrics {
+    pub name: String,
+    /// Eq. (10), N²·m²·s (model, joints 1-3).
+    pub j: f64,
+    /// Eq. (9), J (model).
+    pub e: f64,
+    /// Eq. (23) in the prototype, nominal, signed (regeneration counted), J.
+    pub ea_signed: f64,
+    /// Eq. (23) with positive power only, J.
+    pub ea_positive: f64,
+    /// Peak |T_m| per joint 1-3 (model), N·m, motor side.
+    pub max_tm: [f64; 3],
+    /// Peak |T_m| per joint 1-3 in the prototype, N·m.
+    pub max_tm_vpm: [f64; 3],
+    pub limits: [f64; 3],
+    pub within_limits: bool,
+}
+
+/// One perturbed trial (Table 2 analogue).
+#[derive(Debug, Clone, Serialize)]
+pub struct Trial {
+    pub payload_mass_kg: f64,
+    pub friction_scale: f64,
+    /// E_a (signed, positive) of the energy-optimal and the polynomial trajectory, J.
+    pub optimal_ea_signed: f64,
+    pub optimal_ea_positive: f64,
+    pub poly7_ea_signed: f64,
+    pub poly7_ea_positive: f64,
+}
+
+/// The planner's report.
+#[derive(Debug, Clone, Serialize)]
+pub struct PlannerReport {
+    pub method: String,
+    pub boundary: String,
+    pub core: CoreKind,
+    pub iterations: usize,
+    pub boundary_residual: f64,
+    pub solver_residual: f64,
+    /// J of the planned joints (eq. (10)) as the planner reports it, N²·m²·s.
+    pub j: f64,
+    /// The minimised objective (J plus the jerk penalty term).
+    pub objective: f64,
+    pub limits_met: Option<bool>,
+    /// The other method's J on the same problem, and the relative difference, %.
+    pub check_method: Option<String>,
+    pub check_j: Option<f64>,
+    pub check_difference_percent: Option<f64>,
+    pub check_iterations: Option<usize>,
+    pub wall_time_s: f64,
+}
+
+/// Everything an energy comparison produced.
+#[derive(Debug, Clone)]
+pub struct EnergyComparison {
+    pub scenario: String,
+    pub description: String,
+    pub pick: [f64; 4],
+    pub place: [f64; 4],
+    pub duration: f64,
+    /// Straight-line distance between the tool points, m.
+    pub distance: f64,
+    pub planner: PlannerReport,
+    pub metrics: Vec<TrajectoryMetrics>,
+    /// The trajectories (4 joints) and their nominal prototype records, same order.
+    pub trajectories: Vec<Box<dyn TrajectoryClone>>,
+    pub records: Vec<VpmRecord>,
+    pub trials: Vec<Trial>,
+    pub trials_payload_tolerance: f64,
+    pub trials_friction_tolerance: f64,
+    pub bounds: BoundsResult,
+    pub active_names: Vec<String>,
+    pub limits: [f64; 3],
+}
+
+/// Regression bounds and whether they hold.
+#[derive(Debug, Clone, Serialize, Default)]
+pub struct BoundsResult {
+    pub min_reduction_j: Option<f64>,
+    pub min_reduction_ea: Option<f64>,
+    pub min_reduction_trials: Option<f64>,
+    pub max_method_difference: Option<f64>,
+    pub reduction_j: f64,
+    pub reduction_ea: f64,
+    pub reduction_trials: Option<f64>,
+    pub all_hold: bool,
+}
+
+super::timeseries_experiment!(EnergyComparison, |v| v.bounds.all_hold);

@@ -1,0 +1,317 @@
+//! What an energy comparison reports: the printed table with the reductions against
+//! poly7 next to the paper's figures, the Table 2 analogue, the bounds;
+//! `timeseries.csv` and `summary.json`.
+
+use super::{BoundsResult, EnergyComparison, PlannerReport, TrajectoryMetrics, Trial};
+use crate::csv::Csv;
+use crate::experiments::stats::{mean_std, reduction};
+use crate::paper_model::reported;
+use serde::Serialize;
+use std::fmt::Write as _;
+
+/// The printed report of an energy comparison (Fig. 6, Table 2).
+pub fn text(v: &EnergyComparison) -> String {
+    let mut s = String::new();
+    header(&mut s, v);
+    table(&mut s, v);
+    trials(&mut s, v);
+    bounds(&mut s, v);
+    s
+}
+
+/// Scenario, task and planner.
+fn header(s: &mut String, v: &EnergyComparison) {
+    let _ = writeln!(
+        s,
+        "scenario {} (energy comparison, paper Fig. 6 / Table 2)",
+        v.scenario
+    );
+    if !v.description.is_empty() {
+        let _ = writeln!(s, "  {}", v.description);
+    }
+    let r4 = |x: [f64; 4]| x.map(|a| (a * 1e4).round() / 1e4);
+    let _ = writeln!(
+        s,
+        "task: pick {:?} rad -> place {:?} rad, tool-point distance {:.3} m, running time {:.3} s",
+        r4(v.pick),
+        r4(v.place),
+        v.distance,
+        v.duration
+    );
+    let p = &v.planner;
+    let _ = writeln!(
+        s,
+        "energy-optimal plan: {} method, {} core, {}; {} iterations, boundary residual {:.1e}, solver residual {:.1e}, {:.1} ms",
+        p.method,
+        p.core.label(),
+        p.boundary,
+        p.iterations,
+        p.boundary_residual,
+        p.solver_residual,
+        p.wall_time_s * 1e3
+    );
+    if let (Some(m), Some(j), Some(d)) = (&p.check_method, p.check_j, p.check_difference_percent) {
+        let _ = writeln!(
+            s,
+            "  check: {m} method on the same problem (no torque limits) gives J = {j:.3} N^2 m^2 s, objectives differ by {d:.4} %"
+        );
+    }
+}
+
+/// The trajectories' energies and reductions against poly7, next to the paper's.
+fn table(s: &mut String, v: &EnergyComparison) {
+    let _ = writeln!(s);
+    let _ = writeln!(
+        s,
+        "{:<16} {:>14} {:>10} {:>12} {:>12}   {:>28}  {:>8} {:>8} {:>8} {:>8}",
+        "trajectory",
+        "J [N^2 m^2 s]",
+        "E [J]",
+        "E_a [J]",
+        "E_a+ [J]",
+        "max|T_m| j1/j2/j3 [N m]",
+        "dJ %",
+        "dE %",
+        "dE_a %",
+        "dE_a+ %"
+    );
+    let base = &v.metrics[0];
+    for m in &v.metrics {
+        let _ = writeln!(
+            s,
+            "{:<16} {:>14.3} {:>10.3} {:>12.3} {:>12.3}   {:>28}  {:>8.2} {:>8.2} {:>8.2} {:>8.2}",
+            m.name,
+            m.j,
+            m.e,
+            m.ea_signed,
+            m.ea_positive,
+            format!(
+                "{:.1} / {:.1} / {:.1}{}",
+                m.max_tm[0],
+                m.max_tm[1],
+                m.max_tm[2],
+                if m.within_limits { "" } else { " (!)" }
+            ),
+            reduction(base.j, m.j),
+            reduction(base.e, m.e),
+            reduction(base.ea_signed, m.ea_signed),
+            reduction(base.ea_positive, m.ea_positive)
+        );
+    }
+    let _ = writeln!(
+        s,
+        "limits (eq. (11)): {:.0} / {:.0} / {:.0} N m; E_a: eq. (23) in the prototype (position loop, friction on), signed; E_a+: positive power only",
+        v.limits[0], v.limits[1], v.limits[2]
+    );
+    let _ = writeln!(
+        s,
+        "paper: simulated 14.674 -> 12.702 (printed kJ, probably J of eq. (10)): -13.44 %; measured (Table 2 means) 17.036 -> 14.428 kJ: -15.309 %"
+    );
+}
+
+/// The Table 2 analogue.
+fn trials(s: &mut String, v: &EnergyComparison) {
+    if !v.trials.is_empty() {
+        let _ = writeln!(s);
+        let _ = writeln!(
+            s,
+            "Table 2 analogue: {} trials, payload +-{:.0} %, friction +-{:.0} % (uniform, seeded); the planner keeps the nominal model",
+            v.trials.len(),
+            100.0 * v.trials_payload_tolerance,
+            100.0 * v.trials_friction_tolerance
+        );
+        let _ = writeln!(
+            s,
+            "{:>5} {:>10} {:>9}   {:>14} {:>14}   {:>14} {:>14}",
+            "trial",
+            "payload kg",
+            "friction",
+            "optimal E_a",
+            "optimal E_a+",
+            "poly7 E_a",
+            "poly7 E_a+"
+        );
+        for (i, t) in v.trials.iter().enumerate() {
+            let _ = writeln!(
+                s,
+                "{:>5} {:>10.2} {:>9.3}   {:>14.3} {:>14.3}   {:>14.3} {:>14.3}",
+                i + 1,
+                t.payload_mass_kg,
+                t.friction_scale,
+                t.optimal_ea_signed,
+                t.optimal_ea_positive,
+                t.poly7_ea_signed,
+                t.poly7_ea_positive
+            );
+        }
+        let col = |f: fn(&Trial) -> f64| v.trials.iter().map(f).collect::<Vec<f64>>();
+        let (os, oss) = mean_std(&col(|t| t.optimal_ea_signed));
+        let (op, ops) = mean_std(&col(|t| t.optimal_ea_positive));
+        let (ps, pss) = mean_std(&col(|t| t.poly7_ea_signed));
+        let (pp, pps) = mean_std(&col(|t| t.poly7_ea_positive));
+        let _ = writeln!(
+            s,
+            "{:>5} {:>10} {:>9}   {:>14} {:>14}   {:>14} {:>14}",
+            "mean",
+            "",
+            "",
+            format!("{os:.3}+-{oss:.3}"),
+            format!("{op:.3}+-{ops:.3}"),
+            format!("{ps:.3}+-{pss:.3}"),
+            format!("{pp:.3}+-{pps:.3}")
+        );
+        let _ = writeln!(
+            s,
+            "reduction of the mean: E_a {:.2} %, E_a+ {:.2} % (paper, measured: 15.309 %)",
+            reduction(ps, os),
+            reduction(pp, op)
+        );
+    }
+}
+
+/// The regression bounds and the result.
+fn bounds(s: &mut String, v: &EnergyComparison) {
+    let b = &v.bounds;
+    let _ = writeln!(s);
+    let bound = |x: Option<f64>| {
+        x.map(|v| format!(">= {v:.2} %"))
+            .unwrap_or_else(|| "-".into())
+    };
+    let _ = writeln!(
+        s,
+        "bounds: reduction of J {:.2} % ({}), of E_a+ {:.2} % ({}), of the trial mean {} ({}); methods differ <= {}",
+        b.reduction_j,
+        bound(b.min_reduction_j),
+        b.reduction_ea,
+        bound(b.min_reduction_ea),
+        b.reduction_trials
+            .map(|r| format!("{r:.2} %"))
+            .unwrap_or_else(|| "-".into()),
+        bound(b.min_reduction_trials),
+        b.max_method_difference
+            .map(|m| format!("{m} %"))
+            .unwrap_or_else(|| "-".into())
+    );
+    let _ = writeln!(
+        s,
+        "result: {}",
+        if b.all_hold {
+            "all bounds hold"
+        } else {
+            "a bound is VIOLATED"
+        }
+    );
+}
+
+/// `timeseries.csv` of an energy comparison: every trajectory's planned angles, model
+/// motor torques and prototype measurements on the common 1 ms grid.
+pub fn csv(v: &EnergyComparison) -> Csv {
+    let mut csv = Csv::default();
+    let rec0 = &v.records[0];
+    let t: Vec<f64> = rec0.times();
+    csv.push("t", t.clone());
+    for (tr, (m, rec)) in v.trajectories.iter().zip(v.metrics.iter().zip(&v.records)) {
+        let n = 3;
+        let mut cols = vec![vec![]; 3 * n];
+        for &ti in &t {
+            let (q, dq, ddq) = tr.at(ti);
+            for k in 0..n {
+                cols[k].push(q[k]);
+                cols[n + k].push(dq[k]);
+                cols[2 * n + k].push(ddq[k]);
+            }
+        }
+        for k in 0..n {
+            csv.push(format!("theta{}_{}", k + 1, m.name), cols[k].clone());
+        }
+        for k in 0..n {
+            csv.push(format!("dtheta{}_{}", k + 1, m.name), cols[n + k].clone());
+        }
+        for k in 0..n {
+            csv.push(
+                format!("ddtheta{}_{}", k + 1, m.name),
+                cols[2 * n + k].clone(),
+            );
+        }
+        let len = t.len();
+        let pad = |mut x: Vec<f64>| {
+            x.resize(len, f64::NAN);
+            x
+        };
+        for k in 0..n {
+            csv.push(
+                format!("tm_vpm_{}_{}", k + 1, m.name),
+                pad(rec.series(|s| &s.motor_torque, k)),
+            );
+        }
+        for k in 0..n {
+            csv.push(
+                format!("theta_vpm_{}_{}", k + 1, m.name),
+                pad(rec.series(|s| &s.theta_l, k)),
+            );
+        }
+        for k in 0..n {
+            csv.push(
+                format!("power_vpm_{}_{}", k + 1, m.name),
+                pad(rec.series(|s| &s.motor_power, k)),
+            );
+        }
+    }
+    csv
+}
+
+/// Serializable summary (`summary.json`).
+#[derive(Debug, Serialize)]
+pub struct Summary<'a> {
+    pub scenario: &'a str,
+    pub kind: &'static str,
+    pub description: &'a str,
+    pub pick_rad: [f64; 4],
+    pub place_rad: [f64; 4],
+    pub duration_s: f64,
+    pub distance_m: f64,
+    pub planner: &'a PlannerReport,
+    pub trajectories: &'a [TrajectoryMetrics],
+    pub reduction_percent: Vec<(String, f64, f64, f64, f64)>,
+    pub trials: &'a [Trial],
+    pub trials_payload_tolerance: f64,
+    pub trials_friction_tolerance: f64,
+    pub bounds: &'a BoundsResult,
+    pub paper_simulated_reduction_percent: f64,
+    pub paper_measured_reduction_percent: f64,
+}
+
+/// `summary.json` of an energy comparison.
+pub fn summary(v: &EnergyComparison) -> Summary<'_> {
+    let b = &v.metrics[0];
+    Summary {
+        scenario: &v.scenario,
+        kind: "energy_comparison",
+        description: &v.description,
+        pick_rad: v.pick,
+        place_rad: v.place,
+        duration_s: v.duration,
+        distance_m: v.distance,
+        planner: &v.planner,
+        trajectories: &v.metrics,
+        reduction_percent: v
+            .metrics
+            .iter()
+            .map(|m| {
+                (
+                    m.name.clone(),
+                    reduction(b.j, m.j),
+                    reduction(b.e, m.e),
+                    reduction(b.ea_signed, m.ea_signed),
+                    reduction(b.ea_positive, m.ea_positive),
+                )
+            })
+            .collect(),
+        trials: &v.trials,
+        trials_payload_tolerance: v.trials_payload_tolerance,
+        trials_friction_tolerance: v.trials_friction_tolerance,
+        bounds: &v.bounds,
+        paper_simulated_reduction_percent: reported::SIMULATED_REDUCTION_PERCENT,
+        paper_measured_reduction_percent: reported::MEASURED_REDUCTION_PERCENT,
+    }
+}

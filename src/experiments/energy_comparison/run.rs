@@ -1,0 +1,305 @@
+//! The run of an energy comparison, as named stages: task ends, planning model, the
+//! energy-optimal plan, the baselines, the prototype measurements, the trials, the
+//! bounds.
+
+use super::config::{Config, EnergyBounds, TaskSection};
+use super::plan::{self, Method};
+use super::trials::{self, Bench, TrialSettings};
+use super::{BoundsResult, EnergyComparison, PlannerReport, TrajectoryMetrics, Trial};
+use crate::energy_optimal::{Problem, RobotModel, Solution, energy_metrics};
+use crate::experiments::config::{MethodKind, Robot, value_or};
+use crate::experiments::defaults::{self, MAX_METHOD_DIFFERENCE_PERCENT, TRAPEZOID_ACCEL_FRACTION};
+use crate::experiments::playback::{TrajectoryClone, WithHeld, play_servo, vpm_settings};
+use crate::experiments::robot::{endpoint, kinematics, rdm};
+use crate::experiments::stats::{mean_std, reduction};
+use crate::experiments::{Progress, RunError, planning};
+use crate::kinematics::PalletizerKinematics;
+use crate::trajectory::{Poly7, Trapezoid};
+use crate::virtual_prototype::{VpmRecord, VpmSettings};
+
+/// The task's ends, tool-point distance (m) and running time (s).
+struct Task {
+    pick: [f64; 4],
+    place: [f64; 4],
+    distance: f64,
+    duration: f64,
+}
+
+/// `[task]`  =>  joint-space ends, distance, running time (given, or eq. (11)).
+fn task(t: &TaskSection, kin: &PalletizerKinematics) -> Result<Task, RunError> {
+    let pick = endpoint("task.pick", &t.pick, kin)?;
+    let place = endpoint("task.place", &t.place, kin)?;
+    if (pick[3] - place[3]).abs() > 1e-12 {
+        return Err(RunError::input(
+            "task.place.theta4",
+            &t.place,
+            "the planner holds theta4: give the same theta4 for pick and place",
+        ));
+    }
+    let p_pick = kin.tool_position(&pick);
+    let p_place = kin.tool_position(&place);
+    let distance = ((0..3)
+        .map(|i| (p_pick[i] - p_place[i]).powi(2))
+        .sum::<f64>())
+    .sqrt();
+    let duration = match (&t.duration, &t.mean_speed) {
+        (Some(d), _) => *d.get_ref(),
+        (None, Some(v)) => distance / *v.get_ref(),
+        (None, None) => {
+            return Err(RunError::Input {
+                key: "task".into(),
+                span: None,
+                message: "give exactly one of 'duration' (s) or 'mean_speed' (m/s)".into(),
+            });
+        }
+    };
+    Ok(Task {
+        pick,
+        place,
+        distance,
+        duration,
+    })
+}
+
+/// Run an energy comparison.
+pub fn run(
+    cfg: &Config,
+    robot: &Robot,
+    progress: &dyn Progress,
+) -> Result<EnergyComparison, RunError> {
+    // robot, [task]  =>  task ends
+    let kin = kinematics(robot)?;
+    let tk = task(&cfg.task, &kin)?;
+    let (pick, place) = (tk.pick, tk.place);
+    // [planning]  =>  planning model and problem
+    let p = cfg.planning.as_ref();
+    let core_kind = planning::core_kind(p);
+    let rdm = rdm(robot)?;
+    let core = planning::reduced_core(core_kind, &rdm)?;
+    let drives = robot.drives.clone();
+    let model = RobotModel::palletizer(&core, &drives, pick[3]);
+    let limits = [
+        drives.drives[0].torque_limit,
+        drives.drives[1].torque_limit,
+        drives.drives[2].torque_limit,
+    ];
+    let use_limits = planning::torque_limits(p);
+    let problem = Problem {
+        model: &model,
+        start: pick[..3].to_vec(),
+        goal: place[..3].to_vec(),
+        duration: tk.duration,
+        boundary: planning::boundary(p, defaults::jerk_penalty::ENERGY_COMPARISON),
+        torque_limits: if use_limits {
+            Some(limits.to_vec())
+        } else {
+            None
+        },
+    };
+    // problem  =>  energy-optimal solution, checked by the other method
+    progress.stage("planning");
+    if progress.stopped() {
+        return Err(RunError::Interrupted);
+    }
+    let how = Method {
+        method: p.and_then(|p| p.method).unwrap_or(MethodKind::Direct),
+        check: p.and_then(|p| p.check_with_other).unwrap_or(true),
+        basis: planning::basis(p, defaults::basis::ENERGY_COMPARISON),
+        core: core_kind,
+    };
+    let (sol, planner) = plan::solve(&problem, &how, &limits)?;
+    // solution  =>  the three trajectories (4 joints each)
+    let af = p
+        .map(|p| value_or(&p.trapezoid_accel_fraction, TRAPEZOID_ACCEL_FRACTION))
+        .unwrap_or(TRAPEZOID_ACCEL_FRACTION);
+    let (p7, opt, trajectories) = trajectories(&tk, &sol, af)?;
+    // trajectories  =>  model metrics and nominal prototype records
+    let sim = cfg.simulation.as_ref();
+    let settings = vpm_settings(sim, defaults::friction::ENERGY_COMPARISON);
+    let settle = sim
+        .map(|s| value_or(&s.settle, defaults::settle::ENERGY_COMPARISON))
+        .unwrap_or(defaults::settle::ENERGY_COMPARISON);
+    let bench = Bench {
+        robot,
+        nominal: &rdm,
+        settings: &settings,
+        settle,
+    };
+    let mut metrics = Vec::new();
+    let mut records = Vec::new();
+    for (tr, name) in trajectories
+        .iter()
+        .zip(["poly7", "trapezoid", "energy_optimal"])
+    {
+        progress.stage(&format!("prototype: {name}"));
+        if progress.stopped() {
+            return Err(RunError::Interrupted);
+        }
+        let (m, rec) = measure(name, tr.as_ref(), &model, &bench, &limits)?;
+        metrics.push(m);
+        records.push(rec);
+    }
+    // optimum, poly7  =>  Table 2 trials
+    let ts = TrialSettings::from_section(cfg.trials.as_ref());
+    let trials = trials::run(&ts, &bench, &opt, &p7, progress)?;
+    // metrics, trials  =>  bounds
+    let bounds = bounds(
+        cfg.bounds.as_ref(),
+        &metrics,
+        &trials,
+        &planner,
+        &limits,
+        use_limits,
+    );
+    Ok(EnergyComparison {
+        scenario: cfg.name.clone(),
+        description: cfg.description.clone(),
+        pick,
+        place,
+        duration: tk.duration,
+        distance: tk.distance,
+        planner,
+        metrics,
+        trajectories,
+        records,
+        trials,
+        trials_payload_tolerance: ts.payload_tolerance,
+        trials_friction_tolerance: ts.friction_tolerance,
+        bounds,
+        active_names: robot.active_names(),
+        limits,
+    })
+}
+
+/// The baselines (poly7, trapezoid with acceleration fraction `af`) and the optimum,
+/// as the 4-joint trajectories the prototype plays (joint 4 held by the optimum).
+fn trajectories(
+    tk: &Task,
+    sol: &Solution,
+    af: f64,
+) -> Result<(Poly7, WithHeld, Vec<Box<dyn TrajectoryClone>>), RunError> {
+    let model_err = |e: crate::trajectory::TrajectoryError| RunError::Model(e.to_string());
+    let p7 = Poly7::new(&tk.pick, &tk.place, tk.duration).map_err(model_err)?;
+    let tz = Trapezoid::new(&tk.pick, &tk.place, tk.duration, af).map_err(model_err)?;
+    let opt = WithHeld {
+        inner: {
+            let mut s = sol.trajectory.clone();
+            s.name = "energy_optimal".into();
+            s
+        },
+        held: vec![tk.pick[3]],
+    };
+    let all: Vec<Box<dyn TrajectoryClone>> =
+        vec![Box::new(p7.clone()), Box::new(tz), Box::new(opt.clone())];
+    Ok((p7, opt, all))
+}
+
+/// One trajectory's model metrics (J, E, peak motor torque) and its nominal prototype
+/// record (E_a).
+fn measure(
+    name: &str,
+    tr: &dyn TrajectoryClone,
+    model: &RobotModel,
+    bench: &Bench,
+    limits: &[f64; 3],
+) -> Result<(TrajectoryMetrics, VpmRecord), RunError> {
+    let (j, e, peak) = energy_metrics(model, tr, 1e-3);
+    let rec = play(tr, bench)?;
+    let max_tm = [peak[0], peak[1], peak[2]];
+    let p = &rec.summary.peak_motor_torque;
+    let m = TrajectoryMetrics {
+        name: name.to_string(),
+        j,
+        e,
+        ea_signed: rec.summary.energy_signed,
+        ea_positive: rec.summary.energy_positive,
+        max_tm,
+        max_tm_vpm: [p[0], p[1], p[2]],
+        limits: *limits,
+        within_limits: (0..3).all(|k| max_tm[k] <= limits[k] * (1.0 + 1e-6)),
+    };
+    Ok((m, rec))
+}
+
+/// Play a trajectory in the nominal prototype.
+fn play(tr: &dyn TrajectoryClone, bench: &Bench) -> Result<VpmRecord, RunError> {
+    let settings: &VpmSettings = bench.settings;
+    play_servo(
+        tr,
+        &bench.robot.desc,
+        &bench.robot.drives,
+        bench.nominal,
+        &bench.robot.drives,
+        settings,
+        bench.settle,
+    )
+    .map_err(RunError::vpm)
+}
+
+/// The regression bounds and whether they hold.
+fn bounds(
+    b: Option<&EnergyBounds>,
+    metrics: &[TrajectoryMetrics],
+    trials: &[Trial],
+    planner: &PlannerReport,
+    limits: &[f64; 3],
+    use_limits: bool,
+) -> BoundsResult {
+    let get = |f: fn(&EnergyBounds) -> &Option<toml::Spanned<f64>>| {
+        b.and_then(|x| f(x).as_ref().map(|v| *v.get_ref()))
+    };
+    let reduction_j = reduction(metrics[0].j, metrics[2].j);
+    let reduction_ea = reduction(metrics[0].ea_positive, metrics[2].ea_positive);
+    let reduction_trials = if trials.is_empty() {
+        None
+    } else {
+        let (mo, _) = mean_std(
+            &trials
+                .iter()
+                .map(|t| t.optimal_ea_positive)
+                .collect::<Vec<_>>(),
+        );
+        let (mp, _) = mean_std(
+            &trials
+                .iter()
+                .map(|t| t.poly7_ea_positive)
+                .collect::<Vec<_>>(),
+        );
+        Some(reduction(mp, mo))
+    };
+    let mut br = BoundsResult {
+        min_reduction_j: get(|x| &x.min_reduction_j),
+        min_reduction_ea: get(|x| &x.min_reduction_ea),
+        min_reduction_trials: get(|x| &x.min_reduction_trials),
+        max_method_difference: get(|x| &x.max_method_difference)
+            .or(Some(MAX_METHOD_DIFFERENCE_PERCENT)),
+        reduction_j,
+        reduction_ea,
+        reduction_trials,
+        all_hold: true,
+    };
+    let mut ok = true;
+    if let Some(m) = br.min_reduction_j {
+        ok &= reduction_j >= m;
+    }
+    if let Some(m) = br.min_reduction_ea {
+        ok &= reduction_ea >= m;
+    }
+    if let (Some(m), Some(r)) = (br.min_reduction_trials, reduction_trials) {
+        ok &= r >= m;
+    }
+    if let (Some(m), Some(d)) = (br.max_method_difference, planner.check_difference_percent) {
+        // compare like with like: only when the limits are inactive at the optimum
+        let inactive = metrics[2]
+            .max_tm
+            .iter()
+            .zip(limits)
+            .all(|(p, l)| *p < 0.999 * l);
+        if inactive {
+            ok &= d <= m;
+        }
+    }
+    ok &= metrics[2].within_limits || !use_limits;
+    br.all_hold = ok;
+    br
+}

@@ -1,0 +1,122 @@
+//! The whole-stack comparison from the optimal pick point: every box's task planned
+//! energy-optimally against the 7th-degree polynomial of the same duration, J_S and E_S
+//! of eq. (19) from the model, and optionally E_a of eq. (23) summed over the stack in
+//! the virtual prototype (position loop, friction as the scenario says).
+
+use super::search::Context;
+use crate::energy_optimal::direct::BasisTrajectory;
+use crate::energy_optimal::energy_metrics;
+use crate::experiments::RunError;
+use crate::experiments::config::Robot;
+use crate::experiments::playback::{WithHeld, play_servo};
+use crate::rdm::Rdm;
+use crate::trajectory::{Poly7, Trajectory};
+use crate::virtual_prototype::VpmSettings;
+use rayon::prelude::*;
+use serde::Serialize;
+
+/// Whole-stack comparison from the optimal pick point: energy-optimal against
+/// 7th-degree polynomial trajectories, model and virtual prototype.
+#[derive(Debug, Clone, Serialize)]
+pub struct StackComparison {
+    pub pick_point: [f64; 3],
+    pub optimal_j_s: f64,
+    pub optimal_e_s: f64,
+    pub poly7_j_s: f64,
+    pub poly7_e_s: f64,
+    /// E_a summed over the stack in the prototype (signed, positive only), J.
+    pub optimal_ea_signed: Option<f64>,
+    pub optimal_ea_positive: Option<f64>,
+    pub poly7_ea_signed: Option<f64>,
+    pub poly7_ea_positive: Option<f64>,
+    /// The energy-optimal task trajectories from the optimum, box by box (joints 1-3;
+    /// joint 4 at 0), for playback.
+    #[serde(skip)]
+    pub tasks: Vec<BasisTrajectory>,
+}
+
+/// The prototype the comparison plays in (None: model only).
+pub struct Bench<'a> {
+    pub robot: &'a Robot,
+    pub nominal: &'a Rdm,
+    pub settings: VpmSettings,
+    pub settle: f64,
+}
+
+/// Compare the whole stack from `point` (m).
+pub fn whole_stack(
+    ctx: &Context,
+    point: [f64; 3],
+    bench: Option<&Bench>,
+) -> Result<StackComparison, RunError> {
+    let model_err = |m: String| RunError::Model(m);
+    let pick = ctx
+        .kin
+        .inverse(point, 0.0)
+        .map_err(|e| model_err(e.to_string()))?;
+    // pick  =>  energy-optimal tasks, box by box, each warm-started from the last
+    let mut tasks = Vec::new();
+    let mut warm: Option<Vec<f64>> = None;
+    for b in 0..ctx.boxes.len() {
+        let t = ctx
+            .task(&pick, b, warm.as_deref())
+            .map_err(|e| model_err(e.to_string()))?;
+        warm = Some(t.traj.coeffs.clone());
+        tasks.push(t);
+    }
+    // tasks  =>  the polynomials of the same durations, and their J, E
+    let (mut pj, mut pe) = (0.0, 0.0);
+    let mut p7s = Vec::new();
+    for (b, t) in tasks.iter().enumerate() {
+        let goal = ctx.box_theta[b];
+        let p7 = Poly7::new(&pick, &goal, t.traj.poly7.duration)
+            .map_err(|e| model_err(e.to_string()))?;
+        let (j, e, _) = energy_metrics(ctx.model, &p7, 1e-3);
+        pj += j;
+        pe += e;
+        p7s.push(p7);
+    }
+    let mut cmp = StackComparison {
+        pick_point: point,
+        optimal_j_s: tasks.iter().map(|t| t.j).sum(),
+        optimal_e_s: tasks.iter().map(|t| t.e).sum(),
+        poly7_j_s: pj,
+        poly7_e_s: pe,
+        optimal_ea_signed: None,
+        optimal_ea_positive: None,
+        poly7_ea_signed: None,
+        poly7_ea_positive: None,
+        tasks: tasks.iter().map(|t| t.traj.clone()).collect(),
+    };
+    // both sets  =>  E_a over the stack in the prototype
+    if let Some(bench) = bench {
+        let play = |plan: &dyn Trajectory| -> Result<(f64, f64), RunError> {
+            let rec = play_servo(
+                plan,
+                &bench.robot.desc,
+                &bench.robot.drives,
+                bench.nominal,
+                &bench.robot.drives,
+                &bench.settings,
+                bench.settle,
+            )
+            .map_err(RunError::vpm)?;
+            Ok((rec.summary.energy_signed, rec.summary.energy_positive))
+        };
+        let opt: Vec<WithHeld> = tasks
+            .iter()
+            .map(|t| WithHeld {
+                inner: t.traj.sample("energy_optimal", 1e-3),
+                held: vec![0.0],
+            })
+            .collect();
+        let ro: Result<Vec<(f64, f64)>, RunError> = opt.par_iter().map(|t| play(t)).collect();
+        let rp: Result<Vec<(f64, f64)>, RunError> = p7s.par_iter().map(|t| play(t)).collect();
+        let (ro, rp) = (ro?, rp?);
+        cmp.optimal_ea_signed = Some(ro.iter().map(|x| x.0).sum());
+        cmp.optimal_ea_positive = Some(ro.iter().map(|x| x.1).sum());
+        cmp.poly7_ea_signed = Some(rp.iter().map(|x| x.0).sum());
+        cmp.poly7_ea_positive = Some(rp.iter().map(|x| x.1).sum());
+    }
+    Ok(cmp)
+}

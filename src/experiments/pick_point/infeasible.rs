@@ -1,0 +1,145 @@
+//! Why a candidate pick point is infeasible: a typed reason, its text (the `reason`
+//! column of `pick_points.csv`) and its category (the report's summary of reasons).
+//! A candidate keeps the text and the category; only a candidate read back from a
+//! file gets its category from the text.
+
+use crate::energy_optimal::PlanError;
+use crate::kinematics::IkError;
+use std::fmt;
+
+/// Why a candidate pick point, or one of its tasks, is infeasible.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Infeasible {
+    /// The pick point lies in the stack's bounding box grown by the clearance (m).
+    InsideStack { clearance: f64 },
+    /// The pick point itself has no valid inverse kinematics.
+    PickPoint(IkError),
+    /// The task to box `index` (1-based, as in the paper) fails.
+    Task { index: [usize; 3], why: TaskFailure },
+}
+
+/// Why one task fails.
+#[derive(Debug, Clone, PartialEq)]
+pub enum TaskFailure {
+    /// Peak |T_m| of joint `joint` (1-based) above its limit, N·m (motor side).
+    TorqueLimit {
+        joint: usize,
+        needed: f64,
+        limit: f64,
+    },
+    /// Joint `joint` (1-based) leaves its range: `value` rad at `t` s.
+    JointRange { joint: usize, value: f64, t: f64 },
+    /// The combined (parallelogram) limit `name` is violated: `value` rad at `t` s.
+    CombinedLimit { name: String, value: f64, t: f64 },
+    /// The planner failed.
+    Solver(PlanError),
+}
+
+/// The categories of the report's summary of reasons.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Category {
+    InsideStack,
+    Singular,
+    OutOfReach,
+    OnWaistAxis,
+    TorqueLimit,
+    JointRange,
+    PickJointLimit,
+    CombinedLimit,
+    SolverFailure,
+}
+
+impl Category {
+    pub fn label(self) -> &'static str {
+        match self {
+            Category::InsideStack => "pick point inside the stack (or its clearance)",
+            Category::Singular => "pick point at the singular full reach",
+            Category::OutOfReach => "pick point out of reach",
+            Category::OnWaistAxis => "pick point on the waist axis",
+            Category::TorqueLimit => "a task exceeds a motor torque limit",
+            Category::JointRange => "a task leaves a joint's range",
+            Category::PickJointLimit => "pick point outside the joint limits",
+            Category::CombinedLimit => "parallelogram limit (theta3 - theta2)",
+            Category::SolverFailure => "solver failure",
+        }
+    }
+
+    /// The category a reason's text names. Only for reasons read back from a
+    /// `pick_points.csv`, which keeps the text and not the type: first match wins, in
+    /// this order.
+    pub fn of_text(reason: &str) -> Category {
+        const NEEDLES: [(&[&str], Category); 8] = [
+            (&["inside the stack"], Category::InsideStack),
+            (&["singular"], Category::Singular),
+            (&["unreachable"], Category::OutOfReach),
+            (&["on the waist axis"], Category::OnWaistAxis),
+            (&["torque limit"], Category::TorqueLimit),
+            (&["leaves its range"], Category::JointRange),
+            (&["outside its limits"], Category::PickJointLimit),
+            (&["combined limit", "violated"], Category::CombinedLimit),
+        ];
+        let r = reason.to_lowercase();
+        NEEDLES
+            .iter()
+            .find(|(needles, _)| needles.iter().any(|n| r.contains(n)))
+            .map_or(Category::SolverFailure, |(_, c)| *c)
+    }
+}
+
+impl Infeasible {
+    pub fn category(&self) -> Category {
+        match self {
+            Infeasible::InsideStack { .. } => Category::InsideStack,
+            Infeasible::PickPoint(e) => match e {
+                IkError::OnAxis { .. } => Category::OnWaistAxis,
+                IkError::Unreachable { .. } => Category::OutOfReach,
+                IkError::Singular { .. } => Category::Singular,
+                IkError::JointLimit { .. } => Category::PickJointLimit,
+                IkError::CombinedLimit { .. } => Category::CombinedLimit,
+            },
+            Infeasible::Task { why, .. } => match why {
+                TaskFailure::TorqueLimit { .. } => Category::TorqueLimit,
+                TaskFailure::JointRange { .. } => Category::JointRange,
+                TaskFailure::CombinedLimit { .. } => Category::CombinedLimit,
+                TaskFailure::Solver(_) => Category::SolverFailure,
+            },
+        }
+    }
+}
+
+impl fmt::Display for Infeasible {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Infeasible::InsideStack { clearance } => {
+                write!(f, "inside the stack (clearance {clearance} m)")
+            }
+            Infeasible::PickPoint(e) => write!(f, "{e}"),
+            Infeasible::Task { index, why } => write!(f, "box {index:?}: {why}"),
+        }
+    }
+}
+
+impl fmt::Display for TaskFailure {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            TaskFailure::TorqueLimit {
+                joint,
+                needed,
+                limit,
+            } => write!(
+                f,
+                "torque limit of joint {joint} ({needed:.1} > {limit:.1} N m)"
+            ),
+            TaskFailure::JointRange { joint, value, t } => write!(
+                f,
+                "joint {joint} leaves its range ({value:.3} rad at t = {t:.3} s)"
+            ),
+            TaskFailure::CombinedLimit { name, value, t } => {
+                write!(f, "{name} violated ({value:.3} rad at t = {t:.3} s)")
+            }
+            TaskFailure::Solver(e) => write!(f, "{e}"),
+        }
+    }
+}
+
+impl std::error::Error for Infeasible {}

@@ -1,0 +1,175 @@
+//! The printed report of a pick-point search (Sec. 4): stack and grid, the search's
+//! cost, the reasons of infeasibility, the grid optimum, the refined optimum, the
+//! workspace-edge point and the whole-stack comparison. `summary.json` is the
+//! [`SearchOutcome`] itself.
+
+use super::SearchOutcome;
+use super::infeasible::Category;
+use super::search::Candidate;
+use std::fmt::Write as _;
+
+/// The printed report of a pick-point search (Sec. 4).
+pub fn text(v: &SearchOutcome) -> String {
+    let mut s = String::new();
+    header(&mut s, v);
+    reasons(&mut s, v);
+    points(&mut s, v);
+    whole_stack(&mut s, v);
+    s
+}
+
+/// Scenario, stack, grid and the search's cost.
+fn header(s: &mut String, v: &SearchOutcome) {
+    let _ = writeln!(
+        s,
+        "scenario {} (pick-point search, paper Sec. 4)",
+        v.scenario
+    );
+    if !v.description.is_empty() {
+        let _ = writeln!(s, "  {}", v.description);
+    }
+    let st = &v.stack;
+    let _ = writeln!(
+        s,
+        "stack: {} x {} x {} boxes of {:.2} x {:.2} x {:.2} m at ({:.3}, {:.3}, {:.3}) m, place point = box {:?} + {:?} m, tool frame '{}'",
+        st.counts[0],
+        st.counts[1],
+        st.counts[2],
+        st.box_size[0],
+        st.box_size[1],
+        st.box_size[2],
+        st.center[0],
+        st.center[1],
+        st.center[2],
+        st.place,
+        st.tool_offset,
+        v.tool_frame
+    );
+    let _ = writeln!(
+        s,
+        "candidates: sphere d_min = {:.3} m, {} elevations x {} azimuths ({} points, poles once); t_f = d / {:.2} m/s; planner: direct, {} core (closed form), {}",
+        v.grid.d_min,
+        v.grid.elevations,
+        v.grid.azimuths,
+        v.grid.len(),
+        v.mean_speed,
+        v.core.label(),
+        v.boundary
+    );
+    let _ = writeln!(
+        s,
+        "evaluated: {} candidates in {} rows (shard {}/{}{}), {} feasible; {} task solves in {:.1} s on {} threads = {:.0} us per solve (wall x threads / solves: {:.0} us)",
+        v.candidates.len(),
+        v.complete_rows.len(),
+        v.shard.0 + 1,
+        v.shard.1,
+        if v.interrupted { ", INTERRUPTED" } else { "" },
+        v.feasible_candidates,
+        v.solves,
+        v.search_wall_s,
+        v.threads,
+        v.us_per_solve,
+        v.us_per_solve * v.threads as f64
+    );
+}
+
+/// How many candidates are infeasible, by category.
+fn reasons(s: &mut String, v: &SearchOutcome) {
+    let mut reasons: std::collections::BTreeMap<&'static str, usize> =
+        std::collections::BTreeMap::new();
+    for c in v.candidates.iter().filter(|c| !c.feasible) {
+        *reasons
+            .entry(c.category.unwrap_or(Category::SolverFailure).label())
+            .or_default() += 1;
+    }
+    for (r, n) in &reasons {
+        let _ = writeln!(s, "  infeasible: {n:>6} x {r}");
+    }
+}
+
+/// The grid optimum, the refined optimum, the worst feasible and the edge point.
+fn points(s: &mut String, v: &SearchOutcome) {
+    let _ = writeln!(s);
+    let row = |name: &str, c: &Option<Candidate>| -> String {
+        match c {
+            Some(c) if c.feasible => format!(
+                "{:<22} ({:>7.4}, {:>7.4}, {:>7.4}) m  alpha {:>7.2} deg beta {:>7.2} deg   J_S {:>12.1} N^2 m^2 s   E_S {:>10.1} J   worst |T_m|/limit {:.2}",
+                name,
+                c.point[0],
+                c.point[1],
+                c.point[2],
+                c.alpha.to_degrees(),
+                c.beta.to_degrees(),
+                c.j_s,
+                c.e_s,
+                c.worst_torque_ratio
+            ),
+            Some(c) => format!(
+                "{:<22} ({:>7.4}, {:>7.4}, {:>7.4}) m  infeasible: {}",
+                name, c.point[0], c.point[1], c.point[2], c.reason
+            ),
+            None => format!("{name:<22} -"),
+        }
+    };
+    let _ = writeln!(s, "{}", row("best grid point", &v.grid_best));
+    let _ = writeln!(s, "{}", row("refined optimum", &v.refined));
+    let _ = writeln!(s, "{}", row("worst feasible point", &v.worst_feasible));
+    let _ = writeln!(s, "{}", row("workspace-edge point", &v.edge));
+    let _ = writeln!(
+        s,
+        "paper: optimum (1.8275, 0, 1.9448) m, 4.0092e5 J; edge point (1.1543, 0.3440, 0.11428) m, 8.3747e6 J (about 20x)"
+    );
+    if let (Some(o), Some(e)) = (&v.refined, &v.edge) {
+        if o.feasible && e.feasible {
+            let _ = writeln!(
+                s,
+                "edge / optimum: J_S x{:.2}, E_S x{:.2}",
+                e.j_s / o.j_s,
+                e.e_s / o.e_s
+            );
+        }
+    }
+}
+
+/// The whole-stack comparison from the optimum.
+fn whole_stack(s: &mut String, v: &SearchOutcome) {
+    if let Some(c) = &v.comparison {
+        let _ = writeln!(s);
+        let _ = writeln!(
+            s,
+            "whole stack from the optimum ({:.4}, {:.4}, {:.4}) m: energy-optimal vs 7th-degree polynomial",
+            c.pick_point[0], c.pick_point[1], c.pick_point[2]
+        );
+        let red = |a: f64, b: f64| 100.0 * (b - a) / b;
+        let _ = writeln!(
+            s,
+            "  J_S  {:>12.1} vs {:>12.1} N^2 m^2 s  ({:.2} % less)",
+            c.optimal_j_s,
+            c.poly7_j_s,
+            red(c.optimal_j_s, c.poly7_j_s)
+        );
+        let _ = writeln!(
+            s,
+            "  E_S  {:>12.1} vs {:>12.1} J          ({:.2} % less)",
+            c.optimal_e_s,
+            c.poly7_e_s,
+            red(c.optimal_e_s, c.poly7_e_s)
+        );
+        if let (Some(a), Some(b), Some(a2), Some(b2)) = (
+            c.optimal_ea_signed,
+            c.poly7_ea_signed,
+            c.optimal_ea_positive,
+            c.poly7_ea_positive,
+        ) {
+            let _ = writeln!(
+                s,
+                "  E_a  {a:>12.1} vs {b:>12.1} J (signed, prototype)   E_a+ {a2:.1} vs {b2:.1} J ({:.2} % less)",
+                red(a2, b2)
+            );
+        }
+        let _ = writeln!(
+            s,
+            "  paper (measured): 472.93 vs 582.69 kJ, 18.84 % less (the paper prints 30.21 %, which does not follow from its own numbers)"
+        );
+    }
+}

@@ -1,0 +1,230 @@
+//! The run of a pick-point search, as named stages: the stack and its place points,
+//! the planning model, the grid search (or the merge of shard outputs), then, for a
+//! complete search, the refinement, the workspace-edge point and the whole-stack
+//! comparison.
+
+use super::SearchOutcome;
+use super::compare::{self, Bench};
+use super::config::{Config, PlaceKind, vec3};
+use super::search::{CHECK_POINTS, Candidate, Context, best};
+use super::stack::{Grid, Stack};
+use crate::energy_optimal::RobotModel;
+use crate::energy_optimal::direct::DirectOptions;
+use crate::experiments::config::{Robot, value_or};
+use crate::experiments::defaults::{self, STACK_CLEARANCE};
+use crate::experiments::playback::vpm_settings;
+use crate::experiments::robot::{kinematics, rdm};
+use crate::experiments::{Progress, RunError, planning};
+use crate::kinematics::PalletizerKinematics;
+use crate::rdm::Rdm;
+
+/// A search as `validate` asks for it: the scenario's config, the shard of the grid
+/// (`(k, n)`, 0-based k), and candidates merged from shard outputs (the search itself
+/// is then skipped).
+pub struct Job<'a> {
+    pub config: &'a Config,
+    pub shard: (usize, usize),
+    pub merged: Option<Vec<Candidate>>,
+}
+
+/// `[stack]`  =>  the stack, and the IK of every place point.
+fn stack(cfg: &Config, kin: &PalletizerKinematics) -> Result<(Stack, Vec<[f64; 4]>), RunError> {
+    let st = &cfg.stack;
+    let stack = Stack {
+        box_size: vec3(&st.box_size),
+        counts: {
+            let c = st.counts.get_ref();
+            [c[0] as usize, c[1] as usize, c[2] as usize]
+        },
+        center: vec3(&st.center),
+        place: st.place.unwrap_or(PlaceKind::Center),
+        tool_offset: st.tool_offset.as_ref().map(vec3).unwrap_or([0.0; 3]),
+    };
+    let boxes = stack.boxes();
+    let mut box_theta = Vec::with_capacity(boxes.len());
+    let mut bad = Vec::new();
+    for b in &boxes {
+        match kin.inverse(b.place, 0.0) {
+            Ok(t) => box_theta.push(t),
+            Err(e) => bad.push(format!("box {:?}: {e}", b.index)),
+        }
+    }
+    if !bad.is_empty() {
+        return Err(RunError::input(
+            "stack",
+            &st.center,
+            format!(
+                "{} of {} place points cannot be reached from any pick point (tool frame '{}'): {}",
+                bad.len(),
+                boxes.len(),
+                kin.tool,
+                bad.join("; ")
+            ),
+        ));
+    }
+    Ok((stack, box_theta))
+}
+
+/// Run a pick-point search. `progress.advance` counts task solves; a stop keeps the
+/// complete rows.
+pub fn run(job: Job, robot: &Robot, progress: &dyn Progress) -> Result<SearchOutcome, RunError> {
+    let cfg = job.config;
+    // robot, [stack]  =>  kinematics, stack, place-point IK
+    let kin = kinematics(robot)?;
+    let (stack, box_theta) = stack(cfg, &kin)?;
+    let boxes = stack.boxes();
+    // [planning]  =>  planning model
+    let p = cfg.planning.as_ref();
+    let core_kind = planning::core_kind(p);
+    let rdm = rdm(robot)?;
+    let core = planning::reduced_core(core_kind, &rdm)?;
+    let model = RobotModel::palletizer(&core, &robot.drives, 0.0);
+    let boundary = planning::boundary(p, defaults::jerk_penalty::PICK_POINT);
+    let limits: Vec<f64> = robot.drives.drives[..3]
+        .iter()
+        .map(|d| d.torque_limit)
+        .collect();
+    let basis = planning::basis(p, defaults::basis::PICK_POINT);
+    let se = &cfg.search;
+    let ctx = Context {
+        model: &model,
+        kin: &kin,
+        stack: stack.clone(),
+        boxes: boxes.clone(),
+        box_theta,
+        grid: Grid {
+            elevations: *se.elevations.get_ref() as usize,
+            azimuths: *se.azimuths.get_ref() as usize,
+            d_min: *se.d_min.get_ref(),
+        },
+        mean_speed: *se.mean_speed.get_ref(),
+        boundary,
+        limits: planning::torque_limits(p).then(|| limits.clone()),
+        options: DirectOptions {
+            basis,
+            // 2 nb Gauss points: J within 1e-7 of 3 nb points (measured)
+            quadrature: 2 * basis,
+            max_iterations: 40,
+            // relative decrease of the objective at which LM stops: J to about 1e-7
+            tolerance: 1e-8,
+            limit_points: CHECK_POINTS,
+            output_dt: 1e-3,
+        },
+        clearance: value_or(&se.clearance, STACK_CLEARANCE),
+        joint_limits: (0..3).map(|k| (kin.lower[k], kin.upper[k])).collect(),
+    };
+    // context  =>  candidates (searched, or merged from shards)
+    progress.stage("search");
+    let t0 = std::time::Instant::now();
+    let (mut candidates, complete_rows) = match job.merged {
+        Some(c) => {
+            let rows: std::collections::BTreeSet<usize> = c.iter().map(|x| x.e).collect();
+            (c, rows.into_iter().collect())
+        }
+        None => ctx.search(job.shard, progress),
+    };
+    candidates.sort_by_key(|c| (c.e, c.f));
+    let search_wall = t0.elapsed().as_secs_f64();
+    let solves = candidates.iter().filter(|c| c.feasible).count() * boxes.len();
+    let mut out = SearchOutcome {
+        scenario: cfg.name.clone(),
+        description: cfg.description.clone(),
+        stack,
+        boxes: boxes.len(),
+        grid: ctx.grid,
+        mean_speed: ctx.mean_speed,
+        boundary: boundary.label(),
+        core: core_kind,
+        tool_frame: kin.tool.clone(),
+        shard: job.shard,
+        complete_rows,
+        interrupted: progress.stopped(),
+        feasible_candidates: candidates.iter().filter(|c| c.feasible).count(),
+        grid_best: best(&candidates).cloned(),
+        candidates,
+        refined: None,
+        refine_evaluations: 0,
+        edge: None,
+        worst_feasible: None,
+        comparison: None,
+        search_wall_s: search_wall,
+        solves,
+        us_per_solve: if solves > 0 {
+            search_wall * 1e6 / solves as f64
+        } else {
+            f64::NAN
+        },
+        threads: rayon::current_num_threads(),
+    };
+    out.worst_feasible = out
+        .candidates
+        .iter()
+        .filter(|c| c.feasible)
+        .max_by(|a, b| {
+            a.j_s
+                .partial_cmp(&b.j_s)
+                .unwrap_or(std::cmp::Ordering::Equal)
+        })
+        .cloned();
+    if !out.complete() {
+        return Ok(out);
+    }
+    finish(cfg, &ctx, robot, &rdm, &mut out, progress)?;
+    Ok(out)
+}
+
+/// A complete search's last stages: refinement, edge point, whole-stack comparison.
+fn finish(
+    cfg: &Config,
+    ctx: &Context,
+    robot: &Robot,
+    rdm: &Rdm,
+    out: &mut SearchOutcome,
+    progress: &dyn Progress,
+) -> Result<(), RunError> {
+    // best grid point  =>  refined optimum
+    progress.stage("refinement");
+    let refined = match (&out.grid_best, cfg.search.refine.unwrap_or(true)) {
+        (Some(b), true) => {
+            let (r, n) = ctx.refine(b, 40);
+            out.refine_evaluations = n;
+            Some(r)
+        }
+        (Some(b), false) => Some(b.clone()),
+        (None, _) => None,
+    };
+    out.refined = refined.clone();
+    // [compare] edge_point  =>  its candidate
+    if let Some(p) = cfg.compare.as_ref().and_then(|c| c.edge_point.as_ref()) {
+        progress.stage("edge point");
+        let point = vec3(p);
+        let mut warm = vec![None; ctx.boxes.len()];
+        let result = ctx.evaluate(point, &mut warm);
+        out.edge = Some(Candidate::of(
+            usize::MAX,
+            usize::MAX,
+            f64::NAN,
+            f64::NAN,
+            point,
+            result,
+        ));
+    }
+    // optimum  =>  whole stack, energy-optimal against poly7
+    if let Some(r) = &refined {
+        progress.stage("whole stack");
+        let prototype = cfg
+            .compare
+            .as_ref()
+            .and_then(|c| c.prototype)
+            .unwrap_or(true);
+        let sim = cfg.simulation.as_ref();
+        let bench = prototype.then(|| Bench {
+            robot,
+            nominal: rdm,
+            settings: vpm_settings(sim, defaults::friction::PICK_POINT),
+            settle: defaults::settle::PICK_POINT,
+        });
+        out.comparison = Some(compare::whole_stack(ctx, r.point, bench.as_ref())?);
+    }
+    Ok(())
+}

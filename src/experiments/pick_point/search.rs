@@ -1,0 +1,323 @@
+//! The search over the candidate grid (Sec. 4, eq. (19)-(22)): for every candidate,
+//! every box's task is planned energy-optimally (direct method, warm-started from the
+//! neighbouring candidate of the same elevation row) in `t_f = d / v_mean,max`
+//! (eq. (11)); `J_S` and `E_S` sum J and E over the stack (eq. (19)). A candidate
+//! inside the stack, unreachable, outside the joint or torque limits on any task, or
+//! whose solve fails is infeasible with the reason, never dropped.
+//!
+//! Rows of the grid are independent units of work (a row always starts cold), so the
+//! result is the same for any number of threads and for any split into shards
+//! (`--shard K/N` takes the rows `e` with `e % N == K - 1`).
+
+use super::infeasible::{Category, Infeasible, TaskFailure};
+use super::stack::{Grid, Stack, StackBox};
+use crate::energy_optimal::direct::{self, BasisTrajectory, DirectOptions};
+use crate::energy_optimal::{Boundary, PlanError, PlanningModel, Problem, RobotModel};
+use crate::experiments::Progress;
+use crate::kinematics::PalletizerKinematics;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// The result of one candidate pick point.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Candidate {
+    /// Grid indices (0-based); refined points carry usize::MAX.
+    pub e: usize,
+    pub f: usize,
+    pub alpha: f64,
+    pub beta: f64,
+    pub point: [f64; 3],
+    pub feasible: bool,
+    /// Why it is infeasible (empty when feasible).
+    pub reason: String,
+    /// The reason's category (None when feasible); not written to files.
+    #[serde(skip)]
+    pub category: Option<Category>,
+    /// Sum of J over the stack, N²·m²·s (NaN when infeasible).
+    pub j_s: f64,
+    /// Sum of E over the stack, J (NaN when infeasible).
+    pub e_s: f64,
+    /// Largest |T_m| / limit over all tasks and joints 1-3.
+    pub worst_torque_ratio: f64,
+}
+
+/// Everything a candidate evaluation needs.
+pub struct Context<'a> {
+    pub model: &'a RobotModel<'a>,
+    pub kin: &'a PalletizerKinematics,
+    pub stack: Stack,
+    pub boxes: Vec<StackBox>,
+    /// IK of every place point.
+    pub box_theta: Vec<[f64; 4]>,
+    pub grid: Grid,
+    pub mean_speed: f64,
+    pub boundary: Boundary,
+    pub limits: Option<Vec<f64>>,
+    pub options: DirectOptions,
+    pub clearance: f64,
+    /// Joint limits of joints 1-3 (lower, upper), rad.
+    pub joint_limits: Vec<(f64, f64)>,
+}
+
+/// Points along a task where limits and E are evaluated.
+pub const CHECK_POINTS: usize = 100;
+
+/// Per-task outcome.
+#[derive(Debug, Clone)]
+pub struct TaskResult {
+    pub traj: BasisTrajectory,
+    pub j: f64,
+    pub e: f64,
+    pub peak: [f64; 3],
+}
+
+impl Context<'_> {
+    /// Plan one task from pick angles to box b, warm-started from `warm` coefficients.
+    pub fn task(
+        &self,
+        pick: &[f64; 4],
+        b: usize,
+        warm: Option<&[f64]>,
+    ) -> Result<TaskResult, Infeasible> {
+        let goal = self.box_theta[b];
+        let pp = self.kin.tool_position(pick);
+        let gp = self.boxes[b].place;
+        let d = ((0..3).map(|i| (pp[i] - gp[i]).powi(2)).sum::<f64>()).sqrt();
+        let duration = d / self.mean_speed;
+        let index = self.boxes[b].index;
+        let fail = |why| Infeasible::Task { index, why };
+        let p = Problem {
+            model: self.model,
+            start: pick[..3].to_vec(),
+            goal: goal[..3].to_vec(),
+            duration,
+            boundary: self.boundary,
+            torque_limits: self.limits.clone(),
+        };
+        let c = direct::solve_coefficients(&p, &self.options, warm).map_err(|e| {
+            fail(match e {
+                PlanError::LimitsInfeasible {
+                    joint,
+                    needed,
+                    limit,
+                } => TaskFailure::TorqueLimit {
+                    joint,
+                    needed,
+                    limit,
+                },
+                e => TaskFailure::Solver(e),
+            })
+        })?;
+        let (peak, e) = self.check_task(&c.traj, pick, duration).map_err(fail)?;
+        Ok(TaskResult {
+            traj: c.traj,
+            j: c.j,
+            e,
+            peak,
+        })
+    }
+
+    /// Joint limits, torque peaks and E (trapezoidal rule) of a planned task at
+    /// `CHECK_POINTS + 1` uniform points.
+    fn check_task(
+        &self,
+        traj: &BasisTrajectory,
+        pick: &[f64; 4],
+        duration: f64,
+    ) -> Result<([f64; 3], f64), TaskFailure> {
+        let n = 3;
+        let mut st = vec![[0.0; 4]; n];
+        let mut s = self.model.scratch::<f64>();
+        let mut t = vec![0.0; n];
+        let mut peak = [0.0f64; 3];
+        let mut e = 0.0;
+        let h = duration / CHECK_POINTS as f64;
+        for i in 0..=CHECK_POINTS {
+            let ti = i as f64 * h;
+            traj.state(ti, &mut st);
+            let q = [st[0][0], st[1][0], st[2][0]];
+            let dq = [st[0][1], st[1][1], st[2][1]];
+            let ddq = [st[0][2], st[1][2], st[2][2]];
+            for k in 0..n {
+                let (lo, hi) = self.joint_limits[k];
+                if q[k] < lo - 1e-9 || q[k] > hi + 1e-9 {
+                    return Err(TaskFailure::JointRange {
+                        joint: k + 1,
+                        value: q[k],
+                        t: ti,
+                    });
+                }
+            }
+            let full = [q[0], q[1], q[2], pick[3]];
+            if let Err((name, v, _, _)) = self.kin.check_combined(&full) {
+                return Err(TaskFailure::CombinedLimit {
+                    name,
+                    value: v,
+                    t: ti,
+                });
+            }
+            self.model.motor_torques(&mut s, &q, &dq, &ddq, &mut t);
+            let w = if i == 0 || i == CHECK_POINTS {
+                0.5 * h
+            } else {
+                h
+            };
+            for k in 0..n {
+                peak[k] = peak[k].max(t[k].abs());
+                e += w * (t[k] * self.model.motor_speed(k, dq[k])).abs();
+            }
+        }
+        // the solver enforces the limits at its own check points (penalty, converged to
+        // well within 1 %); a peak more than 1 % over the limit here is a violation
+        if let Some(l) = &self.limits {
+            for k in 0..n {
+                if peak[k] > 1.01 * l[k] {
+                    return Err(TaskFailure::TorqueLimit {
+                        joint: k + 1,
+                        needed: peak[k],
+                        limit: l[k],
+                    });
+                }
+            }
+        }
+        Ok((peak, e))
+    }
+
+    /// Evaluate a pick point over the whole stack: (J_S, E_S, worst torque ratio).
+    /// `warm[b]` holds (and receives) the coefficients of box b's last solution for
+    /// warm starts.
+    pub fn evaluate(
+        &self,
+        point: [f64; 3],
+        warm: &mut [Option<Vec<f64>>],
+    ) -> Result<(f64, f64, f64), Infeasible> {
+        let (lo, hi) = self.stack.bounds();
+        let c = self.clearance;
+        if (0..3).all(|a| point[a] > lo[a] - c && point[a] < hi[a] + c) {
+            return Err(Infeasible::InsideStack { clearance: c });
+        }
+        let pick = self
+            .kin
+            .inverse(point, 0.0)
+            .map_err(Infeasible::PickPoint)?;
+        let (mut js, mut es, mut worst) = (0.0, 0.0, 0.0f64);
+        for b in 0..self.boxes.len() {
+            let r = self.task(&pick, b, warm[b].as_deref())?;
+            js += r.j;
+            es += r.e;
+            if let Some(l) = &self.limits {
+                for k in 0..3 {
+                    worst = worst.max(r.peak[k] / l[k]);
+                }
+            }
+            warm[b] = Some(r.traj.coeffs);
+        }
+        Ok((js, es, worst))
+    }
+
+    /// The candidate at (alpha, beta); `e`, `f` are its grid indices.
+    pub fn candidate(
+        &self,
+        e: usize,
+        f: usize,
+        alpha: f64,
+        beta: f64,
+        warm: &mut [Option<Vec<f64>>],
+    ) -> Candidate {
+        let point = self.grid.point(self.stack.center, alpha, beta);
+        let result = self.evaluate(point, warm);
+        if result.is_err() {
+            // a failed candidate leaves no warm start behind
+            warm.iter_mut().for_each(|w| *w = None);
+        }
+        Candidate::of(e, f, alpha, beta, point, result)
+    }
+
+    /// One elevation row, cold start at its first column.
+    pub fn row(&self, e: usize, progress: &dyn Progress) -> Option<Vec<Candidate>> {
+        let mut warm: Vec<Option<Vec<f64>>> = vec![None; self.boxes.len()];
+        let alpha = self.grid.alpha(e);
+        let mut out = Vec::with_capacity(self.grid.columns(e));
+        for f in 0..self.grid.columns(e) {
+            if progress.stopped() {
+                return None;
+            }
+            out.push(self.candidate(e, f, alpha, self.grid.beta(f), &mut warm));
+            progress.advance(self.boxes.len() as u64);
+        }
+        Some(out)
+    }
+
+    /// Evaluate the rows of a shard (`shard = (k, n)`: rows with e % n == k), in
+    /// parallel; rows interrupted by a stop are left out (the result says which rows
+    /// are complete).
+    pub fn search(
+        &self,
+        shard: (usize, usize),
+        progress: &dyn Progress,
+    ) -> (Vec<Candidate>, Vec<usize>) {
+        let rows: Vec<usize> = (0..self.grid.elevations)
+            .filter(|e| e % shard.1 == shard.0)
+            .collect();
+        let results: Vec<(usize, Option<Vec<Candidate>>)> = rows
+            .par_iter()
+            .map(|&e| (e, self.row(e, progress)))
+            .collect();
+        let mut cands = Vec::new();
+        let mut complete = Vec::new();
+        for (e, r) in results {
+            if let Some(r) = r {
+                complete.push(e);
+                cands.extend(r);
+            }
+        }
+        (cands, complete)
+    }
+}
+
+impl Candidate {
+    /// A candidate from its evaluation: feasible with (J_S, E_S, worst torque ratio), or
+    /// infeasible with the reason (NaN values). Off-grid points carry `usize::MAX`
+    /// indices and NaN angles.
+    pub fn of(
+        e: usize,
+        f: usize,
+        alpha: f64,
+        beta: f64,
+        point: [f64; 3],
+        result: Result<(f64, f64, f64), Infeasible>,
+    ) -> Candidate {
+        let (feasible, reason, category, (j_s, e_s, w)) = match result {
+            Ok(v) => (true, String::new(), None, v),
+            Err(why) => (
+                false,
+                why.to_string(),
+                Some(why.category()),
+                (f64::NAN, f64::NAN, f64::NAN),
+            ),
+        };
+        Candidate {
+            e,
+            f,
+            alpha,
+            beta,
+            point,
+            feasible,
+            reason,
+            category,
+            j_s,
+            e_s,
+            worst_torque_ratio: w,
+        }
+    }
+}
+
+/// The best feasible candidate (smallest J_S; ties by grid order).
+pub fn best(cands: &[Candidate]) -> Option<&Candidate> {
+    cands.iter().filter(|c| c.feasible).min_by(|a, b| {
+        a.j_s
+            .partial_cmp(&b.j_s)
+            .unwrap_or(std::cmp::Ordering::Equal)
+            .then((a.e, a.f).cmp(&(b.e, b.f)))
+    })
+}

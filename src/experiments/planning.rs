@@ -1,0 +1,48 @@
+//! The `[planning]` section as the planner takes it, shared by the experiments that
+//! plan: the rigid core (reduced to its exact closed form for speed), the boundary
+//! conditions of eq. (12), the torque limits of eq. (11) and the basis size.
+
+use super::RunError;
+use super::config::{BoundaryKind, PlanningSection};
+use crate::energy_optimal::Boundary;
+use crate::rdm::Rdm;
+use crate::rigid_core::{CoreKind, RigidCore};
+
+/// Rigid core of the planning model (default urdf).
+pub fn core_kind(p: Option<&PlanningSection>) -> CoreKind {
+    p.and_then(|p| p.core).unwrap_or(CoreKind::Urdf)
+}
+
+/// The planning core: the chosen rigid core in its exact closed form.
+pub fn reduced_core(kind: CoreKind, rdm: &Rdm) -> Result<RigidCore, RunError> {
+    RigidCore::new(kind, rdm.clone())
+        .map_err(|e| RunError::Model(e.to_string()))?
+        .reduced()
+        .map_err(|e| RunError::Model(e.to_string()))
+}
+
+/// Boundary conditions (default: all of eq. (12) with the jerk penalty,
+/// `default_penalty` unless the section gives one).
+pub fn boundary(p: Option<&PlanningSection>, default_penalty: f64) -> Boundary {
+    match p.and_then(|p| p.boundary).unwrap_or(BoundaryKind::Full) {
+        BoundaryKind::PositionVelocity => Boundary::PositionVelocity,
+        BoundaryKind::Full => Boundary::Full {
+            jerk_penalty: p
+                .and_then(|p| p.jerk_penalty.as_ref())
+                .map(|v| *v.get_ref())
+                .unwrap_or(default_penalty),
+        },
+    }
+}
+
+/// Whether the motor torque limits are enforced (default true).
+pub fn torque_limits(p: Option<&PlanningSection>) -> bool {
+    p.and_then(|p| p.torque_limits).unwrap_or(true)
+}
+
+/// Direct method basis size (`default` unless the section gives one).
+pub fn basis(p: Option<&PlanningSection>, default: usize) -> usize {
+    p.and_then(|p| p.basis.as_ref())
+        .map(|v| *v.get_ref() as usize)
+        .unwrap_or(default)
+}

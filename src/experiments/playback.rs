@@ -1,0 +1,107 @@
+//! Playing a planned trajectory through the virtual prototype, shared by the
+//! experiments: the prototype's settings from `[simulation]`, the position loop
+//! (drive mode (b)) with gains and feedforward from the nominal rigid model, and the
+//! 4-joint trajectory the prototype plays when the planner holds joint 4.
+
+use super::config::SimulationSection;
+use super::defaults::{SERVO_BANDWIDTH_HZ, SERVO_DAMPING};
+use crate::description::Description;
+use crate::drives::Drives;
+use crate::rdm::Rdm;
+use crate::trajectory::{Sampled, Trajectory};
+use crate::virtual_prototype::{
+    DriveMode, ServoCommands, ServoGains, VirtualPrototype, VpmError, VpmRecord, VpmSettings,
+};
+
+/// The prototype's settings from a `[simulation]` section; `friction` is the
+/// experiment's default when the section does not say.
+pub fn vpm_settings(sim: Option<&SimulationSection>, friction: bool) -> VpmSettings {
+    let mut s = VpmSettings::default();
+    if let Some(sim) = sim {
+        if let Some(v) = &sim.output_dt {
+            s.output_dt = *v.get_ref();
+        }
+        if let Some(v) = &sim.substeps {
+            s.substeps = *v.get_ref() as usize;
+        }
+        s.friction = sim.friction.unwrap_or(friction);
+    } else {
+        s.friction = friction;
+    }
+    s
+}
+
+/// Position-loop gains from the nominal model's diagonal inertia at `theta0`.
+pub fn servo_gains(nominal: &Rdm, nominal_drives: &Drives, theta0: &[f64]) -> ServoGains {
+    let m = nominal.mass_matrix(theta0);
+    let mjj: Vec<f64> = (0..nominal.n()).map(|k| m[(k, k)]).collect();
+    ServoGains::from_bandwidth(nominal_drives, &mjj, SERVO_BANDWIDTH_HZ, SERVO_DAMPING)
+}
+
+/// Play `plan` through the virtual prototype in drive mode (b): the PD + feedforward
+/// position loop on the motors, commands and feedforward from the nominal rigid model
+/// `nominal` / `nominal_drives`, for the plan's duration plus `settle`. `desc` and
+/// `drives` are the simulated (possibly perturbed) robot.
+pub fn play_servo(
+    plan: &dyn Trajectory,
+    desc: &Description,
+    drives: &Drives,
+    nominal: &Rdm,
+    nominal_drives: &Drives,
+    settings: &VpmSettings,
+    settle: f64,
+) -> Result<VpmRecord, VpmError> {
+    let t_end = plan.duration() + settle;
+    let (q0, _, _) = plan.at(0.0);
+    let gains = servo_gains(nominal, nominal_drives, &q0);
+    let commands =
+        ServoCommands::from_plan(plan, nominal_drives, nominal, settings.output_dt, t_end)?;
+    let mut vpm = VirtualPrototype::new(desc, drives, settings)?;
+    vpm.simulate(plan, &DriveMode::Servo { gains, commands }, t_end)
+}
+
+/// A planned trajectory of joints 1-3 with joint 4 held: the 4-joint trajectory the
+/// prototype plays.
+#[derive(Debug, Clone)]
+pub struct WithHeld {
+    pub inner: Sampled,
+    pub held: Vec<f64>,
+}
+
+impl Trajectory for WithHeld {
+    fn duration(&self) -> f64 {
+        self.inner.duration()
+    }
+    fn n(&self) -> usize {
+        self.inner.n() + self.held.len()
+    }
+    fn name(&self) -> &str {
+        self.inner.name()
+    }
+    fn eval(&self, t: f64, q: &mut [f64], dq: &mut [f64], ddq: &mut [f64]) {
+        let p = self.inner.n();
+        self.inner.eval(t, &mut q[..p], &mut dq[..p], &mut ddq[..p]);
+        for (j, h) in self.held.iter().enumerate() {
+            q[p + j] = *h;
+            dq[p + j] = 0.0;
+            ddq[p + j] = 0.0;
+        }
+    }
+}
+
+/// A trajectory that can be cloned into a box (for keeping the played trajectories).
+pub trait TrajectoryClone: Trajectory + std::fmt::Debug {
+    fn boxed(&self) -> Box<dyn TrajectoryClone>;
+}
+
+impl<T: Trajectory + Clone + std::fmt::Debug + 'static> TrajectoryClone for T {
+    fn boxed(&self) -> Box<dyn TrajectoryClone> {
+        Box::new(self.clone())
+    }
+}
+
+impl Clone for Box<dyn TrajectoryClone> {
+    fn clone(&self) -> Self {
+        self.boxed()
+    }
+}

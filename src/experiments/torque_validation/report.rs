@@ -1,0 +1,322 @@
+//! What a torque validation reports: the printed table next to the paper's figures,
+//! `timeseries.csv` (units in README.md) and `summary.json`.
+
+use super::TorqueValidation;
+use super::config::{ModelKind, Profile};
+use crate::csv::Csv;
+use crate::paper_model::reported;
+use crate::rigid_core::CoreKind;
+use serde::Serialize;
+use std::fmt::Write as _;
+
+/// The columns of `timeseries.csv` for a torque validation (units in README.md).
+pub fn csv(v: &TorqueValidation) -> Csv {
+    let mut csv = Csv::default();
+    csv.push("t", v.t.clone());
+    let n = v.plan_q.first().map(|x| x.len()).unwrap_or(0);
+    let col = |rows: &Vec<Vec<f64>>, k: usize| rows.iter().map(|r| r[k]).collect::<Vec<f64>>();
+    for (prefix, rows) in [
+        ("theta", &v.plan_q),
+        ("dtheta", &v.plan_dq),
+        ("ddtheta", &v.plan_ddq),
+    ] {
+        for k in 0..n {
+            csv.push(format!("{prefix}{}", k + 1), col(rows, k));
+        }
+    }
+    for (prefix, rows) in [("q", &v.plan_q), ("dq", &v.plan_dq), ("ddq", &v.plan_ddq)] {
+        for k in 0..n {
+            csv.push(format!("{prefix}_{}", v.active_names[k]), col(rows, k));
+        }
+    }
+    for m in &v.models {
+        for k in 0..3 {
+            csv.push(format!("tau_{}_{}", m.name, k + 1), col(&m.tau, k));
+        }
+        for k in 0..3 {
+            csv.push(format!("tm_{}_{}", m.name, k + 1), col(&m.t_m, k));
+        }
+    }
+    let s = &v.vpm.samples;
+    for k in 0..3 {
+        csv.push(
+            format!("tau_vpm_{}", k + 1),
+            s.iter().map(|x| x.spring_torque[k]).collect(),
+        );
+    }
+    for k in 0..3 {
+        csv.push(
+            format!("tm_vpm_{}", k + 1),
+            s.iter().map(|x| x.motor_torque[k]).collect(),
+        );
+    }
+    for k in 0..3 {
+        csv.push(
+            format!("theta_vpm_{}", k + 1),
+            s.iter().map(|x| x.theta_l[k]).collect(),
+        );
+    }
+    for k in 0..3 {
+        csv.push(
+            format!("power_vpm_{}", k + 1),
+            s.iter().map(|x| x.motor_power[k]).collect(),
+        );
+    }
+    csv.push(
+        "coupling_residual_max",
+        s.iter()
+            .map(|x| x.coupling_residual.iter().fold(0.0f64, |a, b| a.max(*b)))
+            .collect(),
+    );
+    csv
+}
+
+/// The printed report of a torque validation.
+pub fn text(v: &TorqueValidation) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "scenario {} (torque validation, paper Fig. 4)",
+        v.scenario
+    );
+    if !v.description.is_empty() {
+        let _ = writeln!(s, "  {}", v.description);
+    }
+    let _ = writeln!(
+        s,
+        "trajectory: {:?}, {:.3} s, start {:?} rad, goal {:?} rad; payload {:.1} kg",
+        v.profile,
+        v.duration,
+        v.start.map(|x| (x * 1e4).round() / 1e4),
+        v.goal.map(|x| (x * 1e4).round() / 1e4),
+        v.payload_mass
+    );
+    let vs = &v.vpm.summary;
+    let t_end = *v.t.last().unwrap_or(&0.0);
+    let _ = writeln!(
+        s,
+        "virtual prototype: {} samples at {} ms, internal step {:.3} ms, friction {}, max coupling residual {:.2e} rad ({}), {:.2} s wall ({:.1}x real time)",
+        v.t.len(),
+        v.vpm_settings.output_dt * 1e3,
+        v.vpm_settings.internal_dt() * 1e3,
+        if v.vpm_settings.friction { "on" } else { "off" },
+        vs.max_coupling_residual,
+        v.vpm
+            .coupling_names
+            .get(vs.worst_coupling)
+            .map(String::as_str)
+            .unwrap_or("-"),
+        vs.wall_time,
+        if vs.wall_time > 0.0 {
+            t_end / vs.wall_time
+        } else {
+            f64::INFINITY
+        }
+    );
+    let _ = writeln!(
+        s,
+        "peak |T_vpm| link side: {:.1} / {:.1} / {:.1} N m; peak |T_m| motor side: {:.2} / {:.2} / {:.2} N m",
+        vs.peak_spring_torque[0],
+        vs.peak_spring_torque[1],
+        vs.peak_spring_torque[2],
+        vs.peak_motor_torque[0],
+        vs.peak_motor_torque[1],
+        vs.peak_motor_torque[2]
+    );
+    let _ = writeln!(s);
+    let _ = writeln!(s, "max |T_model - T_vpm|, link side, N m (RMS in brackets)");
+    let _ = writeln!(
+        s,
+        "{:<14} {:<6} {:<6} {:>22} {:>22} {:>22}   {:>26}  {}",
+        "model", "kind", "core", "joint 1", "joint 2", "joint 3", "bound (1 / 2 / 3)", "holds"
+    );
+    for m in &v.models {
+        let cell = |k: usize| format!("{:.2} ({:.2})", m.max_error[k], m.rms_error[k]);
+        let bound = m
+            .bound
+            .map(|b| format!("{:.1} / {:.1} / {:.1}", b[0], b[1], b[2]))
+            .unwrap_or_else(|| "-".into());
+        let holds = match m.pass() {
+            Some(true) => "yes",
+            Some(false) => "NO",
+            None => "-",
+        };
+        let _ = writeln!(
+            s,
+            "{:<14} {:<6} {:<6} {:>22} {:>22} {:>22}   {:>26}  {}",
+            m.name,
+            format!("{:?}", m.kind).to_lowercase(),
+            m.core.label(),
+            cell(0),
+            cell(1),
+            cell(2),
+            bound,
+            holds
+        );
+    }
+    let p = reported::RDM_TORQUE_ERROR;
+    let q = reported::RFCDM_TORQUE_ERROR;
+    let _ = writeln!(
+        s,
+        "{:<14} {:<6} {:<6} {:>22} {:>22} {:>22}",
+        "paper RDM",
+        "",
+        "ADAMS",
+        format!("{:.2}", p[0]),
+        format!("{:.2}", p[1]),
+        format!("{:.2}", p[2])
+    );
+    let _ = writeln!(
+        s,
+        "{:<14} {:<6} {:<6} {:>22} {:>22} {:>22}",
+        "paper RFCDM",
+        "",
+        "ADAMS",
+        format!("{:.2}", q[0]),
+        format!("{:.2}", q[1]),
+        format!("{:.2}", q[2])
+    );
+    let _ = writeln!(s);
+    let _ = writeln!(
+        s,
+        "result: {}",
+        if v.all_pass() {
+            "all bounds hold"
+        } else {
+            "a bound is VIOLATED"
+        }
+    );
+    s
+}
+
+/// Serializable summary (`summary.json`).
+#[derive(Debug, Serialize)]
+pub struct Summary<'a> {
+    pub scenario: &'a str,
+    pub kind: &'static str,
+    pub description: &'a str,
+    pub trajectory: TrajectorySummary,
+    pub payload_mass_kg: f64,
+    pub drives: Vec<DriveSummary>,
+    pub vpm: VpmSummaryJson,
+    pub models: Vec<ModelSummary>,
+    pub paper: PaperFigures,
+    pub all_bounds_hold: bool,
+}
+
+#[derive(Debug, Serialize)]
+pub struct TrajectorySummary {
+    pub profile: Profile,
+    pub duration_s: f64,
+    pub start_rad: [f64; 4],
+    pub goal_rad: [f64; 4],
+}
+
+#[derive(Debug, Serialize)]
+pub struct DriveSummary {
+    pub joint: String,
+    pub rotor_inertia_kg_m2: f64,
+    pub stiffness_n_m_per_rad: f64,
+    pub damping_n_m_s_per_rad: f64,
+    pub ratio: f64,
+    pub motor_torque_limit_n_m: f64,
+}
+
+#[derive(Debug, Serialize)]
+pub struct VpmSummaryJson {
+    pub output_dt_s: f64,
+    pub internal_dt_s: f64,
+    pub friction: bool,
+    pub max_coupling_residual_rad: f64,
+    pub worst_coupling: String,
+    pub energy_signed_j: f64,
+    pub energy_positive_j: f64,
+    pub wall_time_s: f64,
+    pub real_time_factor: f64,
+}
+
+#[derive(Debug, Serialize)]
+pub struct ModelSummary {
+    pub name: String,
+    pub kind: ModelKind,
+    pub core: CoreKind,
+    pub max_error_n_m: [f64; 3],
+    pub rms_error_n_m: [f64; 3],
+    pub bound_n_m: Option<[f64; 3]>,
+    pub bounds_hold: Option<bool>,
+}
+
+#[derive(Debug, Serialize)]
+pub struct PaperFigures {
+    pub rdm_max_error_n_m: [f64; 3],
+    pub rfcdm_max_error_n_m: [f64; 3],
+}
+
+/// `summary.json` of a torque validation.
+pub fn summary(v: &TorqueValidation) -> Summary<'_> {
+    let s = &v.vpm.summary;
+    let t_end = *v.t.last().unwrap_or(&0.0);
+    Summary {
+        scenario: &v.scenario,
+        kind: "torque_validation",
+        description: &v.description,
+        trajectory: TrajectorySummary {
+            profile: v.profile,
+            duration_s: v.duration,
+            start_rad: v.start,
+            goal_rad: v.goal,
+        },
+        payload_mass_kg: v.payload_mass,
+        drives: v
+            .drives
+            .drives
+            .iter()
+            .map(|d| DriveSummary {
+                joint: d.joint.clone(),
+                rotor_inertia_kg_m2: d.rotor_inertia,
+                stiffness_n_m_per_rad: d.stiffness,
+                damping_n_m_s_per_rad: d.damping,
+                ratio: d.ratio,
+                motor_torque_limit_n_m: d.torque_limit,
+            })
+            .collect(),
+        vpm: VpmSummaryJson {
+            output_dt_s: v.vpm_settings.output_dt,
+            internal_dt_s: v.vpm_settings.internal_dt(),
+            friction: v.vpm_settings.friction,
+            max_coupling_residual_rad: s.max_coupling_residual,
+            worst_coupling: v
+                .vpm
+                .coupling_names
+                .get(s.worst_coupling)
+                .cloned()
+                .unwrap_or_default(),
+            energy_signed_j: s.energy_signed,
+            energy_positive_j: s.energy_positive,
+            wall_time_s: s.wall_time,
+            real_time_factor: if s.wall_time > 0.0 {
+                t_end / s.wall_time
+            } else {
+                f64::INFINITY
+            },
+        },
+        models: v
+            .models
+            .iter()
+            .map(|m| ModelSummary {
+                name: m.name.clone(),
+                kind: m.kind,
+                core: m.core,
+                max_error_n_m: m.max_error,
+                rms_error_n_m: m.rms_error,
+                bound_n_m: m.bound,
+                bounds_hold: m.pass(),
+            })
+            .collect(),
+        paper: PaperFigures {
+            rdm_max_error_n_m: reported::RDM_TORQUE_ERROR,
+            rfcdm_max_error_n_m: reported::RFCDM_TORQUE_ERROR,
+        },
+        all_bounds_hold: v.all_pass(),
+    }
+}
