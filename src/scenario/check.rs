@@ -113,6 +113,35 @@ fn simulation(s: &Scenario, sim: Option<&SimulationSection>) -> Result<(), Scena
     Ok(())
 }
 
+/// Keys of a shared section that this kind does not use are errors, not ignored.
+fn unused<T>(s: &Scenario, key: &str, v: &Option<T>, used_by: &str) -> Result<(), ScenarioError> {
+    if v.is_some() {
+        return Err(s.err_at(
+            key,
+            None,
+            format!(
+                "only {used_by} scenarios use it; remove it from this {:?} scenario",
+                s.kind
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// `[simulation]` keys of the torque validation only (the other kinds always drive
+/// the prototype by the position loop).
+fn torque_validation_only(
+    s: &Scenario,
+    sim: Option<&SimulationSection>,
+) -> Result<(), ScenarioError> {
+    let Some(sim) = sim else { return Ok(()) };
+    let tv = "torque_validation";
+    unused(s, "simulation.mode", &sim.mode, tv)?;
+    unused(s, "simulation.kp", &sim.kp, tv)?;
+    unused(s, "simulation.kd", &sim.kd, tv)?;
+    unused(s, "simulation.rfcdm_step", &sim.rfcdm_step, tv)
+}
+
 fn planning(s: &Scenario, p: Option<&PlanningSection>) -> Result<(), ScenarioError> {
     let Some(p) = p else { return Ok(()) };
     if let Some(v) = &p.jerk_penalty {
@@ -189,7 +218,20 @@ fn energy_comparison(s: &Scenario, c: &ec::Config) -> Result<(), ScenarioError> 
         }
     }
     planning(s, c.planning.as_ref())?;
+    if let Some(p) = &c.planning {
+        let ec = "energy_comparison";
+        unused(s, "planning.method", &p.method, ec)?;
+        unused(s, "planning.check_with_other", &p.check_with_other, ec)?;
+        unused(
+            s,
+            "planning.trapezoid_accel_fraction",
+            &p.trapezoid_accel_fraction,
+            ec,
+        )?;
+    }
     simulation(s, c.simulation.as_ref())?;
+    torque_validation_only(s, c.simulation.as_ref())?;
+    torque_validation_only(s, c.simulation.as_ref())?;
     if let Some(tr) = &c.trials {
         if let Some(v) = &tr.count {
             if !(0..=1000).contains(v.get_ref()) {
@@ -252,5 +294,17 @@ fn pick_point(s: &Scenario, c: &pp::Config) -> Result<(), ScenarioError> {
         point3(s, "compare.edge_point", v)?;
     }
     planning(s, c.planning.as_ref())?;
-    simulation(s, c.simulation.as_ref())
+    if let Some(p) = &c.planning {
+        let ec = "energy_comparison";
+        unused(s, "planning.method", &p.method, ec)?;
+        unused(s, "planning.check_with_other", &p.check_with_other, ec)?;
+        unused(
+            s,
+            "planning.trapezoid_accel_fraction",
+            &p.trapezoid_accel_fraction,
+            ec,
+        )?;
+    }
+    simulation(s, c.simulation.as_ref())?;
+    torque_validation_only(s, c.simulation.as_ref())
 }

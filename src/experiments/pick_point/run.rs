@@ -222,7 +222,9 @@ fn finish(
             robot,
             nominal: rdm,
             settings: vpm_settings(sim, defaults::friction::PICK_POINT),
-            settle: defaults::settle::PICK_POINT,
+            settle: sim
+                .map(|s| value_or(&s.settle, defaults::settle::PICK_POINT))
+                .unwrap_or(defaults::settle::PICK_POINT),
         });
         out.comparison = Some(compare::whole_stack(ctx, r.point, bench.as_ref())?);
     }
