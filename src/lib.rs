@@ -12,6 +12,7 @@
 //! |---|---|---|
 //! | [`description`] | URDF loading, tree, mimic coupling, loop closures | Fig. 1-2 |
 //! | [`kinematics`] | forward kinematics, closed-form IK | Table 1 |
+//! | [`dynamics`] | rigid-body dynamics: URDF RNEA, published model, closed form, core, identification | eq. (1)-(6) |
 //! | [`rdm`] | rigid-body dynamics from the URDF (RNEA) | eq. (1) |
 //! | [`paper_model`] | the published M, C derived from it, printed C | eq. (2)-(6) |
 //! | [`virtual_prototype`] | the rapier multibody with reducer springs and rotors | Sec. 2 (ADAMS VPM) |
@@ -33,6 +34,7 @@
 
 pub mod description;
 pub mod drives;
+pub mod dynamics;
 pub mod energy_comparison;
 pub mod energy_optimal;
 pub mod identification;

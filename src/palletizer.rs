@@ -1,7 +1,7 @@
 //! The palletizer of the paper (Fig. 1-2) as a design: every body, joint and frame,
 //! with the provenance of each number, and the writer of `robots/palletizer.urdf` and
 //! its loop sidecar. The inertial values are not chosen here: they come from the
-//! identification ([`crate::identification`]) against the paper's equation (3).
+//! identification ([`crate::dynamics::identification`]) against the paper's equation (3).
 //!
 //! Geometry sources:
 //! - Table 1 of the paper: l1 = 0.945, l2 = 1.025, l3 = 0.400, s1 = 0.267, s2 = 0.740 m
@@ -29,7 +29,7 @@ use std::fmt::Write as _;
 
 /// Table 1 and the derived design constants, m and rad.
 pub mod dims {
-    pub use crate::paper_model::table1::{L1, L2, L3, S1, S2};
+    pub use crate::dynamics::paper::table1::{L1, L2, L3, S1, S2};
     /// Height of the waist bearing (joint 1 frame) above the floor. Design choice.
     pub const WAIST_Z: f64 = 0.30;
     /// Wrist pivot to flange, forward and vertical: vertical from the IRB 460 data sheet;

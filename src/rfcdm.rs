@@ -17,8 +17,8 @@
 //! `T_m = J_m I ddtheta_l + tau / I` (tested).
 
 use crate::drives::Drives;
-use crate::rdm::RneaWorkspace;
-use crate::rigid_core::RigidCore;
+use crate::dynamics::core::RigidCore;
+use crate::dynamics::rnea::RneaWorkspace;
 use crate::trajectory::Trajectory;
 use nalgebra::{DMatrix, DVector};
 use thiserror::Error;

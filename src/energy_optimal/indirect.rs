@@ -26,7 +26,7 @@ use super::{
     MAX_PLANNED, PlanError, PlanningModel, Problem, Scratch, Solution, TorqueJacobian,
     check_problem, limit_check,
 };
-use crate::scalar::{Scalar, c, re};
+use crate::dynamics::scalar::{Scalar, c, re};
 use crate::trajectory::Sampled;
 use nalgebra::{DMatrix, DVector};
 use num_dual::{Dual, DualSVec64};
@@ -806,9 +806,9 @@ mod tests {
     use super::*;
     use crate::description::Description;
     use crate::drives::Drives;
+    use crate::dynamics::core::{CoreKind, RigidCore};
+    use crate::dynamics::rnea::Rdm;
     use crate::energy_optimal::RobotModel;
-    use crate::rdm::Rdm;
-    use crate::rigid_core::{CoreKind, RigidCore};
     use crate::rng::SplitMix64;
     use num_dual::Dual64;
     use std::path::PathBuf;

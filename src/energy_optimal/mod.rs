@@ -34,9 +34,9 @@ pub mod direct;
 pub mod indirect;
 
 use crate::drives::Drives;
-use crate::rdm::RneaWorkspace;
-use crate::rigid_core::RigidCore;
-use crate::scalar::{Scalar, c};
+use crate::dynamics::core::RigidCore;
+use crate::dynamics::rnea::RneaWorkspace;
+use crate::dynamics::scalar::{Scalar, c};
 use crate::trajectory::{Sampled, Trajectory};
 use num_dual::Dual64;
 use thiserror::Error;
