@@ -1,11 +1,11 @@
 //! The closed-form ("reduced") rigid model of the palletizer: the fastest exact
-//! evaluation of equation (1) for planning.
+//! evaluation of eq. (1) for planning.
 //!
 //! For this mechanism every body's position is a sum of terms in `e(theta2)`,
 //! `e(theta3)` and constant offsets, and theta1 (vertical waist) and theta4 (symmetric
 //! flange about a vertical axis) are cyclic. So each entry of `M` is a trigonometric
 //! polynomial of degree <= 2 in `(theta2, theta3)` and each entry of `G` one of degree 1,
-//! exactly as the paper's equation (3) is. [`ReducedModel::fit`] computes those
+//! exactly as the paper's eq. (3) is. [`ReducedModel::fit`] computes those
 //! coefficients from a source core (URDF RDM or the paper's model) by least squares on a
 //! grid and then *verifies* the closed form against the source at random
 //! configurations (all four joints); it refuses a description that does not have this
@@ -14,7 +14,7 @@
 //!
 //! Torques are link side, N·m, in the paper's coordinates.
 
-use crate::dynamics::core::RigidCore;
+use crate::dynamics::RigidDynamics;
 use crate::dynamics::scalar::{Scalar, c};
 use crate::rng::SplitMix64;
 use nalgebra::{DMatrix, DVector};
@@ -110,7 +110,7 @@ fn dot<T: Scalar>(coef: &[f64; NB], b: &[T; NB]) -> T {
 
 impl ReducedModel {
     /// Fit the closed form to `source` and verify it at random configurations.
-    pub fn fit(source: &RigidCore) -> Result<Self, ReducedError> {
+    pub fn fit(source: &impl RigidDynamics) -> Result<Self, ReducedError> {
         if source.n() != N {
             return Err(ReducedError::Joints(source.n()));
         }
@@ -163,7 +163,7 @@ impl ReducedModel {
             let ddth: Vec<f64> = (0..N).map(|_| rng.range(-5.0, 5.0)).collect();
             let a = source.inverse_dynamics(&th, &dth, &ddth);
             let mut b = [0.0; N];
-            model.inverse_dynamics(&th, &dth, &ddth, 1.0, &mut b);
+            model.inverse_dynamics_into(&mut (), &th, &dth, &ddth, 1.0, &mut b);
             for k in 0..N {
                 scale_id = scale_id.max(a[k].abs());
                 err_id = err_id.max((a[k] - b[k]).abs());
@@ -199,11 +199,23 @@ impl ReducedModel {
         let (b, _, _) = basis(theta[1], theta[2]);
         DMatrix::from_fn(N, N, |i, j| dot(&self.m[idx(i, j)], &b))
     }
+}
+
+impl RigidDynamics for ReducedModel {
+    /// The closed form needs no scratch memory.
+    type Workspace<T: Scalar> = ();
+
+    fn n(&self) -> usize {
+        N
+    }
+
+    fn workspace<T: Scalar>(&self) {}
 
     /// Inverse dynamics, link side, N·m: `M ddtheta + C dtheta + gravity_scale G`.
     #[inline]
-    pub fn inverse_dynamics<T: Scalar>(
+    fn inverse_dynamics_into<T: Scalar>(
         &self,
+        _ws: &mut (),
         theta: &[T],
         dtheta: &[T],
         ddtheta: &[T],
@@ -257,6 +269,10 @@ impl ReducedModel {
         tau[1] -= q2 * 0.5;
         tau[2] -= q3 * 0.5;
     }
+
+    fn mass_matrix(&self, theta: &[f64]) -> DMatrix<f64> {
+        ReducedModel::mass_matrix(self, theta)
+    }
 }
 
 /// Second derivatives of the basis: (d2/dth2^2, d2/dth2 dth3, d2/dth3^2).
@@ -281,8 +297,8 @@ fn basis2<T: Scalar>(v: &[T; NB]) -> ([T; NB], [T; NB], [T; NB]) {
 /// Link-side torque and its partial derivatives with respect to theta, dtheta and
 /// ddtheta, in closed form (the derivatives of the trigonometric basis are exact):
 /// `.0 = tau`, `.1[i][k] = dtau_i/dtheta_k`, `.2 = dtau/ddtheta`, `.3 = dtau/dddtheta
-/// = M`. Checked against dual numbers through [`ReducedModel::inverse_dynamics`] in
-/// the tests. N·m, link side.
+/// = M`. Checked against dual numbers through the closed form's
+/// [`RigidDynamics::inverse_dynamics_into`] in the tests. N·m, link side.
 pub type TauJacobian<T = f64> = ([T; 4], [[T; 4]; 4], [[T; 4]; 4], [[T; 4]; 4]);
 
 type Mat<T> = [[T; N]; N];

@@ -5,6 +5,7 @@
 //! `T_m = J_m I ddtheta + tau(theta, dtheta, ddtheta) / I` (motor side).
 
 use crate::drives::Drives;
+use crate::dynamics::RigidDynamics;
 use crate::dynamics::closed_form::{ReducedError, ReducedModel};
 use crate::dynamics::paper::PaperModel;
 use crate::dynamics::rnea::{Rdm, RneaWorkspace};
@@ -105,17 +106,14 @@ impl RigidCore {
                 p.inverse_dynamics_into(ws, theta, dtheta, ddtheta, gravity_scale, tau)
             }
             RigidCore::Reduced { model, .. } => {
-                model.inverse_dynamics(theta, dtheta, ddtheta, gravity_scale, tau)
+                model.inverse_dynamics_into(&mut (), theta, dtheta, ddtheta, gravity_scale, tau)
             }
         }
     }
 
     /// Link-side inverse dynamics in f64 (allocates).
     pub fn inverse_dynamics(&self, theta: &[f64], dtheta: &[f64], ddtheta: &[f64]) -> Vec<f64> {
-        let mut ws = RneaWorkspace::new(self.rdm());
-        let mut tau = vec![0.0; self.n()];
-        self.inverse_dynamics_into(&mut ws, theta, dtheta, ddtheta, 1.0, &mut tau);
-        tau
+        RigidDynamics::inverse_dynamics(self, theta, dtheta, ddtheta)
     }
 
     /// Mass matrix (n x n), kg·m².
@@ -129,11 +127,36 @@ impl RigidCore {
 
     /// Gravity torque, link side, N·m (the same for all cores: from the URDF).
     pub fn gravity(&self, theta: &[f64]) -> Vec<f64> {
-        let z = vec![0.0; self.n()];
-        let mut ws = RneaWorkspace::new(self.rdm());
-        let mut tau = vec![0.0; self.n()];
-        self.inverse_dynamics_into(&mut ws, theta, &z, &z, 1.0, &mut tau);
-        tau
+        RigidDynamics::gravity(self, theta)
+    }
+}
+
+impl RigidDynamics for RigidCore {
+    type Workspace<T: Scalar> = RneaWorkspace<T>;
+
+    fn n(&self) -> usize {
+        RigidCore::n(self)
+    }
+
+    fn workspace<T: Scalar>(&self) -> RneaWorkspace<T> {
+        RneaWorkspace::new(self.rdm())
+    }
+
+    #[inline]
+    fn inverse_dynamics_into<T: Scalar>(
+        &self,
+        ws: &mut RneaWorkspace<T>,
+        theta: &[T],
+        dtheta: &[T],
+        ddtheta: &[T],
+        gravity_scale: f64,
+        tau: &mut [T],
+    ) {
+        RigidCore::inverse_dynamics_into(self, ws, theta, dtheta, ddtheta, gravity_scale, tau)
+    }
+
+    fn mass_matrix(&self, theta: &[f64]) -> nalgebra::DMatrix<f64> {
+        RigidCore::mass_matrix(self, theta)
     }
 }
 

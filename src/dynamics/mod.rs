@@ -16,3 +16,54 @@ pub mod identification;
 pub mod paper;
 pub mod rnea;
 pub mod scalar;
+
+use nalgebra::DMatrix;
+use scalar::Scalar;
+
+/// A rigid-body model of eq. (1), link side, N·m, in the active (paper) coordinates:
+/// `tau = M(theta) ddtheta + C(theta, dtheta) dtheta + gravity_scale G(theta)`.
+///
+/// Implemented by [`rnea::Rdm`], [`paper::PaperModel`], [`closed_form::ReducedModel`]
+/// and [`core::RigidCore`]. The provided methods are the f64 conveniences; each
+/// evaluates [`RigidDynamics::inverse_dynamics_into`] exactly as the types' own methods
+/// of the same name do.
+pub trait RigidDynamics {
+    /// Scratch memory of one evaluation over the scalar `T`: [`rnea::RneaWorkspace`] for
+    /// the models that run the recursion, `()` for the closed form.
+    type Workspace<T: Scalar>;
+
+    /// Number of active coordinates.
+    fn n(&self) -> usize;
+
+    /// A fresh workspace.
+    fn workspace<T: Scalar>(&self) -> Self::Workspace<T>;
+
+    /// Inverse dynamics into `tau` (length n), generic over the scalar; `gravity_scale`
+    /// is 1 for the physical model and 0 to drop gravity.
+    fn inverse_dynamics_into<T: Scalar>(
+        &self,
+        ws: &mut Self::Workspace<T>,
+        theta: &[T],
+        dtheta: &[T],
+        ddtheta: &[T],
+        gravity_scale: f64,
+        tau: &mut [T],
+    );
+
+    /// Inverse dynamics in f64 (allocates a workspace), N·m.
+    fn inverse_dynamics(&self, theta: &[f64], dtheta: &[f64], ddtheta: &[f64]) -> Vec<f64> {
+        let mut ws = self.workspace();
+        let mut tau = vec![0.0; self.n()];
+        self.inverse_dynamics_into(&mut ws, theta, dtheta, ddtheta, 1.0, &mut tau);
+        tau
+    }
+
+    /// Mass matrix M(theta) (n x n), kg·m².
+    fn mass_matrix(&self, theta: &[f64]) -> DMatrix<f64>;
+
+    /// Gravity torque G(theta), N·m.
+    fn gravity(&self, theta: &[f64]) -> Vec<f64> {
+        let z = vec![0.0; self.n()];
+        self.inverse_dynamics(theta, &z, &z)
+    }
+}

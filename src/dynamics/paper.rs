@@ -10,6 +10,7 @@
 //! terms between the printed block and joint 4 are taken as zero (exact for the shipped
 //! URDF, whose `M_i4` are constant). Torques are link side, N·m.
 
+use crate::dynamics::RigidDynamics;
 use crate::dynamics::rnea::{DynamicsError, Rdm, RneaWorkspace, christoffel_coriolis};
 use crate::dynamics::scalar::{Scalar, c};
 use nalgebra::DMatrix;
@@ -239,6 +240,35 @@ impl PaperModel {
             }
         }
         m
+    }
+}
+
+impl RigidDynamics for PaperModel {
+    type Workspace<T: Scalar> = RneaWorkspace<T>;
+
+    fn n(&self) -> usize {
+        PaperModel::n(self)
+    }
+
+    fn workspace<T: Scalar>(&self) -> RneaWorkspace<T> {
+        RneaWorkspace::new(&self.urdf)
+    }
+
+    #[inline]
+    fn inverse_dynamics_into<T: Scalar>(
+        &self,
+        ws: &mut RneaWorkspace<T>,
+        theta: &[T],
+        dtheta: &[T],
+        ddtheta: &[T],
+        gravity_scale: f64,
+        tau: &mut [T],
+    ) {
+        PaperModel::inverse_dynamics_into(self, ws, theta, dtheta, ddtheta, gravity_scale, tau)
+    }
+
+    fn mass_matrix(&self, theta: &[f64]) -> DMatrix<f64> {
+        PaperModel::mass_matrix(self, theta)
     }
 }
 

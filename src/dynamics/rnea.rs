@@ -1,4 +1,4 @@
-//! The rigid-body dynamics model (RDM) of the paper's equation (1),
+//! The rigid-body dynamics model (RDM) of the paper's eq. (1),
 //! `M(theta) ddtheta + C(theta, dtheta) dtheta + G(theta) = T`, derived from a URDF.
 //!
 //! Inverse dynamics is the recursive Newton-Euler algorithm over the URDF tree (links
@@ -12,6 +12,7 @@
 //! model is `J_m I ddtheta + tau / I` (see [`crate::drives`]).
 
 use crate::description::{Description, DescriptionError, JointKind};
+use crate::dynamics::RigidDynamics;
 use crate::dynamics::scalar::{M3, Scalar, V3, c, m3_from_na, mat_t_vec, mat_vec};
 use nalgebra::{DMatrix, DVector, Isometry3, Matrix3, Vector3};
 use num_dual::Dual64;
@@ -397,10 +398,7 @@ impl Rdm {
     /// Inverse dynamics in f64 (allocates a workspace; use
     /// [`Rdm::inverse_dynamics_into`] in loops). Link side, N·m.
     pub fn inverse_dynamics(&self, theta: &[f64], dtheta: &[f64], ddtheta: &[f64]) -> Vec<f64> {
-        let mut ws = RneaWorkspace::new(self);
-        let mut tau = vec![0.0; self.n];
-        self.inverse_dynamics_into(&mut ws, theta, dtheta, ddtheta, 1.0, &mut tau);
-        tau
+        RigidDynamics::inverse_dynamics(self, theta, dtheta, ddtheta)
     }
 
     /// Generic mass matrix, row major `n x n`.
@@ -438,8 +436,7 @@ impl Rdm {
 
     /// Gravity torque G(theta), link side, N·m.
     pub fn gravity(&self, theta: &[f64]) -> DVector<f64> {
-        let z = vec![0.0; self.n];
-        DVector::from_vec(self.inverse_dynamics(theta, &z, &z))
+        DVector::from_vec(RigidDynamics::gravity(self, theta))
     }
 
     /// Coriolis and centrifugal torque `C(theta, dtheta) dtheta`, link side, N·m.
@@ -482,6 +479,35 @@ impl Rdm {
     /// With this choice `dM/dt - 2C` is skew-symmetric.
     pub fn coriolis_matrix(&self, theta: &[f64], dtheta: &[f64]) -> DMatrix<f64> {
         christoffel_coriolis(&self.mass_matrix_derivatives(theta), dtheta)
+    }
+}
+
+impl RigidDynamics for Rdm {
+    type Workspace<T: Scalar> = RneaWorkspace<T>;
+
+    fn n(&self) -> usize {
+        self.n
+    }
+
+    fn workspace<T: Scalar>(&self) -> RneaWorkspace<T> {
+        RneaWorkspace::new(self)
+    }
+
+    #[inline]
+    fn inverse_dynamics_into<T: Scalar>(
+        &self,
+        ws: &mut RneaWorkspace<T>,
+        theta: &[T],
+        dtheta: &[T],
+        ddtheta: &[T],
+        gravity_scale: f64,
+        tau: &mut [T],
+    ) {
+        Rdm::inverse_dynamics_into(self, ws, theta, dtheta, ddtheta, gravity_scale, tau)
+    }
+
+    fn mass_matrix(&self, theta: &[f64]) -> DMatrix<f64> {
+        Rdm::mass_matrix(self, theta)
     }
 }
 
