@@ -162,8 +162,8 @@ impl RigidDynamics for RigidCore {
 
 /// Rigid-model motor torques with rotor inertia, **motor side**, N·m:
 /// `T_m,k = J_m,k I_k ddtheta_k + tau_k / I_k`, for all n joints, generic over the
-/// scalar (the planning model of Sec. 3.1; the Euler-Lagrange equations of (13)-(14)
-/// are taken of `F = T_m^T T_m`).
+/// scalar (the planning model of Sec. 3.1; the Euler-Lagrange equations of
+/// eq. (13)-(14) are taken of `F = T_m^T T_m`).
 #[inline]
 pub fn rigid_motor_torques_into<T: Scalar>(
     core: &RigidCore,

@@ -1,5 +1,5 @@
 //! Identification of the palletizer's inertial parameters from the paper's published
-//! inertia matrix (equations (2)-(3)).
+//! inertia matrix (eq. (2)-(3)).
 //!
 //! The reduced mass matrix of the URDF is linear in each link's standard inertial
 //! parameters (mass, first moment, inertia about the link origin), so it is computed

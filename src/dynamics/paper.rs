@@ -1,6 +1,6 @@
-//! The paper's published rigid-body model, as a second implementation of equation (1):
-//! the inertia matrix exactly as printed (equations (2)-(3)), the Coriolis matrix
-//! derived from it through Christoffel symbols (not the printed equation (5), which has
+//! The paper's published rigid-body model, as a second implementation of eq. (1):
+//! the inertia matrix exactly as printed (eq. (2)-(3)), the Coriolis matrix
+//! derived from it through Christoffel symbols (not the printed eq. (5), which has
 //! errors, see `../shared/paper/NOTES.md`), and gravity from the URDF (the paper gives
 //! none). The printed C is kept too, for the tests that document its errors.
 //!
@@ -50,7 +50,7 @@ pub mod reported {
     pub const MEASURED_POLY7_MEAN: f64 = 17.036;
 }
 
-/// The printed inertia matrix entries `(M11, M22, M33, M23)` of equation (3), kg·m²;
+/// The printed inertia matrix entries `(M11, M22, M33, M23)` of eq. (3), kg·m²;
 /// `M12 = M13 = 0`. Generic so that its derivatives are exact.
 pub fn printed_m<T: Scalar>(th2: T, th3: T) -> (T, T, T, T) {
     let c2 = th2.cos();
@@ -98,7 +98,7 @@ pub fn derived_coriolis_matrix(theta: &[f64], dtheta: &[f64]) -> DMatrix<f64> {
     christoffel_coriolis(&printed_mass_matrix_derivatives(theta), &dtheta[..3])
 }
 
-/// The C coefficients of equation (5) exactly as printed: `(C12, C13, C23)`.
+/// The C coefficients of eq. (5) exactly as printed: `(C12, C13, C23)`.
 pub fn printed_c_coefficients(th2: f64, th3: f64) -> (f64, f64, f64) {
     let c12 = 45.10 * th2.sin() * (th3 + 0.26).cos() - 345.89 * th2.sin()
         + 394.58 * th2.sin() * th3.cos()
@@ -127,7 +127,7 @@ pub fn corrected_c_coefficients(th2: f64, th3: f64) -> (f64, f64, f64) {
     (c12, c13, c23)
 }
 
-/// `C(theta, dtheta) dtheta` from coefficients `(C12, C13, C23)` with equation (4)'s
+/// `C(theta, dtheta) dtheta` from coefficients `(C12, C13, C23)` with eq. (4)'s
 /// structure: `C21 = -C12/2`, `C31 = -C13/2`, `C32 = -C23`. `printed_row1` uses the
 /// printed first row `[0, C12 dth2, C13 dth3]` (squared velocities, the misprint);
 /// otherwise the row Lagrange gives, `[0, C12 dth1, C13 dth1]`.
