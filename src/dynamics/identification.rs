@@ -275,8 +275,6 @@ pub fn identify(design: &Design, grid_n: usize) -> Result<Identification, String
         Description::from_urdf_str(&text, "identification template").map_err(|e| e.to_string())?;
     let grid = design_grid(design, grid_n);
     let ng = grid.len();
-    let ne = ENTRIES.len();
-    let nr = ng * ne;
     let fit_links: Vec<FitLink> = design
         .links
         .iter()
@@ -288,23 +286,70 @@ pub fn identify(design: &Design, grid_n: usize) -> Result<Identification, String
             })
         })
         .collect();
-    let nl = fit_links.len();
-    let np = 10 * nl;
-    // Regressor Y (nr x np) and the fixed part (given inertials).
-    let entries_of = |m: &DMatrix<f64>| -> [f64; 6] {
-        let mut e = [0.0; 6];
-        for (k, &(_, r, c)) in ENTRIES.iter().enumerate() {
-            e[k] = m[(r, c)];
-        }
-        e
-    };
+    let (y, t) = scaled_regressor(design, &desc, &fit_links, &grid)?;
+    let unknowns = Unknowns::new(fit_links);
+    let mut u = unknowns.initial();
+    // Minimise the p-norm of the relative errors with p raised stage by stage
+    // (2, 4, ..., 64): p = 2 is least squares, large p approaches the minimax fit that
+    // the per-entry target measures.
+    let mut total_iter = 0;
+    let stages = [2.0f64, 4.0, 8.0, 16.0, 32.0, 64.0];
+    for &p in &stages {
+        total_iter += p_norm_stage(&y, &t, &unknowns, &mut u, p);
+    }
+    let rounds = stages.len();
+    let inertials: Vec<(String, Inertial)> = (0..unknowns.links.len())
+        .map(|a| (unknowns.links[a].name.clone(), unknowns.inertial(a, &u)))
+        .collect();
+    for (name, ine) in &inertials {
+        ine.validate()
+            .map_err(|e| format!("identified inertial of {name} is invalid: {e}"))?;
+    }
+    // Report from a URDF built with the result (what is shipped).
+    let text = urdf_text(design, &inertials, "identification result");
+    let desc2 =
+        Description::from_urdf_str(&text, "identification result").map_err(|e| e.to_string())?;
+    let rdm = Rdm::new(&desc2).map_err(|e| e.to_string())?;
+    let entries = compare_with_paper(|th| rdm.mass_matrix(th), &grid);
+    Ok(Identification {
+        inertials,
+        entries,
+        grid_points: ng,
+        rounds,
+        iterations: total_iter,
+    })
+}
+
+/// The compared entries of an inertia matrix, in the order of [`ENTRIES`].
+fn entries_of(m: &DMatrix<f64>) -> [f64; 6] {
+    let mut e = [0.0; 6];
+    for (k, &(_, r, c)) in ENTRIES.iter().enumerate() {
+        e[k] = m[(r, c)];
+    }
+    e
+}
+
+/// The linear problem `Y pi = t` over `grid`: the regressor Y (rows: grid point x
+/// entry; columns: the 10 standard parameters of each fitted link, computed through the
+/// RDM with one unit parameter) and the target t = printed M - the part of the given
+/// (not fitted) inertials, both rows divided by the entry's largest printed magnitude.
+fn scaled_regressor(
+    design: &Design,
+    desc: &Description,
+    fit_links: &[FitLink],
+    grid: &[[f64; 4]],
+) -> Result<(DMatrix<f64>, DVector<f64>), String> {
+    let ng = grid.len();
+    let ne = ENTRIES.len();
+    let nr = ng * ne;
+    let np = 10 * fit_links.len();
     let mut y = DMatrix::<f64>::zeros(nr, np);
     let zero_params = vec![InertialParams::zero(); desc.links.len()];
     for (a, fl) in fit_links.iter().enumerate() {
         for k in 0..10 {
             let mut params = zero_params.clone();
             params[fl.link] = unit_param(k);
-            let rdm = Rdm::with_link_params(&desc, &params).map_err(|e| e.to_string())?;
+            let rdm = Rdm::with_link_params(desc, &params).map_err(|e| e.to_string())?;
             for (g, th) in grid.iter().enumerate() {
                 let e = entries_of(&rdm.mass_matrix(th));
                 for (q, v) in e.iter().enumerate() {
@@ -320,7 +365,7 @@ pub fn identify(design: &Design, grid_n: usize) -> Result<Identification, String
             fixed_params[idx] = InertialParams::from_com(ine.mass, ine.com, ine.inertia);
         }
     }
-    let rdm_fixed = Rdm::with_link_params(&desc, &fixed_params).map_err(|e| e.to_string())?;
+    let rdm_fixed = Rdm::with_link_params(desc, &fixed_params).map_err(|e| e.to_string())?;
     // Target t = (paper - fixed) / scale, rows scaled.
     let mut scale = [0.0f64; 6];
     let mut paper = vec![[0.0; 6]; ng];
@@ -342,171 +387,197 @@ pub fn identify(design: &Design, grid_n: usize) -> Result<Identification, String
             }
         }
     }
-    // Unknowns.
-    let offsets: Vec<usize> = fit_links
-        .iter()
-        .scan(0, |acc, fl| {
-            let o = *acc;
-            *acc += n_params(&fl.spec);
-            Some(o)
-        })
-        .collect();
-    let nu: usize = fit_links.iter().map(|fl| n_params(&fl.spec)).sum();
-    let mut u: Vec<f64> = fit_links
-        .iter()
-        .flat_map(|fl| initial_params(&fl.spec))
-        .collect();
-    let pi_of = |u: &[f64]| -> DVector<f64> {
-        let mut pi = DVector::zeros(np);
-        for (a, fl) in fit_links.iter().enumerate() {
-            let o = offsets[a];
-            let ine = inertial_of(&fl.spec, &u[o..o + n_params(&fl.spec)]);
+    Ok((y, t))
+}
+
+/// Weight of the mass prior `w ln(m / prior)` per link, which keeps masses plausible
+/// where M does not decide them.
+const W_MASS: f64 = 0.003;
+
+/// The unknowns of the fit: the bounded parameters of every fitted link, concatenated.
+struct Unknowns {
+    links: Vec<FitLink>,
+    /// Where each link's parameters start.
+    offsets: Vec<usize>,
+    /// Box bounds of every unknown.
+    bounds: Vec<(f64, f64)>,
+}
+
+impl Unknowns {
+    fn new(links: Vec<FitLink>) -> Self {
+        let offsets: Vec<usize> = links
+            .iter()
+            .scan(0, |acc, fl| {
+                let o = *acc;
+                *acc += n_params(&fl.spec);
+                Some(o)
+            })
+            .collect();
+        let bounds: Vec<(f64, f64)> = links.iter().flat_map(|fl| bounds(&fl.spec)).collect();
+        Unknowns {
+            links,
+            offsets,
+            bounds,
+        }
+    }
+
+    /// Number of unknowns.
+    fn len(&self) -> usize {
+        self.links.iter().map(|fl| n_params(&fl.spec)).sum()
+    }
+
+    fn initial(&self) -> Vec<f64> {
+        self.links
+            .iter()
+            .flat_map(|fl| initial_params(&fl.spec))
+            .collect()
+    }
+
+    /// The physical inertial of link `a`.
+    fn inertial(&self, a: usize, u: &[f64]) -> Inertial {
+        let fl = &self.links[a];
+        let o = self.offsets[a];
+        inertial_of(&fl.spec, &u[o..o + n_params(&fl.spec)])
+    }
+
+    /// The standard parameters pi (10 per link) of the unknowns.
+    fn standard(&self, u: &[f64]) -> DVector<f64> {
+        let mut pi = DVector::zeros(10 * self.links.len());
+        for a in 0..self.links.len() {
+            let ine = self.inertial(a, u);
             let s = standard(&InertialParams::from_com(ine.mass, ine.com, ine.inertia));
             for k in 0..10 {
                 pi[10 * a + k] = s[k];
             }
         }
         pi
-    };
-    let bnd: Vec<(f64, f64)> = fit_links.iter().flat_map(|fl| bounds(&fl.spec)).collect();
-    // Prior: w * ln(m / prior) per link keeps masses plausible where M does not decide.
-    let w_mass = 0.003;
-    let prior_res = |u: &[f64]| -> Vec<f64> {
-        fit_links
+    }
+
+    /// Residuals of the mass prior, one per link.
+    fn prior_residuals(&self, u: &[f64]) -> Vec<f64> {
+        self.links
             .iter()
             .enumerate()
-            .map(|(a, fl)| w_mass * (u[offsets[a]] / fl.spec.mass_prior).ln())
+            .map(|(a, fl)| W_MASS * (u[self.offsets[a]] / fl.spec.mass_prior).ln())
             .collect()
-    };
-    let clamp = |u: &mut Vec<f64>| {
-        for (x, (lo, hi)) in u.iter_mut().zip(&bnd) {
+    }
+
+    fn clamp(&self, u: &mut [f64]) {
+        for (x, (lo, hi)) in u.iter_mut().zip(&self.bounds) {
             *x = x.clamp(*lo, *hi);
         }
-    };
-    // Minimise the p-norm of the relative errors with p raised stage by stage
-    // (2, 4, ..., 64): p = 2 is least squares, large p approaches the minimax fit that
-    // the per-entry target measures. Each stage is a projected Levenberg-Marquardt on the
-    // residuals rho_i = (|r_i| / c)^(p/2), whose squares sum to the p-th power of the
-    // p-norm (c fixes the scale at the start of the stage).
-    let mut total_iter = 0;
-    let stages = [2.0f64, 4.0, 8.0, 16.0, 32.0, 64.0];
-    for &p in &stages {
-        let r0 = &y * &pi_of(&u) - &t;
-        let c_scale = r0.amax().max(1e-12);
-        let objective = |u: &[f64]| -> f64 {
-            let r = &y * &pi_of(u) - &t;
-            let main: f64 = r.iter().map(|x| (x.abs() / c_scale).powf(p)).sum();
-            let pr: f64 = prior_res(u).iter().map(|x| x * x).sum();
-            main + pr
-        };
-        let mut lambda = 1e-3;
-        let mut f_now = objective(&u);
-        for _it in 0..150 {
-            total_iter += 1;
-            let mut d = DMatrix::<f64>::zeros(np, nu);
-            let pr0 = prior_res(&u);
-            let mut dp = DMatrix::<f64>::zeros(pr0.len(), nu);
-            for k in 0..nu {
-                let h = 1e-7 * (1.0 + u[k].abs());
-                let mut up = u.clone();
-                let mut um = u.clone();
-                up[k] += h;
-                um[k] -= h;
-                let dpi = (pi_of(&up) - pi_of(&um)) / (2.0 * h);
-                d.set_column(k, &dpi);
-                let (rp, rm) = (prior_res(&up), prior_res(&um));
-                for i in 0..pr0.len() {
-                    dp[(i, k)] = (rp[i] - rm[i]) / (2.0 * h);
-                }
-            }
-            let r = &y * &pi_of(&u) - &t;
-            let mut jr = &y * &d; // dr/du
-            let mut rho = DVector::<f64>::zeros(nr);
-            for i in 0..nr {
-                let a = r[i].abs() / c_scale;
-                rho[i] = a.powf(0.5 * p);
-                let dfac = 0.5 * p * a.powf(0.5 * p - 1.0) * r[i].signum() / c_scale;
-                for k in 0..nu {
-                    jr[(i, k)] *= dfac;
-                }
-            }
-            let jtj = jr.transpose() * &jr + dp.transpose() * &dp;
-            let g = jr.transpose() * &rho + dp.transpose() * DVector::from_vec(pr0);
-            let free: Vec<usize> = (0..nu)
-                .filter(|&k| {
-                    let (lo, hi) = bnd[k];
-                    let eps = 1e-12 * (1.0 + hi.abs().max(lo.abs()));
-                    !((u[k] <= lo + eps && g[k] > 0.0) || (u[k] >= hi - eps && g[k] < 0.0))
-                })
-                .collect();
-            if free.is_empty() {
-                break;
-            }
-            let nf = free.len();
-            let mut improved = false;
-            for _try in 0..20 {
-                let mut lhs = DMatrix::<f64>::zeros(nf, nf);
-                let mut rhs = DVector::<f64>::zeros(nf);
-                for (a, &i) in free.iter().enumerate() {
-                    rhs[a] = -g[i];
-                    for (b, &j) in free.iter().enumerate() {
-                        lhs[(a, b)] = jtj[(i, j)];
-                    }
-                    lhs[(a, a)] += lambda * (jtj[(i, i)] + 1e-12);
-                }
-                let Some(ch) = lhs.cholesky() else {
-                    lambda *= 10.0;
-                    continue;
-                };
-                let step = ch.solve(&rhs);
-                let mut cand = u.clone();
-                for (a, &i) in free.iter().enumerate() {
-                    cand[i] += step[a];
-                }
-                clamp(&mut cand);
-                let f_new = objective(&cand);
-                if f_new < f_now {
-                    let rel = (f_now - f_new) / f_now.max(1e-300);
-                    u = cand;
-                    f_now = f_new;
-                    lambda = (lambda * 0.2).max(1e-12);
-                    improved = rel > 1e-10;
-                    break;
-                }
-                lambda *= 8.0;
-            }
-            if !improved {
-                break;
+    }
+
+    /// Central-difference Jacobians of pi and of the prior residuals with respect to
+    /// the unknowns, and the prior residuals at `u`.
+    fn jacobians(&self, u: &[f64]) -> (DMatrix<f64>, DMatrix<f64>, Vec<f64>) {
+        let nu = self.len();
+        let mut d = DMatrix::<f64>::zeros(10 * self.links.len(), nu);
+        let pr0 = self.prior_residuals(u);
+        let mut dp = DMatrix::<f64>::zeros(pr0.len(), nu);
+        for k in 0..nu {
+            let h = 1e-7 * (1.0 + u[k].abs());
+            let mut up = u.to_vec();
+            let mut um = u.to_vec();
+            up[k] += h;
+            um[k] -= h;
+            let dpi = (self.standard(&up) - self.standard(&um)) / (2.0 * h);
+            d.set_column(k, &dpi);
+            let (rp, rm) = (self.prior_residuals(&up), self.prior_residuals(&um));
+            for i in 0..pr0.len() {
+                dp[(i, k)] = (rp[i] - rm[i]) / (2.0 * h);
             }
         }
+        (d, dp, pr0)
     }
-    let rounds = stages.len();
-    let inertials: Vec<(String, Inertial)> = fit_links
-        .iter()
-        .enumerate()
-        .map(|(a, fl)| {
-            let o = offsets[a];
-            (
-                fl.name.clone(),
-                inertial_of(&fl.spec, &u[o..o + n_params(&fl.spec)]),
-            )
-        })
-        .collect();
-    for (name, ine) in &inertials {
-        ine.validate()
-            .map_err(|e| format!("identified inertial of {name} is invalid: {e}"))?;
+}
+
+/// One stage of the p-norm minimisation: a projected Levenberg-Marquardt on the
+/// residuals rho_i = (|r_i| / c)^(p/2) of `r = Y pi(u) - t`, whose squares sum to the
+/// p-th power of the p-norm (c fixes the scale at the start of the stage), plus the
+/// mass prior. Updates `u`; returns the number of iterations.
+fn p_norm_stage(
+    y: &DMatrix<f64>,
+    t: &DVector<f64>,
+    unknowns: &Unknowns,
+    u: &mut Vec<f64>,
+    p: f64,
+) -> usize {
+    let nr = t.len();
+    let nu = unknowns.len();
+    let r0 = y * &unknowns.standard(u) - t;
+    let c_scale = r0.amax().max(1e-12);
+    let objective = |u: &[f64]| -> f64 {
+        let r = y * &unknowns.standard(u) - t;
+        let main: f64 = r.iter().map(|x| (x.abs() / c_scale).powf(p)).sum();
+        let pr: f64 = unknowns.prior_residuals(u).iter().map(|x| x * x).sum();
+        main + pr
+    };
+    let mut iterations = 0;
+    let mut lambda = 1e-3;
+    let mut f_now = objective(u);
+    for _it in 0..150 {
+        iterations += 1;
+        let (d, dp, pr0) = unknowns.jacobians(u);
+        let r = y * &unknowns.standard(u) - t;
+        let mut jr = y * &d; // dr/du
+        let mut rho = DVector::<f64>::zeros(nr);
+        for i in 0..nr {
+            let a = r[i].abs() / c_scale;
+            rho[i] = a.powf(0.5 * p);
+            let dfac = 0.5 * p * a.powf(0.5 * p - 1.0) * r[i].signum() / c_scale;
+            for k in 0..nu {
+                jr[(i, k)] *= dfac;
+            }
+        }
+        let jtj = jr.transpose() * &jr + dp.transpose() * &dp;
+        let g = jr.transpose() * &rho + dp.transpose() * DVector::from_vec(pr0);
+        let free: Vec<usize> = (0..nu)
+            .filter(|&k| {
+                let (lo, hi) = unknowns.bounds[k];
+                let eps = 1e-12 * (1.0 + hi.abs().max(lo.abs()));
+                !((u[k] <= lo + eps && g[k] > 0.0) || (u[k] >= hi - eps && g[k] < 0.0))
+            })
+            .collect();
+        if free.is_empty() {
+            break;
+        }
+        let nf = free.len();
+        let mut improved = false;
+        for _try in 0..20 {
+            let mut lhs = DMatrix::<f64>::zeros(nf, nf);
+            let mut rhs = DVector::<f64>::zeros(nf);
+            for (a, &i) in free.iter().enumerate() {
+                rhs[a] = -g[i];
+                for (b, &j) in free.iter().enumerate() {
+                    lhs[(a, b)] = jtj[(i, j)];
+                }
+                lhs[(a, a)] += lambda * (jtj[(i, i)] + 1e-12);
+            }
+            let Some(ch) = lhs.cholesky() else {
+                lambda *= 10.0;
+                continue;
+            };
+            let step = ch.solve(&rhs);
+            let mut cand = u.clone();
+            for (a, &i) in free.iter().enumerate() {
+                cand[i] += step[a];
+            }
+            unknowns.clamp(&mut cand);
+            let f_new = objective(&cand);
+            if f_new < f_now {
+                let rel = (f_now - f_new) / f_now.max(1e-300);
+                *u = cand;
+                f_now = f_new;
+                lambda = (lambda * 0.2).max(1e-12);
+                improved = rel > 1e-10;
+                break;
+            }
+            lambda *= 8.0;
+        }
+        if !improved {
+            break;
+        }
     }
-    // Report from a URDF built with the result (what is shipped).
-    let text = urdf_text(design, &inertials, "identification result");
-    let desc2 =
-        Description::from_urdf_str(&text, "identification result").map_err(|e| e.to_string())?;
-    let rdm = Rdm::new(&desc2).map_err(|e| e.to_string())?;
-    let entries = compare_with_paper(|th| rdm.mass_matrix(th), &grid);
-    Ok(Identification {
-        inertials,
-        entries,
-        grid_points: ng,
-        rounds,
-        iterations: total_iter,
-    })
+    iterations
 }
