@@ -5,11 +5,11 @@
 use criterion::{Criterion, criterion_group, criterion_main};
 use palletizer_energy::description::Description;
 use palletizer_energy::drives::Drives;
+use palletizer_energy::dynamics::core::{CoreKind, RigidCore};
+use palletizer_energy::dynamics::rnea::Rdm;
 use palletizer_energy::energy_optimal::direct::{self, DirectOptions};
 use palletizer_energy::energy_optimal::indirect::{self, IndirectOptions};
 use palletizer_energy::energy_optimal::{Boundary, Problem, RobotModel};
-use palletizer_energy::rdm::Rdm;
-use palletizer_energy::rigid_core::{CoreKind, RigidCore};
 use std::path::Path;
 
 fn bench(c: &mut Criterion) {

@@ -5,13 +5,13 @@
 //! cores); this bench gives the time per solve on one core.
 
 use criterion::{Criterion, criterion_group, criterion_main};
+use palletizer_energy::dynamics::core::{CoreKind, RigidCore};
+use palletizer_energy::dynamics::rnea::Rdm;
 use palletizer_energy::energy_optimal::RobotModel;
 use palletizer_energy::energy_optimal::direct::DirectOptions;
 use palletizer_energy::experiments::pick_point::config::PlaceKind;
 use palletizer_energy::experiments::pick_point::{CHECK_POINTS, Context, Grid, Stack};
 use palletizer_energy::experiments::robot::kinematics;
-use palletizer_energy::rdm::Rdm;
-use palletizer_energy::rigid_core::{CoreKind, RigidCore};
 use palletizer_energy::scenario::Scenario;
 use std::path::Path;
 

@@ -5,7 +5,7 @@
 use criterion::{Criterion, black_box, criterion_group, criterion_main};
 use num_dual::DualSVec64;
 use palletizer_energy::description::Description;
-use palletizer_energy::rdm::{Rdm, RneaWorkspace};
+use palletizer_energy::dynamics::rnea::{Rdm, RneaWorkspace};
 
 fn bench(c: &mut Criterion) {
     let d = Description::from_file(concat!(

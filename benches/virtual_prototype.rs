@@ -9,7 +9,7 @@
 use criterion::{Criterion, criterion_group, criterion_main};
 use palletizer_energy::description::Description;
 use palletizer_energy::drives::Drives;
-use palletizer_energy::rdm::Rdm;
+use palletizer_energy::dynamics::rnea::Rdm;
 use palletizer_energy::trajectory::Poly7;
 use palletizer_energy::virtual_prototype::{
     DriveMode, ServoCommands, ServoGains, VirtualPrototype, VpmSettings,

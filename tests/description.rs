@@ -4,8 +4,8 @@
 mod common;
 use common::*;
 use palletizer_energy::description::{Description, DescriptionError, JointKind, LoopClosure};
+use palletizer_energy::dynamics::rnea::{DynamicsError, Rdm};
 use palletizer_energy::kinematics::closure_errors;
-use palletizer_energy::rdm::{DynamicsError, Rdm};
 use palletizer_energy::rng::SplitMix64;
 
 #[test]

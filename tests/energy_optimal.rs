@@ -3,13 +3,13 @@
 
 mod common;
 use common::*;
+use palletizer_energy::dynamics::core::{CoreKind, RigidCore};
+use palletizer_energy::dynamics::rnea::Rdm;
 use palletizer_energy::energy_optimal::direct::{self, DirectOptions};
 use palletizer_energy::energy_optimal::indirect::{self, IndirectOptions};
 use palletizer_energy::energy_optimal::{
     Boundary, ConstantInertia, Problem, RobotModel, energy_metrics,
 };
-use palletizer_energy::rdm::Rdm;
-use palletizer_energy::rigid_core::{CoreKind, RigidCore};
 use palletizer_energy::trajectory::{Poly7, Trajectory, Trapezoid};
 
 fn unit(model: &ConstantInertia, boundary: Boundary) -> Problem<'_, ConstantInertia> {

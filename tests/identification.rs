@@ -3,9 +3,9 @@
 
 mod common;
 use common::*;
-use palletizer_energy::identification::{compare_with_paper, design_grid, identify};
+use palletizer_energy::dynamics::identification::{compare_with_paper, design_grid, identify};
+use palletizer_energy::dynamics::rnea::Rdm;
 use palletizer_energy::palletizer::design;
-use palletizer_energy::rdm::Rdm;
 
 #[test]
 fn shipped_urdf_matches_the_papers_inertia_matrix_within_three_percent() {

@@ -2,8 +2,8 @@
 //! the code back to the misprint, and the paper model's inverse dynamics.
 
 use nalgebra::DVector;
-use palletizer_energy::paper_model::*;
-use palletizer_energy::rdm::christoffel_coriolis;
+use palletizer_energy::dynamics::paper::*;
+use palletizer_energy::dynamics::rnea::christoffel_coriolis;
 
 fn grid() -> Vec<[f64; 3]> {
     let mut g = Vec::new();
@@ -75,12 +75,12 @@ fn paper_models_inverse_dynamics_uses_christoffel_c_of_the_printed_m() {
         "/robots/palletizer.urdf"
     ))
     .unwrap();
-    let urdf = palletizer_energy::rdm::Rdm::new(&desc).unwrap();
+    let urdf = palletizer_energy::dynamics::rnea::Rdm::new(&desc).unwrap();
     let pm = PaperModel::new(urdf.clone()).unwrap();
     let th = [0.3, 0.8, 2.9, 0.1];
     let dth = [0.9, -1.1, 0.7, 0.0];
     let ddth = [2.0, -1.0, 3.0, 0.0];
-    let mut ws = palletizer_energy::rdm::RneaWorkspace::new(&urdf);
+    let mut ws = palletizer_energy::dynamics::rnea::RneaWorkspace::new(&urdf);
     let mut tau = vec![0.0; 4];
     pm.inverse_dynamics_into(&mut ws, &th, &dth, &ddth, 1.0, &mut tau);
     let m = printed_mass_matrix(&th);

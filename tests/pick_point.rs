@@ -157,9 +157,9 @@ fn warm_started_search_equals_cold_exhaustive_evaluation() {
     let scn = Scenario::from_file(&p).unwrap();
     let setup = scn.load_robot().unwrap();
     let kin = kinematics(&setup).unwrap();
-    let rdm = palletizer_energy::rdm::Rdm::new(&setup.desc).unwrap();
-    let core = palletizer_energy::rigid_core::RigidCore::new(
-        palletizer_energy::rigid_core::CoreKind::Urdf,
+    let rdm = palletizer_energy::dynamics::rnea::Rdm::new(&setup.desc).unwrap();
+    let core = palletizer_energy::dynamics::core::RigidCore::new(
+        palletizer_energy::dynamics::core::CoreKind::Urdf,
         rdm,
     )
     .unwrap()

@@ -1,7 +1,7 @@
 //! The RDM against closed-form dynamics of small arms (independent derivations by hand).
 
 use palletizer_energy::description::Description;
-use palletizer_energy::rdm::{GRAVITY, Rdm};
+use palletizer_energy::dynamics::rnea::{GRAVITY, Rdm};
 
 fn load(name: &str) -> Description {
     let p = format!("{}/tests/data/{name}", env!("CARGO_MANIFEST_DIR"));

@@ -8,8 +8,8 @@ use common::*;
 use nalgebra::{DMatrix, Matrix3, Vector3};
 use num_dual::DualSVec64;
 use palletizer_energy::description::Description;
+use palletizer_energy::dynamics::rnea::{GRAVITY, Rdm, RneaWorkspace};
 use palletizer_energy::kinematics::link_poses;
-use palletizer_energy::rdm::{GRAVITY, Rdm, RneaWorkspace};
 use palletizer_energy::rng::SplitMix64;
 
 #[test]

@@ -3,9 +3,9 @@
 
 mod common;
 use common::*;
-use palletizer_energy::rdm::Rdm;
-use palletizer_energy::reduced_model::ReducedError;
-use palletizer_energy::rigid_core::{CoreKind, RigidCore};
+use palletizer_energy::dynamics::closed_form::ReducedError;
+use palletizer_energy::dynamics::core::{CoreKind, RigidCore};
+use palletizer_energy::dynamics::rnea::Rdm;
 use palletizer_energy::rng::SplitMix64;
 
 #[test]

@@ -5,9 +5,9 @@ mod common;
 use common::*;
 use palletizer_energy::description::Description;
 use palletizer_energy::drives::Drives;
-use palletizer_energy::rdm::{GRAVITY, Rdm};
+use palletizer_energy::dynamics::core::{CoreKind, RigidCore};
+use palletizer_energy::dynamics::rnea::{GRAVITY, Rdm};
 use palletizer_energy::rfcdm::{forward, inverse};
-use palletizer_energy::rigid_core::{CoreKind, RigidCore};
 use palletizer_energy::trajectory::{Poly7, Sampled, Trajectory};
 
 fn plan() -> Poly7 {

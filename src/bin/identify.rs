@@ -5,7 +5,7 @@
 //! Usage: `cargo run --release --bin identify [-- --out robots --grid 41 --check]`
 
 use clap::Parser;
-use palletizer_energy::identification::identify;
+use palletizer_energy::dynamics::identification::identify;
 use palletizer_energy::output::write_atomic;
 use palletizer_energy::palletizer::{design, loops_text, urdf_text};
 use std::path::PathBuf;

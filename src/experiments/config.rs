@@ -5,7 +5,7 @@
 
 use crate::description::{Description, LoopSidecar};
 use crate::drives::Drives;
-use crate::rigid_core::CoreKind;
+use crate::dynamics::core::CoreKind;
 use serde::Deserialize;
 use std::path::PathBuf;
 use toml::Spanned;

@@ -4,9 +4,9 @@
 
 use super::RunError;
 use super::config::{BoundaryKind, PlanningSection};
+use crate::dynamics::core::{CoreKind, RigidCore};
+use crate::dynamics::rnea::Rdm;
 use crate::energy_optimal::Boundary;
-use crate::rdm::Rdm;
-use crate::rigid_core::{CoreKind, RigidCore};
 
 /// Rigid core of the planning model (default urdf).
 pub fn core_kind(p: Option<&PlanningSection>) -> CoreKind {

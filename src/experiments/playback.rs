@@ -7,7 +7,7 @@ use super::config::SimulationSection;
 use super::defaults::{SERVO_BANDWIDTH_HZ, SERVO_DAMPING};
 use crate::description::Description;
 use crate::drives::Drives;
-use crate::rdm::Rdm;
+use crate::dynamics::rnea::Rdm;
 use crate::trajectory::{Sampled, Trajectory};
 use crate::virtual_prototype::{
     DriveMode, ServoCommands, ServoGains, VirtualPrototype, VpmError, VpmRecord, VpmSettings,

@@ -4,8 +4,8 @@
 
 use super::RunError;
 use super::config::{EndPoint, Robot};
+use crate::dynamics::rnea::Rdm;
 use crate::kinematics::PalletizerKinematics;
-use crate::rdm::Rdm;
 use toml::Spanned;
 
 /// The closed-form kinematics of the robot's tool frame.

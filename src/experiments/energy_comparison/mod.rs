@@ -23,7 +23,7 @@ pub use config::Config;
 pub use run::run;
 
 use super::playback::TrajectoryClone;
-use crate::rigid_core::CoreKind;
+use crate::dynamics::core::CoreKind;
 use crate::virtual_prototype::VpmRecord;
 use serde::Serialize;
 

@@ -3,12 +3,12 @@
 //! cannot enforce torque limits, so it is compared on the problem without them).
 
 use super::PlannerReport;
+use crate::dynamics::core::CoreKind;
 use crate::energy_optimal::direct::{self, DirectOptions};
 use crate::energy_optimal::indirect::{self, IndirectOptions};
 use crate::energy_optimal::{PlanError, Problem, RobotModel, Solution};
 use crate::experiments::RunError;
 use crate::experiments::config::MethodKind;
-use crate::rigid_core::CoreKind;
 
 /// How to solve.
 pub struct Method {

@@ -4,8 +4,8 @@
 
 use super::{BoundsResult, EnergyComparison, PlannerReport, TrajectoryMetrics, Trial};
 use crate::csv::Csv;
+use crate::dynamics::paper::reported;
 use crate::experiments::stats::{mean_std, reduction};
-use crate::paper_model::reported;
 use serde::Serialize;
 use std::fmt::Write as _;
 

@@ -4,11 +4,11 @@
 
 use super::Trial;
 use super::config::TrialsSection;
+use crate::dynamics::rnea::Rdm;
 use crate::experiments::config::{Robot, value_or};
 use crate::experiments::defaults::trials as default;
 use crate::experiments::playback::play_servo;
 use crate::experiments::{Progress, RunError};
-use crate::rdm::Rdm;
 use crate::rng::SplitMix64;
 use crate::trajectory::Trajectory;
 use crate::virtual_prototype::VpmSettings;

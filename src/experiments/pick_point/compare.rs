@@ -4,12 +4,12 @@
 //! the virtual prototype (position loop, friction as the scenario says).
 
 use super::search::Context;
+use crate::dynamics::rnea::Rdm;
 use crate::energy_optimal::direct::BasisTrajectory;
 use crate::energy_optimal::energy_metrics;
 use crate::experiments::RunError;
 use crate::experiments::config::Robot;
 use crate::experiments::playback::{WithHeld, play_servo};
-use crate::rdm::Rdm;
 use crate::trajectory::{Poly7, Trajectory};
 use crate::virtual_prototype::VpmSettings;
 use rayon::prelude::*;

@@ -31,8 +31,8 @@ pub use table::{candidates_csv, parse_candidates_csv};
 
 use super::config::Robot;
 use super::{Experiment, OutputFile, RunError, Verdict};
+use crate::dynamics::core::CoreKind;
 use crate::recording::RecordingInput;
-use crate::rigid_core::CoreKind;
 use serde::Serialize;
 
 /// What a pick-point search produced.

@@ -8,6 +8,7 @@ use super::compare::{self, Bench};
 use super::config::{Config, PlaceKind, vec3};
 use super::search::{CHECK_POINTS, Candidate, Context, best};
 use super::stack::{Grid, Stack};
+use crate::dynamics::rnea::Rdm;
 use crate::energy_optimal::RobotModel;
 use crate::energy_optimal::direct::DirectOptions;
 use crate::experiments::config::{Robot, value_or};
@@ -16,7 +17,6 @@ use crate::experiments::playback::vpm_settings;
 use crate::experiments::robot::{kinematics, rdm};
 use crate::experiments::{Progress, RunError, planning};
 use crate::kinematics::PalletizerKinematics;
-use crate::rdm::Rdm;
 
 /// A search as `validate` asks for it: the scenario's config, the shard of the grid
 /// (`(k, n)`, 0-based k), and candidates merged from shard outputs (the search itself

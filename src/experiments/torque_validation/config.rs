@@ -1,8 +1,8 @@
 //! The plain data of a `torque_validation` scenario (Fig. 4): the trajectory, the
 //! `[simulation]` section and the compared models.
 
+use crate::dynamics::core::CoreKind;
 use crate::experiments::config::{EndPoint, SimulationSection};
-use crate::rigid_core::CoreKind;
 use serde::Deserialize;
 use toml::Spanned;
 

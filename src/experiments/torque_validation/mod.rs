@@ -12,7 +12,7 @@ pub use run::{build_trajectory, run};
 
 use self::config::{ModelKind, Profile};
 use crate::drives::Drives;
-use crate::rigid_core::CoreKind;
+use crate::dynamics::core::CoreKind;
 use crate::virtual_prototype::{VpmRecord, VpmSettings};
 
 /// One compared model's torques along the output samples.

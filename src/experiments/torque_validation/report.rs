@@ -4,8 +4,8 @@
 use super::TorqueValidation;
 use super::config::{ModelKind, Profile};
 use crate::csv::Csv;
-use crate::paper_model::reported;
-use crate::rigid_core::CoreKind;
+use crate::dynamics::core::CoreKind;
+use crate::dynamics::paper::reported;
 use serde::Serialize;
 use std::fmt::Write as _;
 

@@ -7,15 +7,15 @@
 use super::config::{Config, ModelEntry, ModelKind, Profile, TrajectorySection};
 use super::{ModelRun, TorqueValidation};
 use crate::drives::Drives;
+use crate::dynamics::core::RigidCore;
+use crate::dynamics::rnea::Rdm;
 use crate::experiments::config::{Mode, Robot, value_or};
 use crate::experiments::defaults::{self, RFCDM_STEP, TRAPEZOID_ACCEL_FRACTION};
 use crate::experiments::playback::{servo_gains, vpm_settings};
 use crate::experiments::robot::{endpoint, kinematics, rdm};
 use crate::experiments::{Progress, RunError};
 use crate::kinematics::PalletizerKinematics;
-use crate::rdm::Rdm;
 use crate::rfcdm;
-use crate::rigid_core::RigidCore;
 use crate::trajectory::{Poly7, Trajectory, Trapezoid};
 use crate::virtual_prototype::{
     DriveMode, ServoCommands, VirtualPrototype, VpmRecord, VpmSettings,
