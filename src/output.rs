@@ -1,6 +1,6 @@
 //! Output files: everything is written to a temporary name next to its destination and
 //! renamed when complete, so no reader ever sees a half-written file under the final
-//! name.
+//! name. [`AtomicFile`] is that temporary file; [`write_atomic`] writes bytes through it.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -14,24 +14,81 @@ pub fn temp_path(path: &Path) -> PathBuf {
     path.with_file_name(format!(".{name}.partial-{}", std::process::id()))
 }
 
+/// A file being written under its [`temp_path`] and moved to its destination by
+/// [`commit`](AtomicFile::commit). Dropped without a commit (an error, a panic), it
+/// removes the temporary file; a file already under the destination name is never
+/// touched before the commit.
+///
+/// Write through [`create`](AtomicFile::create), or let a library that wants a path
+/// write to [`temp_path`](AtomicFile::temp_path).
+#[derive(Debug)]
+pub struct AtomicFile {
+    path: PathBuf,
+    tmp: PathBuf,
+    committed: bool,
+}
+
+impl AtomicFile {
+    /// Prepares writing `path`: creates its parent directory (the only error) and
+    /// chooses the temporary name. Creates no file.
+    pub fn new(path: &Path) -> std::io::Result<Self> {
+        if let Some(dir) = path.parent()
+            && !dir.as_os_str().is_empty()
+        {
+            std::fs::create_dir_all(dir)?;
+        }
+        Ok(AtomicFile {
+            path: path.to_path_buf(),
+            tmp: temp_path(path),
+            committed: false,
+        })
+    }
+
+    /// The destination.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// The temporary file, to write to before the commit.
+    pub fn temp_path(&self) -> &Path {
+        &self.tmp
+    }
+
+    /// Creates (truncates) the temporary file for writing.
+    pub fn create(&self) -> std::io::Result<std::fs::File> {
+        std::fs::File::create(&self.tmp)
+    }
+
+    /// Renames the temporary file to the destination. Syncing the data first is the
+    /// writer's job. On error the temporary file is removed (on drop).
+    pub fn commit(mut self) -> std::io::Result<()> {
+        std::fs::rename(&self.tmp, &self.path)?;
+        self.committed = true;
+        Ok(())
+    }
+}
+
+impl Drop for AtomicFile {
+    fn drop(&mut self) {
+        if !self.committed {
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+    }
+}
+
 /// Write `bytes` to `path` atomically (temporary file + rename). Creates the parent
 /// directory. The error names the path.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), String> {
-    if let Some(dir) = path.parent() {
-        if !dir.as_os_str().is_empty() {
-            std::fs::create_dir_all(dir)
-                .map_err(|e| format!("cannot create directory {}: {e}", dir.display()))?;
-        }
-    }
-    let tmp = temp_path(path);
-    let res = (|| -> std::io::Result<()> {
-        let mut f = std::fs::File::create(&tmp)?;
+    let file = AtomicFile::new(path).map_err(|e| {
+        let dir = path.parent().unwrap_or(Path::new(""));
+        format!("cannot create directory {}: {e}", dir.display())
+    })?;
+    (|| -> std::io::Result<()> {
+        let mut f = file.create()?;
         f.write_all(bytes)?;
         f.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
-    res.map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        format!("cannot write {}: {e}", path.display())
-    })
+        drop(f);
+        file.commit()
+    })()
+    .map_err(|e| format!("cannot write {}: {e}", path.display()))
 }
