@@ -64,7 +64,7 @@
 //!
 //! # Files
 //!
-//! The recording is written through an [`AtomicFile`](crate::output::AtomicFile), at
+//! The recording is written through an [`AtomicFile`], at
 //! [`temp_path`](crate::output::temp_path) next to the destination, and renamed when the
 //! stream has been flushed, closed, its footer checked and the file synced. On any error the temporary file is removed and an existing file
 //! under the final name is left untouched; an interrupted process leaves at most a
