@@ -4,6 +4,24 @@
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
+use thiserror::Error;
+
+/// An output file that could not be written; names the path.
+#[derive(Debug, Error)]
+pub enum OutputError {
+    #[error("cannot create directory {dir}: {source}")]
+    Directory {
+        dir: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("cannot write {path}: {source}")]
+    Write {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+}
 
 /// Temporary sibling name used while writing `path`.
 pub fn temp_path(path: &Path) -> PathBuf {
@@ -78,10 +96,10 @@ impl Drop for AtomicFile {
 
 /// Write `bytes` to `path` atomically (temporary file + rename). Creates the parent
 /// directory. The error names the path.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), String> {
-    let file = AtomicFile::new(path).map_err(|e| {
-        let dir = path.parent().unwrap_or(Path::new(""));
-        format!("cannot create directory {}: {e}", dir.display())
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
+    let file = AtomicFile::new(path).map_err(|source| OutputError::Directory {
+        dir: path.parent().unwrap_or(Path::new("")).to_path_buf(),
+        source,
     })?;
     (|| -> std::io::Result<()> {
         let mut f = file.create()?;
@@ -90,5 +108,8 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), String> {
         drop(f);
         file.commit()
     })()
-    .map_err(|e| format!("cannot write {}: {e}", path.display()))
+    .map_err(|source| OutputError::Write {
+        path: path.to_path_buf(),
+        source,
+    })
 }
