@@ -13,11 +13,25 @@
 //! smallest *maximum* relative error: what the target (3 % per entry) measures. A weak
 //! prior keeps masses plausible where M does not decide them.
 
-use crate::description::{Description, Inertial};
+use crate::description::{Description, DescriptionError, Inertial};
 use crate::dynamics::paper::printed_mass_matrix;
-use crate::dynamics::rnea::{InertialParams, Rdm};
+use crate::dynamics::rnea::{DynamicsError, InertialParams, Rdm};
 use crate::palletizer::{Design, FitSpec, urdf_text};
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
+use thiserror::Error;
+
+/// Why an identification failed.
+#[derive(Debug, Error)]
+pub enum IdentificationError {
+    /// The URDF built from the design (template or result) does not load.
+    #[error(transparent)]
+    Description(#[from] DescriptionError),
+    #[error(transparent)]
+    Dynamics(#[from] DynamicsError),
+    /// The fit produced a physically invalid inertial.
+    #[error("identified inertial of {link} is invalid: {reason}")]
+    Invalid { link: String, reason: String },
+}
 
 /// Entries compared with the paper: (label, row, column).
 pub const ENTRIES: [(&str, usize, usize); 6] = [
@@ -269,10 +283,9 @@ pub fn prior_inertials(design: &Design) -> Vec<(String, Inertial)> {
 
 /// Identify the inertials of every fitted link of `design` against the printed M over
 /// the working range (`grid_n` x `grid_n` grid), and report the residual per entry.
-pub fn identify(design: &Design, grid_n: usize) -> Result<Identification, String> {
+pub fn identify(design: &Design, grid_n: usize) -> Result<Identification, IdentificationError> {
     let text = urdf_text(design, &prior_inertials(design), "identification template");
-    let desc =
-        Description::from_urdf_str(&text, "identification template").map_err(|e| e.to_string())?;
+    let desc = Description::from_urdf_str(&text, "identification template")?;
     let grid = design_grid(design, grid_n);
     let ng = grid.len();
     let fit_links: Vec<FitLink> = design
@@ -303,13 +316,15 @@ pub fn identify(design: &Design, grid_n: usize) -> Result<Identification, String
         .collect();
     for (name, ine) in &inertials {
         ine.validate()
-            .map_err(|e| format!("identified inertial of {name} is invalid: {e}"))?;
+            .map_err(|reason| IdentificationError::Invalid {
+                link: name.clone(),
+                reason: reason.to_string(),
+            })?;
     }
     // Report from a URDF built with the result (what is shipped).
     let text = urdf_text(design, &inertials, "identification result");
-    let desc2 =
-        Description::from_urdf_str(&text, "identification result").map_err(|e| e.to_string())?;
-    let rdm = Rdm::new(&desc2).map_err(|e| e.to_string())?;
+    let desc2 = Description::from_urdf_str(&text, "identification result")?;
+    let rdm = Rdm::new(&desc2)?;
     let entries = compare_with_paper(|th| rdm.mass_matrix(th), &grid);
     Ok(Identification {
         inertials,
@@ -338,7 +353,7 @@ fn scaled_regressor(
     desc: &Description,
     fit_links: &[FitLink],
     grid: &[[f64; 4]],
-) -> Result<(DMatrix<f64>, DVector<f64>), String> {
+) -> Result<(DMatrix<f64>, DVector<f64>), IdentificationError> {
     let ng = grid.len();
     let ne = ENTRIES.len();
     let nr = ng * ne;
@@ -349,7 +364,7 @@ fn scaled_regressor(
         for k in 0..10 {
             let mut params = zero_params.clone();
             params[fl.link] = unit_param(k);
-            let rdm = Rdm::with_link_params(desc, &params).map_err(|e| e.to_string())?;
+            let rdm = Rdm::with_link_params(desc, &params)?;
             for (g, th) in grid.iter().enumerate() {
                 let e = entries_of(&rdm.mass_matrix(th));
                 for (q, v) in e.iter().enumerate() {
@@ -365,7 +380,7 @@ fn scaled_regressor(
             fixed_params[idx] = InertialParams::from_com(ine.mass, ine.com, ine.inertia);
         }
     }
-    let rdm_fixed = Rdm::with_link_params(desc, &fixed_params).map_err(|e| e.to_string())?;
+    let rdm_fixed = Rdm::with_link_params(desc, &fixed_params)?;
     // Target t = (paper - fixed) / scale, rows scaled.
     let mut scale = [0.0f64; 6];
     let mut paper = vec![[0.0; 6]; ng];
