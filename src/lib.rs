@@ -10,24 +10,28 @@
 //!
 //! | module | owns | paper |
 //! |---|---|---|
-//! | [`description`] | URDF loading, tree, mimic coupling, loop closures | Fig. 1-2 |
-//! | [`kinematics`] | forward kinematics, closed-form IK | Table 1 |
-//! | [`dynamics`] | rigid-body dynamics: URDF RNEA, published model, closed form, core, identification | eq. (1)-(6) |
-//! | [`rdm`] | rigid-body dynamics from the URDF (RNEA) | eq. (1) |
-//! | [`paper_model`] | the published M, C derived from it, printed C | eq. (2)-(6) |
-//! | [`virtual_prototype`] | the rapier multibody with reducer springs and rotors | Sec. 2 (ADAMS VPM) |
-//! | [`validation`] | torque validation run: models against the VPM | Fig. 4 |
-//! | [`report`] | printed table, timeseries.csv, summary.json | |
-//! | [`recording`] | Rerun .rrd recordings (the only module using rerun) | |
-//! | [`scenario`] | scenario files | |
-//! | [`identification`] | inertial parameters fitted to the published M | eq. (3) |
-//! | [`energy_optimal`] | energy-optimal planning: indirect (EL, RK4, shooting) and direct | eq. (9)-(18) |
-//! | [`drives`] | J_m, K, B, I, torque limits per joint | eq. (7) |
-//! | [`reduced_model`] | exact closed form of M, G for fast planning | eq. (2)-(3) form |
+//! | [`description`] | URDF loading and validation, tree, mimic coupling, loop-closure sidecar | Fig. 1-2 |
+//! | [`palletizer`] | the palletizer design (every number with its source) and its URDF writer | Fig. 1-2, Table 1 |
+//! | [`kinematics`] | forward kinematics, closed-form IK of the tool frame | Table 1 |
+//! | [`drives`] | per active joint J_m, K, B, I, torque limit, friction (validated once) | eq. (7)-(8) |
+//! | [`dynamics`] | rigid-body dynamics: URDF RNEA, the published model, the exact closed form, the selectable core, the identification | eq. (1)-(6) |
 //! | [`rfcdm`] | rigid-flexible coupling model, forward and inverse | eq. (7)-(8) |
-//! | [`rigid_core`] | the selectable rigid core (urdf / paper), rigid motor torque | Sec. 3.1 |
 //! | [`trajectory`] | poly7, trapezoidal (door-shaped) velocity, sampled | Sec. 2-3 |
-//! | [`palletizer`] | the palletizer design and its URDF writer | Fig. 1-2, Table 1 |
+//! | [`energy_optimal`] | energy-optimal planning: indirect (EL, RK4, shooting) and direct | eq. (9)-(18) |
+//! | [`virtual_prototype`] | the rapier multibody with compliant reducers and rotors (the paper's ADAMS model) | Sec. 2, eq. (7)-(8) |
+//! | [`experiments`] | torque validation, energy comparison, pick-point search: config, run, report, recording | Fig. 4; Fig. 6, Table 2, eq. (23); Sec. 4, eq. (19)-(22) |
+//! | [`scenario`] | scenario files: reading, checks, the `[robot]` section, the experiments' configs | |
+//! | [`recording`] | Rerun `.rrd` recordings (the only module using rerun) | |
+//! | [`csv`] | CSV tables column by column | |
+//! | [`output`] | atomic output files (temporary name, renamed when complete) | |
+//! | [`rng`] | the seeded generator of the trials and tests | |
+//!
+//! The layers: description and drives (the robot as data), kinematics and dynamics
+//! (with the paper's Table 1 and the palletizer design beside them), rfcdm, trajectory,
+//! energy_optimal and virtual_prototype (the models, planners and the prototype),
+//! experiments (the runs), then scenario (the input layer, which fills the experiments'
+//! config types) and `bin/` (`validate`, `identify`). No module imports one below it;
+//! `tests/architecture.rs` checks this and the other layout rules.
 //!
 //! Units are SI throughout; angles follow `../shared/paper/NOTES.md` (see
 //! [`kinematics`]). Every torque says whether it is link side or motor side.
