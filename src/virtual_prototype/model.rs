@@ -1,0 +1,129 @@
+//! The fixed map from the description to rapier: DoFs, bodies, couplings, drive
+//! parameters and armatures. Built once by [`VirtualPrototype::new`](super::VirtualPrototype::new)
+//! and never changed by a run (the simulation state lives in [`super::world::World`]).
+
+use super::VpmError;
+use crate::drives::Drives;
+use nalgebra::{Isometry3, Matrix3};
+use rapier3d_f64::prelude::RigidBodyHandle;
+
+pub(super) type Vector3 = nalgebra::Vector3<f64>;
+
+/// Drive parameters as used here (checked copies of [`crate::drives::Drive`]).
+#[derive(Debug, Clone)]
+pub(super) struct DriveParams {
+    pub(super) jm: f64,
+    pub(super) k: f64,
+    pub(super) b: f64,
+    pub(super) ratio: f64,
+    pub(super) limit: f64,
+    pub(super) fv: f64,
+    pub(super) fc: f64,
+}
+
+impl DriveParams {
+    /// The drive file => checked parameters, one per drive (in file order).
+    pub(super) fn from_drives(drives: &Drives) -> Result<Vec<DriveParams>, VpmError> {
+        let mut dparams = Vec::with_capacity(drives.len());
+        for d in &drives.drives {
+            let check = |what: &'static str, v: f64, allow_zero: bool| {
+                if v.is_finite() && (v > 0.0 || (allow_zero && v == 0.0)) {
+                    Ok(v)
+                } else {
+                    Err(VpmError::Drive {
+                        file: drives.file.clone(),
+                        joint: d.joint.clone(),
+                        what,
+                        value: v,
+                        requirement: if allow_zero {
+                            "finite and >= 0"
+                        } else {
+                            "positive and finite"
+                        },
+                    })
+                }
+            };
+            dparams.push(DriveParams {
+                jm: check("rotor_inertia", d.rotor_inertia, false)?,
+                k: check("reducer_stiffness", d.stiffness, false)?,
+                b: check("reducer_damping", d.damping, true)?,
+                ratio: check("reduction_ratio", d.ratio, false)?,
+                limit: check("motor_torque_limit", d.torque_limit, false)?,
+                fv: check("friction_viscous", d.friction_viscous, true)?,
+                fc: check("friction_coulomb", d.friction_coulomb, true)?,
+            });
+        }
+        Ok(dparams)
+    }
+}
+
+/// A movable joint of the description as a rapier DoF.
+#[derive(Debug, Clone)]
+pub(super) struct DofInfo {
+    /// Description joint index.
+    pub(super) joint: usize,
+    /// Child body (rapier handle) and its multibody link id.
+    pub(super) body: RigidBodyHandle,
+    pub(super) link_id: usize,
+    /// Parent body handle.
+    pub(super) parent: RigidBodyHandle,
+    /// Index in the generalized vectors.
+    pub(super) assembly: usize,
+    /// Resolved coordinate `q = coeff theta[active] + offset`.
+    pub(super) active: usize,
+    pub(super) coeff: f64,
+    pub(super) offset: f64,
+}
+
+/// A rapier body: one or more description links merged, with their composed inertia.
+#[derive(Debug, Clone)]
+pub(super) struct BodyInfo {
+    pub(super) handle: RigidBodyHandle,
+    /// Multibody link id (None for the fixed base).
+    pub(super) link_id: Option<usize>,
+    pub(super) mass: f64,
+    pub(super) com: Vector3,
+    /// Inertia about the COM, body axes.
+    pub(super) inertia: Matrix3<f64>,
+}
+
+/// A mimic joint as a rapier DoF coupling `q_follower = coeff q_leader + offset`
+/// (indices into [`Model::dofs`]).
+#[derive(Debug, Clone)]
+pub(super) struct CouplingInfo {
+    pub(super) name: String,
+    pub(super) leader: usize,
+    pub(super) follower: usize,
+    pub(super) coeff: f64,
+    pub(super) offset: f64,
+}
+
+/// The fixed model: everything about the prototype that no run changes.
+#[derive(Debug, Clone)]
+pub(super) struct Model {
+    /// The description's file (for error messages).
+    pub(super) file: String,
+    pub(super) active_names: Vec<String>,
+    /// Names of all description joints.
+    pub(super) joint_names: Vec<String>,
+    pub(super) n_joints: usize,
+    /// One per active joint.
+    pub(super) drives: Vec<DriveParams>,
+    pub(super) dofs: Vec<DofInfo>,
+    /// Active coordinate -> index into `dofs`.
+    pub(super) active_dof: Vec<usize>,
+    pub(super) body_info: Vec<BodyInfo>,
+    /// Description link -> (index into `body_info`, pose in that body).
+    pub(super) link_body: Vec<(usize, Isometry3<f64>)>,
+    pub(super) couplings: Vec<CouplingInfo>,
+    /// Armature per DoF (order of `dofs`), kg·m²: regularisation and its compensation.
+    pub(super) armature: Vec<f64>,
+    /// Indices (into `dofs`) of the regularised DoFs.
+    pub(super) regularised: Vec<usize>,
+}
+
+impl Model {
+    pub(super) fn joint_name(&self, k: usize) -> String {
+        self.joint_names[k].clone()
+    }
+}

@@ -1,0 +1,138 @@
+//! Massless-pivot regularisation: the armature that keeps the tree mass matrix regular,
+//! its exact compensation in the constrained dynamics, and the regularity checks
+//! ([`Regularisation`] reports the effect).
+
+use super::{VirtualPrototype, VpmError};
+use nalgebra::DMatrix;
+
+/// The exact effect of the regularisation on the active coordinates.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Regularisation {
+    /// Description joints that received the armature.
+    pub joints: Vec<String>,
+    /// Armature per regularised DoF, kg·m².
+    pub armature: f64,
+    /// Compensating (negative) armatures, kg·m², by joint (empty if not compensated).
+    pub compensation: Vec<(String, f64)>,
+    /// `S^T diag(armature) S`, kg·m², added to the active-coordinate mass matrix (no
+    /// gravity, no Coriolis terms: the armature is a constant generalized inertia).
+    pub delta_mass_matrix: DMatrix<f64>,
+}
+
+impl VirtualPrototype {
+    /// The regularisation and its exact effect on the active mass matrix.
+    pub fn regularisation(&self) -> Regularisation {
+        let n = self.model.active_names.len();
+        let mut dm = DMatrix::zeros(n, n);
+        for (i, d) in self.model.dofs.iter().enumerate() {
+            dm[(d.active, d.active)] += self.model.armature[i] * d.coeff * d.coeff;
+        }
+        Regularisation {
+            joints: self
+                .model
+                .regularised
+                .iter()
+                .map(|&i| self.model.joint_names[self.model.dofs[i].joint].clone())
+                .collect(),
+            armature: self.settings.regularisation_armature,
+            compensation: self
+                .model
+                .dofs
+                .iter()
+                .zip(&self.model.armature)
+                .filter(|(_, a)| **a < 0.0)
+                .map(|(d, a)| (self.model.joint_names[d.joint].clone(), *a))
+                .collect(),
+            delta_mass_matrix: dm,
+        }
+    }
+
+    /// Error unless the tree mass matrix (with armature) at `theta` is positive definite.
+    fn check_regular(&mut self, theta: &[f64]) -> Result<DMatrix<f64>, VpmError> {
+        self.set_configuration(theta)?;
+        let mt = self.tree_mass_matrix();
+        let eig = nalgebra::SymmetricEigen::new(mt.clone()).eigenvalues;
+        let (min, max) = (eig.min(), eig.max());
+        if !(min > 1e-9 * max.max(1e-300)) {
+            return Err(VpmError::Singular {
+                file: self.model.file.clone(),
+                theta: theta.to_vec(),
+                min_eigenvalue: min,
+            });
+        }
+        Ok(mt)
+    }
+
+    /// Cancel the regularisation in the constrained dynamics: for each regularised DoF
+    /// (armature `a`, `q = c theta_k + o`) put `-a c^2 / c_i^2` on the DoF `i` that
+    /// follows the same `theta_k` and has the largest tree Schur inertia
+    /// `1 / (M^-1)_ii`. Kept only if `sum_i |d_i| (M^-1)_ii <= 1/2` (which bounds the
+    /// softening of the tree mass matrix to a factor 2, so it stays positive definite).
+    fn compensate(&mut self, theta: &[f64]) -> Result<(), VpmError> {
+        let mt = self.check_regular(theta)?;
+        let Some(mi) = mt.try_inverse() else {
+            return Ok(());
+        };
+        let mut delta = vec![0.0; self.model.dofs.len()];
+        for &r in &self.model.regularised {
+            let d = &self.model.dofs[r];
+            let best = (0..self.model.dofs.len())
+                .filter(|&i| i != r && !self.model.regularised.contains(&i))
+                .filter(|&i| {
+                    self.model.dofs[i].active == d.active && self.model.dofs[i].coeff != 0.0
+                })
+                .max_by(|&a, &b| (1.0 / mi[(a, a)]).total_cmp(&(1.0 / mi[(b, b)])));
+            let Some(i) = best else { continue };
+            let ci = self.model.dofs[i].coeff;
+            delta[i] -= self.model.armature[r] * d.coeff * d.coeff / (ci * ci);
+        }
+        let bound: f64 = (0..delta.len()).map(|i| delta[i].abs() * mi[(i, i)]).sum();
+        if bound > 0.5 {
+            return Ok(());
+        }
+        for i in 0..delta.len() {
+            self.model.armature[i] += delta[i];
+        }
+        let pairs: Vec<(usize, f64)> = self
+            .model
+            .dofs
+            .iter()
+            .zip(&self.model.armature)
+            .map(|(d, a)| (d.assembly, *a))
+            .collect();
+        let mb = self.multibody_mut();
+        for (asm, a) in pairs {
+            mb.armature_mut()[asm] = a;
+        }
+        self.check_regular(theta)?;
+        Ok(())
+    }
+
+    /// Representative configuration `theta0` => error unless the mass matrix is regular
+    /// there; the regularisation compensated (when the settings ask for it).
+    pub(super) fn check_and_compensate(&mut self, theta0: &[f64]) -> Result<(), VpmError> {
+        self.set_configuration(theta0)?;
+        self.check_regular(theta0)?;
+        if self.settings.compensate_regularisation && !self.model.regularised.is_empty() {
+            self.compensate(theta0)?;
+        }
+        Ok(())
+    }
+
+    /// Run start => error unless the compensated regularisation leaves the tree mass
+    /// matrix regular here too (the state is kept).
+    pub(super) fn check_start_regular(&mut self) -> Result<(), VpmError> {
+        if !self.model.regularised.is_empty() {
+            let theta0: Vec<f64> = self
+                .model
+                .active_dof
+                .iter()
+                .map(|&d| self.q_of(d))
+                .collect();
+            let (q0, v0) = self.snapshot();
+            self.check_regular(&theta0)?;
+            self.write_dofs(&q0, &v0);
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,413 @@
+//! [`VirtualPrototype::simulate`]: one run as a short driver of named stages, in the
+//! manner of MuJoCo's `mj_step` (check, configure, start; then per internal step: read,
+//! record, command, damper rates, drive inputs, divergence check, advance, rapier step).
+
+use super::drive::{RunState, StepInputs};
+use super::record::{Pending, VpmRecord, VpmSample, VpmSummary};
+use super::{DriveMode, MAX_SAMPLES, SpringScheme, VirtualPrototype, VpmError, servo};
+use crate::trajectory::Trajectory;
+use std::time::Instant;
+
+/// A run's parameters, checked.
+struct RunSpec<'a> {
+    plan: &'a dyn Trajectory,
+    mode: &'a DriveMode,
+    /// Output period, internal steps per output period, internal step (s).
+    out_dt: f64,
+    sub: usize,
+    h: f64,
+    /// Output periods and internal steps of the run.
+    n_out: usize,
+    n_steps: usize,
+    /// Internal steps per servo command period (1 unless servo).
+    steps_per_tick: usize,
+    passive: bool,
+    implicit: bool,
+    prescribed: bool,
+    friction: bool,
+}
+
+/// The working buffers of the step loop.
+struct Buffers {
+    /// Coupling residuals at the current step.
+    residual: Vec<f64>,
+    /// Plan at `t`.
+    pq: Vec<f64>,
+    pdq: Vec<f64>,
+    pddq: Vec<f64>,
+    /// Plan at `t + h`.
+    hq: Vec<f64>,
+    hdq: Vec<f64>,
+    hddq: Vec<f64>,
+    /// rapier rates (all DoFs) and rotor rates of the previous step.
+    v_prev: Vec<f64>,
+    w_prev: Vec<f64>,
+    /// Motor and link rates the reducer damper compares.
+    rates: (Vec<f64>, Vec<f64>),
+    /// Motor angle at the start of the step.
+    before: Vec<f64>,
+    inputs: StepInputs,
+}
+
+/// The record so far.
+struct Recorder {
+    samples: Vec<VpmSample>,
+    summary: VpmSummary,
+    /// The last sample started, waiting for the step after it.
+    pending: Option<Pending>,
+}
+
+impl VirtualPrototype {
+    /// Simulate `plan` under `mode` for `t_end` seconds (see the module doc). The record
+    /// has samples at `k output_dt`, `k = 0..=N` with `N = ceil(t_end / output_dt)`.
+    /// Each run starts afresh (equilibrium, or `plan(0)` when passive); the prototype can
+    /// be reused for any number of runs.
+    pub fn simulate(
+        &mut self,
+        plan: &dyn Trajectory,
+        mode: &DriveMode,
+        t_end: f64,
+    ) -> Result<VpmRecord, VpmError> {
+        self.simulate_with(plan, mode, t_end, None)
+    }
+
+    /// As [`Self::simulate`], calling `progress(t, t_end)` after every output sample; the
+    /// run stops with [`VpmError::Cancelled`] when it returns `false`.
+    pub fn simulate_with(
+        &mut self,
+        plan: &dyn Trajectory,
+        mode: &DriveMode,
+        t_end: f64,
+        mut progress: Option<&mut dyn FnMut(f64, f64) -> bool>,
+    ) -> Result<VpmRecord, VpmError> {
+        let wall = Instant::now();
+        let run = self.run_spec(plan, mode, t_end)?;
+        self.world.params.dt = run.h;
+        self.configure_scheme(run.implicit);
+        let mut rs = self.start(&run)?;
+        self.check_start_regular()?;
+        let mut rec = self.recorder(&run);
+        let mut buf = self.buffers(&rs);
+        // One extra step after the last sample gives the centred rates of that sample.
+        for step in 0..=run.n_steps {
+            let t = step as f64 * run.h;
+            self.read_state();
+            if let Some(ts) = self.finish_pending(&run, &mut rec)?
+                && let Some(cb) = progress.as_mut()
+                && !cb(ts, t_end)
+            {
+                return Err(VpmError::Cancelled { time: ts });
+            }
+            self.command(&run, step, t, &mut rs, &mut buf);
+            self.damper_rates(&run, &rs, &mut buf);
+            let (rates, pddq, inputs) = (&buf.rates, &buf.pddq, &mut buf.inputs);
+            let (h, friction, passive) = (run.h, run.friction, run.passive);
+            self.step_inputs(mode, &rs, rates, pddq, h, friction, passive, inputs);
+            self.check(t, &buf.inputs, &rs, run.passive, &mut buf.residual)?;
+            if step % run.sub == 0 {
+                let (i, r) = (&buf.inputs, &buf.residual);
+                rec.pending = Some(self.begin_sample(t, i, &rs, r, run.passive, run.prescribed));
+            }
+            if !run.passive {
+                self.advance_drive(&run, step, t, &mut rs, &mut buf, &mut rec.summary);
+            }
+            self.rapier_step();
+            if step < run.n_steps {
+                rec.summary.internal_steps += 1;
+            }
+        }
+        self.read_state();
+        self.finish_pending(&run, &mut rec)?;
+        Ok(self.finish_record(rec, wall))
+    }
+
+    // plan, mode, t_end, settings => the checked run parameters
+    fn run_spec<'a>(
+        &self,
+        plan: &'a dyn Trajectory,
+        mode: &'a DriveMode,
+        t_end: f64,
+    ) -> Result<RunSpec<'a>, VpmError> {
+        let n = self.model.active_names.len();
+        if !(t_end.is_finite() && t_end > 0.0) {
+            return Err(VpmError::Duration(t_end));
+        }
+        if plan.n() != n {
+            return Err(VpmError::Length {
+                what: "the plan",
+                expected: n,
+                found: plan.n(),
+            });
+        }
+        let out_dt = self.settings.output_dt;
+        let sub = self.settings.substeps;
+        let h = self.settings.internal_dt();
+        let n_out_f = ((t_end / out_dt) - 1e-9).ceil().max(1.0);
+        if n_out_f > MAX_SAMPLES as f64 {
+            return Err(VpmError::TooLong {
+                samples: n_out_f,
+                limit: MAX_SAMPLES,
+            });
+        }
+        let n_out = n_out_f as usize;
+        let n_steps = n_out * sub;
+        let passive = matches!(mode, DriveMode::Passive);
+        let implicit = self.settings.spring == SpringScheme::Implicit && !passive;
+        let mut steps_per_tick = 1usize;
+        if let DriveMode::Servo { gains, commands } = mode {
+            gains.check(n)?;
+            steps_per_tick = commands.steps_per_tick(n, h, n_steps, t_end)?;
+        }
+        Ok(RunSpec {
+            plan,
+            mode,
+            out_dt,
+            sub,
+            h,
+            n_out,
+            n_steps,
+            steps_per_tick,
+            passive,
+            implicit,
+            prescribed: matches!(mode, DriveMode::PrescribedMotor),
+            friction: self.settings.friction,
+        })
+    }
+
+    // plan(0), mode => the start written to rapier (passive: plan(0) and its rates;
+    // driven: the static equilibrium at rest), the motor state
+    fn start(&mut self, run: &RunSpec) -> Result<RunState, VpmError> {
+        let n = self.model.active_names.len();
+        let (mut p0, mut dp0, mut ddp0) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        run.plan.eval(0.0, &mut p0, &mut dp0, &mut ddp0);
+        if p0.iter().chain(&dp0).any(|x| !x.is_finite()) {
+            return Err(VpmError::NotFinite {
+                what: "the plan at t = 0".into(),
+            });
+        }
+        let mut rs = RunState::new(n);
+        match run.mode {
+            DriveMode::Passive => {
+                self.write_state(&p0, &dp0);
+            }
+            DriveMode::PrescribedMotor => {
+                let th = self.equilibrium(&p0)?;
+                for j in 0..n {
+                    rs.theta_m[j] = self.model.drives[j].ratio * p0[j];
+                }
+                self.start_at_rest(&th, &rs.theta_m, run.implicit);
+            }
+            DriveMode::Servo { gains, commands } => {
+                let (th, tm) = self.servo_equilibrium(gains, commands)?;
+                rs.theta_m = tm;
+                self.start_at_rest(&th, &rs.theta_m, run.implicit);
+            }
+        }
+        Ok(rs)
+    }
+
+    // run => an empty record
+    fn recorder(&self, run: &RunSpec) -> Recorder {
+        Recorder {
+            samples: Vec::with_capacity(run.n_out + 1),
+            summary: VpmSummary::new(self.model.active_names.len()),
+            pending: None,
+        }
+    }
+
+    // start state => the loop's buffers, with the start rates as the previous ones
+    fn buffers(&mut self, rs: &RunState) -> Buffers {
+        let n = self.model.active_names.len();
+        let nc = self.model.couplings.len();
+        let zero = || vec![0.0; n];
+        self.read_state();
+        Buffers {
+            residual: vec![0.0; nc],
+            pq: zero(),
+            pdq: zero(),
+            pddq: zero(),
+            hq: zero(),
+            hdq: zero(),
+            hddq: zero(),
+            v_prev: self.world.v.clone(),
+            w_prev: rs.dtheta_m.clone(),
+            rates: (zero(), zero()),
+            before: zero(),
+            inputs: StepInputs::new(n),
+        }
+    }
+
+    // pending sample, state after the step that followed it => the sample recorded and
+    // summarised; its time
+    fn finish_pending(&self, run: &RunSpec, rec: &mut Recorder) -> Result<Option<f64>, VpmError> {
+        let Some(p) = rec.pending.take() else {
+            return Ok(None);
+        };
+        let s = self.finish_sample(p)?;
+        let first = rec.samples.is_empty();
+        rec.summary
+            .absorb(&s, first, run.out_dt, run.passive, &self.model.drives);
+        let ts = s.time;
+        rec.samples.push(s);
+        Ok(Some(ts))
+    }
+
+    // plan at t, servo commands => the held servo torque (at a tick) or the prescribed
+    // motor state at t
+    fn command(&self, run: &RunSpec, step: usize, t: f64, rs: &mut RunState, buf: &mut Buffers) {
+        run.plan.eval(t, &mut buf.pq, &mut buf.pdq, &mut buf.pddq);
+        // Servo tick (zero-order hold).
+        if let DriveMode::Servo { gains, commands } = run.mode
+            && step % run.steps_per_tick == 0
+        {
+            let k = (step / run.steps_per_tick).min(commands.torque_ff.len() - 1);
+            servo::tick(gains, commands, k, &self.model.drives, rs);
+        }
+        if run.prescribed {
+            for j in 0..self.model.active_names.len() {
+                let r = self.model.drives[j].ratio;
+                rs.theta_m[j] = r * buf.pq[j];
+                rs.dtheta_m[j] = r * buf.pdq[j];
+            }
+        }
+    }
+
+    // motor and rapier rates now and one step ago => the rates the reducer damper
+    // compares at t; the current rates kept as the previous ones
+    fn damper_rates(&self, run: &RunSpec, rs: &RunState, buf: &mut Buffers) {
+        // The semi-implicit Euler rates (rapier's and the rotor's) belong to the middle of
+        // the previous step: the explicit scheme extrapolates them to t,
+        // `1.5 v_k - 0.5 v_(k-1)` (second order).
+        let v = &self.world.v;
+        buf.rates.0.copy_from_slice(&rs.dtheta_m);
+        for j in 0..self.model.active_names.len() {
+            let d = self.model.active_dof[j];
+            buf.rates.1[j] = v[d];
+            if !run.implicit {
+                buf.rates.1[j] = 1.5 * v[d] - 0.5 * buf.v_prev[d];
+                if !run.prescribed {
+                    buf.rates.0[j] = 1.5 * rs.dtheta_m[j] - 0.5 * buf.w_prev[j];
+                }
+            }
+        }
+        buf.v_prev.copy_from_slice(v);
+        buf.w_prev.copy_from_slice(&rs.dtheta_m);
+    }
+
+    // step inputs (plan at t + h when prescribed) => the motor state at t + h, the motor
+    // work of the step, the reducer torque applied to rapier for the step
+    fn advance_drive(
+        &mut self,
+        run: &RunSpec,
+        step: usize,
+        t: f64,
+        rs: &mut RunState,
+        buf: &mut Buffers,
+        summary: &mut VpmSummary,
+    ) {
+        let n = self.model.active_names.len();
+        buf.before.copy_from_slice(&rs.theta_m);
+        if run.prescribed {
+            run.plan
+                .eval(t + run.h, &mut buf.hq, &mut buf.hdq, &mut buf.hddq);
+            for j in 0..n {
+                let r = self.model.drives[j].ratio;
+                rs.theta_m[j] = r * buf.hq[j];
+                rs.dtheta_m[j] = r * buf.hdq[j];
+            }
+        } else {
+            rs.theta_m.copy_from_slice(&buf.inputs.theta_m_next);
+            rs.dtheta_m.copy_from_slice(&buf.inputs.dtheta_m_next);
+        }
+        if step < run.n_steps {
+            for j in 0..n {
+                summary.motor_work[j] += buf.inputs.t_m[j] * (rs.theta_m[j] - buf.before[j]);
+            }
+        }
+        self.apply_drive_torques(&buf.inputs, rs, run.implicit);
+    }
+
+    // samples and summary => the record (energy totals, wall time)
+    fn finish_record(&self, mut rec: Recorder, wall: Instant) -> VpmRecord {
+        rec.summary.total_energies();
+        rec.summary.wall_time = wall.elapsed().as_secs_f64();
+        VpmRecord {
+            active_names: self.model.active_names.clone(),
+            coupling_names: self.coupling_names(),
+            output_dt: self.settings.output_dt,
+            samples: rec.samples,
+            summary: rec.summary,
+        }
+    }
+
+    fn coupling_residuals(&self, out: &mut [f64]) {
+        for (c, cp) in self.model.couplings.iter().enumerate() {
+            out[c] =
+                (self.world.q[cp.follower] - cp.coeff * self.world.q[cp.leader] - cp.offset).abs();
+        }
+    }
+
+    // state, step inputs => error if the state is not finite, a coupling residual or a
+    // reducer deflection is beyond its threshold; the coupling residuals
+    fn check(
+        &self,
+        t: f64,
+        inputs: &StepInputs,
+        rs: &RunState,
+        passive: bool,
+        residual: &mut [f64],
+    ) -> Result<(), VpmError> {
+        for (i, d) in self.model.dofs.iter().enumerate() {
+            if !(self.world.q[i].is_finite() && self.world.v[i].is_finite()) {
+                return Err(VpmError::Diverged {
+                    time: t,
+                    joint: self.model.joint_name(d.joint),
+                    reason: "the state is not finite".into(),
+                });
+            }
+        }
+        self.coupling_residuals(residual);
+        for (c, cp) in self.model.couplings.iter().enumerate() {
+            if !(residual[c] <= self.settings.max_coupling_residual) {
+                return Err(VpmError::Diverged {
+                    time: t,
+                    joint: cp.name.clone(),
+                    reason: format!(
+                        "coupling residual {:.3e} rad exceeds {:.3e} rad",
+                        residual[c], self.settings.max_coupling_residual
+                    ),
+                });
+            }
+        }
+        if !passive {
+            for j in 0..self.model.active_names.len() {
+                let vals = [
+                    inputs.t_l[j],
+                    inputs.t_m[j],
+                    inputs.theta_m_next[j],
+                    inputs.dtheta_m_next[j],
+                ];
+                if vals.iter().any(|x| !x.is_finite()) {
+                    return Err(VpmError::Diverged {
+                        time: t,
+                        joint: self.model.active_names[j].clone(),
+                        reason: "the drive state is not finite (check the plan and commands)"
+                            .into(),
+                    });
+                }
+                let d = rs.theta_m[j] / self.model.drives[j].ratio - inputs.theta_l[j];
+                if !(d.abs() <= self.settings.max_deflection) {
+                    return Err(VpmError::Diverged {
+                        time: t,
+                        joint: self.model.active_names[j].clone(),
+                        reason: format!(
+                            "reducer deflection {d:.3e} rad exceeds {:.3e} rad",
+                            self.settings.max_deflection
+                        ),
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
+}
