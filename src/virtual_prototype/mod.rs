@@ -133,6 +133,9 @@
 //! vpm.settings()
 //! ```
 //!
+//! `mass_matrix` and `gravity` are computed on a copy of the multibody and leave the
+//! simulation state as it is.
+//!
 //! Errors are [`VpmError`]s: bad settings or drives, a singular mass matrix, mismatched
 //! trajectories or commands, no static equilibrium, and divergence (non-finite state,
 //! coupling residual or reducer deflection beyond the thresholds), which names the time

@@ -1,6 +1,8 @@
 //! The simulation state: rapier's sets ([`World`]), reading and writing the DoF state,
 //! one rapier step, the glam/nalgebra adapters, and the model queries (mass matrix,
-//! gravity, link poses).
+//! gravity, link poses). The public queries [`VirtualPrototype::mass_matrix`] and
+//! [`VirtualPrototype::gravity`] work on a copy of the multibody and leave the live state
+//! untouched.
 
 use super::model::{BodyInfo, DofInfo, Model, Vector3};
 use super::{VirtualPrototype, VpmError};
@@ -352,19 +354,32 @@ impl VirtualPrototype {
         self.model.tree_mass_matrix(self.multibody())
     }
 
+    /// A copy of the multibody moved to `theta` at rest (from the live state, which stays
+    /// as it is), for the model queries.
+    fn multibody_at(&self, theta: &[f64]) -> Result<Multibody, VpmError> {
+        self.model.check_configuration(theta)?;
+        let n = self.model.active_names.len();
+        let (q, v) = self.model.dof_state(theta, &vec![0.0; n]);
+        let mut mb = self.multibody().clone();
+        pose_multibody(&mut mb, &self.model.dofs, &self.world.bodies, &q, &v);
+        Ok(mb)
+    }
+
     /// Mass matrix in active coordinates at `theta`, from the rapier model (body
     /// Jacobians and the merged inertias), **including** the regularisation armature.
-    /// Moves the prototype to `theta` at rest.
+    /// Computed on a copy of the multibody: the simulation state is not changed.
     pub fn mass_matrix(&mut self, theta: &[f64]) -> Result<DMatrix<f64>, VpmError> {
-        self.set_configuration(theta)?;
-        let mt = self.tree_mass_matrix();
+        let mb = self.multibody_at(theta)?;
+        let mt = self.model.tree_mass_matrix(&mb);
         Ok(self.model.project_matrix(&mt))
     }
 
     /// Gravity torque `G(theta)` in active coordinates, link side, N·m, from the rapier
-    /// model. Moves the prototype to `theta` at rest.
+    /// model. Computed on a copy of the multibody: the simulation state is not changed.
     pub fn gravity(&mut self, theta: &[f64]) -> Result<Vec<f64>, VpmError> {
-        self.gravity_moving_to(theta)
+        let mb = self.multibody_at(theta)?;
+        let g = self.model.tree_gravity(&mb);
+        Ok(self.model.project(&g))
     }
 
     /// [`Self::gravity`] on the live state: moves the prototype to `theta` at rest (the
