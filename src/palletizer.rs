@@ -27,9 +27,23 @@ use crate::description::{Geometry, Inertial};
 use std::f64::consts::PI;
 use std::fmt::Write as _;
 
+/// Table 1 of the paper, m.
+pub mod table1 {
+    /// Length of big arm l1.
+    pub const L1: f64 = 0.945;
+    /// Length of forearm l2.
+    pub const L2: f64 = 1.025;
+    /// Length of parallel arm l3.
+    pub const L3: f64 = 0.400;
+    /// Offset distance of 2-link s1 (horizontal, waist axis to shoulder).
+    pub const S1: f64 = 0.267;
+    /// Offset distance of 3-link s2 (read as the shoulder height above the floor).
+    pub const S2: f64 = 0.740;
+}
+
 /// Table 1 and the derived design constants, m and rad.
 pub mod dims {
-    pub use crate::dynamics::paper::table1::{L1, L2, L3, S1, S2};
+    pub use super::table1::{L1, L2, L3, S1, S2};
     /// Height of the waist bearing (joint 1 frame) above the floor. Design choice.
     pub const WAIST_Z: f64 = 0.30;
     /// Wrist pivot to flange, forward and vertical: vertical from the IRB 460 data sheet;

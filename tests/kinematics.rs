@@ -3,8 +3,8 @@
 
 mod common;
 use common::*;
-use palletizer_energy::dynamics::paper::table1::{L1, L2, S1, S2};
 use palletizer_energy::kinematics::{IkError, PalletizerKinematics, closure_errors, link_poses};
+use palletizer_energy::palletizer::table1::{L1, L2, S1, S2};
 use palletizer_energy::rng::SplitMix64;
 
 fn kin() -> (

@@ -88,9 +88,13 @@ fn validate(args: &[&str]) -> (i32, String, String) {
 }
 
 fn write_variant(name: &str, edit: impl Fn(String) -> String) -> std::path::PathBuf {
+    write_variant_of("door_velocity", name, edit)
+}
+
+fn write_variant_of(base: &str, name: &str, edit: impl Fn(String) -> String) -> std::path::PathBuf {
     let dir = std::env::temp_dir().join(format!("pe-test-{}-{name}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let text = std::fs::read_to_string(repo("scenarios/door_velocity.toml")).unwrap();
+    let text = std::fs::read_to_string(repo(&format!("scenarios/{base}.toml"))).unwrap();
     let text = text.replace(
         "../robots/",
         &format!("{}/robots/", env!("CARGO_MANIFEST_DIR")),
@@ -185,4 +189,51 @@ fn a_violated_bound_exits_1_and_outputs_are_complete() {
         let name = e.unwrap().file_name().into_string().unwrap();
         assert!(!name.contains("partial"), "{name}");
     }
+}
+
+#[test]
+fn keys_of_another_kind_are_errors_not_ignored() {
+    let run = |base: &str, name: &str, extra: &str| {
+        let extra = extra.to_string();
+        let p = write_variant_of(base, name, move |t| format!("{t}\n{extra}\n"));
+        validate(&[p.to_str().unwrap(), "--no-rrd", "-q"])
+    };
+    // a section of the torque validation in an energy comparison
+    let (code, _, err) = run(
+        "energy_optimal_vs_poly7",
+        "model-in-ec",
+        "[[model]]\nname = \"rdm\"\nkind = \"rdm\"\ncore = \"urdf\"",
+    );
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("model") && err.contains("scenario.toml"),
+        "{err}"
+    );
+    // a planning key of the energy comparison in a pick-point search
+    let p = write_variant_of("pick_point_search", "method-in-pp", |t| {
+        t.replace("basis = 8", "basis = 8\nmethod = \"indirect\"")
+    });
+    let (code, _, err) = validate(&[p.to_str().unwrap(), "--no-rrd", "-q"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("planning.method"), "{err}");
+    // the position loop's gains in a pick-point search (it always uses its own)
+    let p = write_variant_of("pick_point_search", "kp-in-pp", |t| {
+        t.replace(
+            "friction = true",
+            "friction = true\nkp = [1.0, 1.0, 1.0, 1.0]",
+        )
+    });
+    let (code, _, err) = validate(&[p.to_str().unwrap(), "--no-rrd", "-q"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("simulation.kp"), "{err}");
+    // a negative basis in a pick-point search (was a panic)
+    let p = write_variant_of("pick_point_search", "basis-in-pp", |t| {
+        t.replace("basis = 8", "basis = -1")
+    });
+    let (code, _, err) = validate(&[p.to_str().unwrap(), "--no-rrd", "-q"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("planning.basis") && err.contains("line"),
+        "{err}"
+    );
 }

@@ -16,20 +16,6 @@ use crate::dynamics::scalar::{Scalar, c};
 use nalgebra::DMatrix;
 use num_dual::{Dual, Dual64};
 
-/// Table 1 of the paper, m.
-pub mod table1 {
-    /// Length of big arm l1.
-    pub const L1: f64 = 0.945;
-    /// Length of forearm l2.
-    pub const L2: f64 = 1.025;
-    /// Length of parallel arm l3.
-    pub const L3: f64 = 0.400;
-    /// Offset distance of 2-link s1 (horizontal, waist axis to shoulder).
-    pub const S1: f64 = 0.267;
-    /// Offset distance of 3-link s2 (read as the shoulder height above the floor).
-    pub const S2: f64 = 0.740;
-}
-
 /// Figures the paper reports, for side-by-side printing.
 pub mod reported {
     /// Max |T_RDM - T_VPM| per joint 1-3, N·m (Sec. 2, Fig. 4).

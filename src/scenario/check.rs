@@ -218,19 +218,7 @@ fn energy_comparison(s: &Scenario, c: &ec::Config) -> Result<(), ScenarioError> 
         }
     }
     planning(s, c.planning.as_ref())?;
-    if let Some(p) = &c.planning {
-        let ec = "energy_comparison";
-        unused(s, "planning.method", &p.method, ec)?;
-        unused(s, "planning.check_with_other", &p.check_with_other, ec)?;
-        unused(
-            s,
-            "planning.trapezoid_accel_fraction",
-            &p.trapezoid_accel_fraction,
-            ec,
-        )?;
-    }
     simulation(s, c.simulation.as_ref())?;
-    torque_validation_only(s, c.simulation.as_ref())?;
     torque_validation_only(s, c.simulation.as_ref())?;
     if let Some(tr) = &c.trials {
         if let Some(v) = &tr.count {

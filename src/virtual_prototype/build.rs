@@ -5,7 +5,7 @@ use super::world::{World, m3, to_pose, v3};
 use super::{VirtualPrototype, VpmError, VpmSettings};
 use crate::description::{Description, JointKind};
 use crate::drives::Drives;
-use crate::rdm::InertialParams;
+use crate::dynamics::rnea::InertialParams;
 use nalgebra::{Isometry3, Matrix3};
 use rapier3d_f64::dynamics::{Multibody, MultibodyDofCoupling};
 use rapier3d_f64::glamx::{DQuat, DVec3};

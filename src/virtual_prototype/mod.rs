@@ -12,7 +12,7 @@
 //! * **Links.** One rapier body per movable joint; links attached by fixed joints (payload,
 //!   tool point, loop-closure frames) are merged into their parent body with their
 //!   inertias composed (the payload rides on the flange body); links fixed to the root
-//!   join the fixed base. Gravity `-GRAVITY` along world z ([`crate::rdm::GRAVITY`]). No
+//!   join the fixed base. Gravity `-GRAVITY` along world z ([`crate::dynamics::rnea::GRAVITY`]). No
 //!   colliders. URDF position limits are not enforced (check [`VpmSample::theta_l`]).
 //! * **Mimic joints** become `MultibodyDofCoupling`s `q_f = multiplier q_leader + offset`
 //!   with the URDF's direct leader. rapier enforces them as velocity constraints with a

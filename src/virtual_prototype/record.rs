@@ -6,7 +6,7 @@ use super::VirtualPrototype;
 use super::VpmError;
 use super::drive::{RunState, StepInputs};
 use super::model::{DriveParams, Vector3};
-use crate::rdm::GRAVITY;
+use crate::dynamics::rnea::GRAVITY;
 use nalgebra::{DVector, Matrix3};
 
 /// One output sample. Vectors over active joints unless said otherwise.

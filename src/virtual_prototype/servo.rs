@@ -5,7 +5,7 @@ use super::VpmError;
 use super::drive::RunState;
 use super::model::DriveParams;
 use crate::drives::Drives;
-use crate::rdm::Rdm;
+use crate::dynamics::rnea::Rdm;
 use crate::trajectory::Trajectory;
 
 /// PD gains of the motor position loop, **motor side**, one per active joint.

@@ -6,7 +6,7 @@
 
 use super::model::{BodyInfo, DofInfo, Model, Vector3};
 use super::{VirtualPrototype, VpmError};
-use crate::rdm::GRAVITY;
+use crate::dynamics::rnea::GRAVITY;
 use nalgebra::{DMatrix, DVector, Isometry3, Matrix3, Quaternion, Translation3, UnitQuaternion};
 use rapier3d_f64::dynamics::Multibody;
 use rapier3d_f64::glamx::{DMat3, DQuat, DVec3};

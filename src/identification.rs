@@ -1,3 +1,0 @@
-//! Deprecated path, see [crate::dynamics::identification].
-
-pub use crate::dynamics::identification::*;

@@ -1,3 +1,0 @@
-//! Deprecated path, see [crate::dynamics::paper].
-
-pub use crate::dynamics::paper::*;

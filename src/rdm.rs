@@ -1,3 +1,0 @@
-//! Deprecated path, see [crate::dynamics::rnea].
-
-pub use crate::dynamics::rnea::*;

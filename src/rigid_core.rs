@@ -1,3 +1,0 @@
-//! Deprecated path, see [crate::dynamics::core].
-
-pub use crate::dynamics::core::*;

@@ -1,3 +1,0 @@
-//! Deprecated path, see [crate::dynamics::scalar].
-
-pub use crate::dynamics::scalar::*;
