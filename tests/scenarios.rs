@@ -233,7 +233,7 @@ fn keys_of_another_kind_are_errors_not_ignored() {
     let (code, _, err) = validate(&[p.to_str().unwrap(), "--no-rrd", "-q"]);
     assert_eq!(code, 2, "{err}");
     assert!(
-        err.contains("planning.basis") && err.contains("line"),
+        err.contains("planning.basis") && err.contains("scenario.toml:"),
         "{err}"
     );
 }
