@@ -106,8 +106,9 @@ impl Dyn<'_> {
 }
 
 fn spring(drives: &Drives, q: &[f64], dq: &[f64], qm: &[f64], dqm: &[f64], out: &mut [f64]) {
-    for (k, d) in drives.drives.iter().enumerate() {
-        out[k] = d.stiffness * (qm[k] / d.ratio - q[k]) + d.damping * (dqm[k] / d.ratio - dq[k]);
+    for (k, d) in drives.iter().enumerate() {
+        out[k] =
+            d.stiffness() * (qm[k] / d.ratio() - q[k]) + d.damping() * (dqm[k] / d.ratio() - dq[k]);
     }
 }
 
@@ -117,8 +118,8 @@ pub fn static_link_angles(core: &RigidCore, drives: &Drives, theta_plan: &[f64])
     let mut q = theta_plan.to_vec();
     for _ in 0..20 {
         let g = core.gravity(&q);
-        for (k, d) in drives.drives.iter().enumerate() {
-            q[k] = theta_plan[k] - g[k] / d.stiffness;
+        for (k, d) in drives.iter().enumerate() {
+            q[k] = theta_plan[k] - g[k] / d.stiffness();
         }
     }
     q
@@ -162,9 +163,9 @@ pub fn forward(
     };
     let motor = |t: f64| {
         let (q, dq, ddq) = plan.at(t);
-        let qm: Vec<f64> = (0..n).map(|k| drives.drives[k].ratio * q[k]).collect();
-        let dqm: Vec<f64> = (0..n).map(|k| drives.drives[k].ratio * dq[k]).collect();
-        let ddqm: Vec<f64> = (0..n).map(|k| drives.drives[k].ratio * ddq[k]).collect();
+        let qm: Vec<f64> = (0..n).map(|k| drives[k].ratio() * q[k]).collect();
+        let dqm: Vec<f64> = (0..n).map(|k| drives[k].ratio() * dq[k]).collect();
+        let ddqm: Vec<f64> = (0..n).map(|k| drives[k].ratio() * ddq[k]).collect();
         (qm, dqm, ddqm)
     };
     let (p0, _, _) = plan.at(0.0);
@@ -197,16 +198,13 @@ pub fn forward(
         let (qm, dqm, ddqm) = motor(t);
         spring(drives, &q, &dq, &qm, &dqm, &mut tl);
         let tm: Vec<f64> = (0..n)
-            .map(|k| drives.drives[k].rotor_inertia * ddqm[k] + tl[k] / drives.drives[k].ratio)
+            .map(|k| drives[k].rotor_inertia() * ddqm[k] + tl[k] / drives[k].ratio())
             .collect();
         rec.t.push(t);
         rec.theta.push(q.clone());
         rec.dtheta.push(dq.clone());
-        rec.deflection.push(
-            (0..n)
-                .map(|k| qm[k] / drives.drives[k].ratio - q[k])
-                .collect(),
-        );
+        rec.deflection
+            .push((0..n).map(|k| qm[k] / drives[k].ratio() - q[k]).collect());
         rec.theta_m.push(qm);
         rec.dtheta_m.push(dqm);
         rec.ddtheta_m.push(ddqm);
@@ -233,7 +231,7 @@ pub fn forward(
             }
             let (qm_next, _, _) = motor(t0 + h);
             for k in 0..n {
-                let dev = q[k] - qm_next[k] / drives.drives[k].ratio;
+                let dev = q[k] - qm_next[k] / drives[k].ratio();
                 if !(q[k].is_finite() && dq[k].is_finite()) || dev.abs() > 1.0 {
                     return Err(RfcdmError::Diverged {
                         time: t0 + h,
@@ -285,42 +283,38 @@ pub fn inverse(
     }
     // D(t): B dD + K D = tau(t). With a = K / B over a sample of length h and tau linear
     // from tau0 to tau1: D(h) = D0 e^{-ah} + particular solution (exact).
-    let mut d: Vec<f64> = (0..n)
-        .map(|k| taus[0][k] / drives.drives[k].stiffness)
-        .collect();
+    let mut d: Vec<f64> = (0..n).map(|k| taus[0][k] / drives[k].stiffness()).collect();
     let h = output_dt;
     for i in 0..n_out {
         let (q, dq, ddq) = &states[i];
         let mut dd = vec![0.0; n];
         let mut ddd = vec![0.0; n];
-        for (k, dr) in drives.drives.iter().enumerate() {
+        for (k, dr) in drives.iter().enumerate() {
             let slope = if i + 1 < n_out {
                 (taus[i + 1][k] - taus[i][k]) / h
             } else {
                 (taus[i][k] - taus[i - 1][k]) / h
             };
-            if dr.damping > 0.0 {
-                dd[k] = (taus[i][k] - dr.stiffness * d[k]) / dr.damping;
-                ddd[k] = (slope - dr.stiffness * dd[k]) / dr.damping;
+            if dr.damping() > 0.0 {
+                dd[k] = (taus[i][k] - dr.stiffness() * d[k]) / dr.damping();
+                ddd[k] = (slope - dr.stiffness() * dd[k]) / dr.damping();
             } else {
-                dd[k] = slope / dr.stiffness;
+                dd[k] = slope / dr.stiffness();
                 ddd[k] = 0.0;
             }
         }
         let tl: Vec<f64> = (0..n)
-            .map(|k| drives.drives[k].stiffness * d[k] + drives.drives[k].damping * dd[k])
+            .map(|k| drives[k].stiffness() * d[k] + drives[k].damping() * dd[k])
             .collect();
-        let qm: Vec<f64> = (0..n)
-            .map(|k| drives.drives[k].ratio * (q[k] + d[k]))
-            .collect();
+        let qm: Vec<f64> = (0..n).map(|k| drives[k].ratio() * (q[k] + d[k])).collect();
         let dqm: Vec<f64> = (0..n)
-            .map(|k| drives.drives[k].ratio * (dq[k] + dd[k]))
+            .map(|k| drives[k].ratio() * (dq[k] + dd[k]))
             .collect();
         let ddqm: Vec<f64> = (0..n)
-            .map(|k| drives.drives[k].ratio * (ddq[k] + ddd[k]))
+            .map(|k| drives[k].ratio() * (ddq[k] + ddd[k]))
             .collect();
         let tm: Vec<f64> = (0..n)
-            .map(|k| drives.drives[k].rotor_inertia * ddqm[k] + tl[k] / drives.drives[k].ratio)
+            .map(|k| drives[k].rotor_inertia() * ddqm[k] + tl[k] / drives[k].ratio())
             .collect();
         rec.t.push(i as f64 * h);
         rec.theta.push(q.clone());
@@ -332,18 +326,19 @@ pub fn inverse(
         rec.tau_link.push(tl);
         rec.t_m.push(tm);
         if i + 1 < n_out {
-            for (k, dr) in drives.drives.iter().enumerate() {
+            for (k, dr) in drives.iter().enumerate() {
                 let t0 = taus[i][k];
                 let s = (taus[i + 1][k] - t0) / h;
-                if dr.damping > 0.0 {
-                    let a = dr.stiffness / dr.damping;
+                if dr.damping() > 0.0 {
+                    let a = dr.stiffness() / dr.damping();
                     // particular solution of B D' + K D = t0 + s t: D_p = (t0 + s t)/K - s B / K^2
-                    let dp0 = t0 / dr.stiffness - s * dr.damping / (dr.stiffness * dr.stiffness);
-                    let dp1 = (t0 + s * h) / dr.stiffness
-                        - s * dr.damping / (dr.stiffness * dr.stiffness);
+                    let dp0 =
+                        t0 / dr.stiffness() - s * dr.damping() / (dr.stiffness() * dr.stiffness());
+                    let dp1 = (t0 + s * h) / dr.stiffness()
+                        - s * dr.damping() / (dr.stiffness() * dr.stiffness());
                     d[k] = dp1 + (d[k] - dp0) * (-a * h).exp();
                 } else {
-                    d[k] = taus[i + 1][k] / dr.stiffness;
+                    d[k] = taus[i + 1][k] / dr.stiffness();
                 }
             }
         }

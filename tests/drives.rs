@@ -9,16 +9,17 @@ fn shipped_drives_cover_every_active_joint_with_the_papers_limits() {
     let d = palletizer();
     let dr = drives(&d);
     assert_eq!(dr.len(), 4);
-    let limits: Vec<f64> = dr.drives.iter().map(|x| x.torque_limit).collect();
+    let limits: Vec<f64> = dr.iter().map(|x| x.torque_limit()).collect();
     assert_eq!(&limits[..3], &[100.0, 70.0, 70.0]);
-    for x in &dr.drives {
-        assert!(x.stiffness > 0.0 && x.ratio > 0.0 && x.rotor_inertia > 0.0);
+    for x in &dr {
+        assert!(x.stiffness() > 0.0 && x.ratio() > 0.0 && x.rotor_inertia() > 0.0);
     }
     // rigid motor torque: J_m I ddtheta + tau / I
-    let x = &dr.drives[1];
+    let x = &dr[1];
     assert!(
-        (x.rigid_motor_torque(2.0, 3000.0) - (x.rotor_inertia * x.ratio * 2.0 + 3000.0 / x.ratio))
-            .abs()
+        (x.rigid_motor_torque(2.0, 3000.0)
+            - (x.rotor_inertia() * x.ratio() * 2.0 + 3000.0 / x.ratio()))
+        .abs()
             < 1e-12
     );
 }

@@ -4,7 +4,7 @@
 mod common;
 use common::*;
 use palletizer_energy::description::Description;
-use palletizer_energy::drives::Drives;
+use palletizer_energy::drives::{DriveSpec, Drives};
 use palletizer_energy::dynamics::core::{CoreKind, RigidCore};
 use palletizer_energy::dynamics::rnea::{GRAVITY, Rdm};
 use palletizer_energy::rfcdm::{forward, inverse};
@@ -17,13 +17,17 @@ fn plan() -> Poly7 {
 #[test]
 fn inverse_form_reaches_the_rigid_limit_as_stiffness_grows() {
     let d = palletizer();
-    let mut dr = drives(&d);
+    let dr = drives(&d);
     let core = RigidCore::new(CoreKind::Urdf, Rdm::new(&d).unwrap()).unwrap();
     let p = plan();
-    for x in dr.drives.iter_mut() {
-        x.stiffness *= 1e4;
-        x.damping *= 1e2; // keep the filter time constant B/K small as well
-    }
+    // keep the filter time constant B/K small as well
+    let dr = dr
+        .map(|x| DriveSpec {
+            stiffness: x.stiffness * 1e4,
+            damping: x.damping * 1e2,
+            ..x.clone()
+        })
+        .unwrap();
     let rec = inverse(&core, &dr, &p, 1e-3, 1.5).unwrap();
     let mut worst = [0.0f64; 4];
     let mut peak = [0.0f64; 4];
@@ -35,7 +39,7 @@ fn inverse_form_reaches_the_rigid_limit_as_stiffness_grows() {
             worst[k] = worst[k].max((rec.t_m[i][k] - rigid[k]).abs());
             peak[k] = peak[k].max(rigid[k].abs());
             // theta_m -> I theta_l
-            assert!((rec.theta_m[i][k] / dr.drives[k].ratio - q[k]).abs() < 1e-6);
+            assert!((rec.theta_m[i][k] / dr[k].ratio() - q[k]).abs() < 1e-6);
         }
     }
     for k in 0..3 {
@@ -63,7 +67,7 @@ fn forward_form_follows_the_motor_angles_the_inverse_form_computed() {
     let n = 4;
     let by = |v: &Vec<Vec<f64>>| -> Vec<Vec<f64>> {
         v.iter()
-            .map(|x| (0..n).map(|k| x[k] / dr.drives[k].ratio).collect())
+            .map(|x| (0..n).map(|k| x[k] / dr[k].ratio()).collect())
             .collect()
     };
     let motor_plan = Sampled::new(

@@ -9,7 +9,7 @@ mod common;
 
 use nalgebra::Isometry3;
 use palletizer_energy::description::Description;
-use palletizer_energy::drives::Drives;
+use palletizer_energy::drives::{Drive, DriveSpec, Drives};
 use palletizer_energy::dynamics::rnea::Rdm;
 use palletizer_energy::kinematics::{joint_transform, link_poses};
 use palletizer_energy::rng::SplitMix64;
@@ -50,12 +50,13 @@ impl Trajectory for Ramp {
 /// Drives with every reducer `scale` times stiffer and `sqrt(scale)` times more damped
 /// (same damping ratio).
 fn stiffer(drives: &Drives, scale: f64) -> Drives {
-    let mut d = drives.clone();
-    for x in d.drives.iter_mut() {
-        x.stiffness *= scale;
-        x.damping *= scale.sqrt();
-    }
-    d
+    drives
+        .map(|x| DriveSpec {
+            stiffness: x.stiffness * scale,
+            damping: x.damping * scale.sqrt(),
+            ..x.clone()
+        })
+        .unwrap()
 }
 
 fn no_friction() -> VpmSettings {
@@ -212,10 +213,7 @@ fn starts_in_static_equilibrium() {
         );
         // the deflection is the static one, G / K (about 2e-4 rad on joint 2)
         let d = START[j] - s0.theta_l[j];
-        assert!(
-            (d - g0[j] / drives.drives[j].stiffness).abs() < 1e-9,
-            "{j}: {d}"
-        );
+        assert!((d - g0[j] / drives[j].stiffness()).abs() < 1e-9, "{j}: {d}");
     }
     let (mut dth, mut dt) = (0.0f64, 0.0f64);
     for s in &rec.samples {
@@ -441,10 +439,10 @@ fn friction_switch_adds_motor_friction() {
         .unwrap();
     for (x, y) in a.samples.iter().zip(&b.samples) {
         for j in 0..4 {
-            let d = &drives.drives[j];
+            let d = &drives[j];
             let w = x.dtheta_m[j];
-            let tf = d.friction_viscous * w
-                + d.friction_coulomb
+            let tf = d.friction_viscous() * w
+                + d.friction_coulomb()
                     * if w > 0.0 {
                         1.0
                     } else if w < 0.0 {
@@ -497,17 +495,16 @@ fn bad_input_is_an_error() {
     ] {
         assert!(matches!(bad(s), VpmError::Settings { .. }));
     }
+    // a bad drive cannot reach the prototype: the drive's constructor refuses it
     for k in [0.0, -1.0, f64::INFINITY] {
-        let mut d = drives.clone();
-        d.drives[1].stiffness = k;
-        let e = VirtualPrototype::new(&desc, &d, &VpmSettings::default()).unwrap_err();
-        assert!(
-            matches!(&e, VpmError::Drive { joint, what: "reducer_stiffness", .. } if joint == "joint2"),
-            "{e}"
-        );
+        let e = Drive::new(DriveSpec {
+            stiffness: k,
+            ..drives[1].spec().clone()
+        })
+        .unwrap_err();
+        assert!(e.joint == "joint2" && e.key == "reducer_stiffness", "{e}");
     }
-    let mut short = drives.clone();
-    short.drives.pop();
+    let short = Drives::new("short", drives.iter().take(3).cloned().collect());
     assert!(matches!(
         VirtualPrototype::new(&desc, &short, &VpmSettings::default()),
         Err(VpmError::DriveCount { .. })
@@ -828,7 +825,7 @@ fn servo_with_friction_in_both_schemes() {
         for smp in &r.samples {
             let (q, _, _) = plan.at(smp.time);
             for j in 0..4 {
-                let ratio = drives.drives[j].ratio;
+                let ratio = drives[j].ratio();
                 assert!(
                     (smp.theta_m[j] - ratio * q[j]).abs() < 0.03,
                     "{spring:?} {j}"

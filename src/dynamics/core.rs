@@ -176,7 +176,7 @@ pub fn rigid_motor_torques_into<T: Scalar>(
     t_m: &mut [T],
 ) {
     core.inverse_dynamics_into(ws, theta, dtheta, ddtheta, 1.0, tau_scratch);
-    for (k, d) in drives.drives.iter().enumerate() {
-        t_m[k] = ddtheta[k] * (d.rotor_inertia * d.ratio) + tau_scratch[k] * (1.0 / d.ratio);
+    for (k, d) in drives.iter().enumerate() {
+        t_m[k] = ddtheta[k] * (d.rotor_inertia() * d.ratio()) + tau_scratch[k] * (1.0 / d.ratio());
     }
 }

@@ -145,12 +145,12 @@ impl PlanningModel for RobotModel<'_> {
         self.core
             .inverse_dynamics_into(ws, &s.q, &s.dq, &s.ddq, 1.0, &mut s.tau);
         for k in 0..p {
-            let d = &self.drives.drives[k];
-            out[k] = s.ddq[k] * (d.rotor_inertia * d.ratio) + s.tau[k] * (1.0 / d.ratio);
+            let d = &self.drives[k];
+            out[k] = s.ddq[k] * (d.rotor_inertia() * d.ratio()) + s.tau[k] * (1.0 / d.ratio());
         }
     }
     fn motor_speed(&self, k: usize, dq: f64) -> f64 {
-        self.drives.drives[k].ratio * dq
+        self.drives[k].ratio() * dq
     }
     fn torque_jacobian_closed_form<T: Scalar>(
         &self,
@@ -178,15 +178,15 @@ impl PlanningModel for RobotModel<'_> {
         let (tau, jq, jv, ja) = model.inverse_dynamics_jacobian(&qq, &vv, &aa);
         let mut r = TorqueJacobian::<T>::zero();
         for i in 0..p {
-            let d = &self.drives.drives[i];
-            let inv = 1.0 / d.ratio;
-            r.t[i] = ddq[i] * (d.rotor_inertia * d.ratio) + tau[i] * inv;
+            let d = &self.drives[i];
+            let inv = 1.0 / d.ratio();
+            r.t[i] = ddq[i] * (d.rotor_inertia() * d.ratio()) + tau[i] * inv;
             for k in 0..p {
                 r.jq[i][k] = jq[i][k] * inv;
                 r.jdq[i][k] = jv[i][k] * inv;
                 r.jddq[i][k] = ja[i][k] * inv;
                 if i == k {
-                    r.jddq[i][k] += d.rotor_inertia * d.ratio;
+                    r.jddq[i][k] += d.rotor_inertia() * d.ratio();
                 }
             }
         }

@@ -107,12 +107,12 @@ fn check_inputs(
     let n = desc.n_active();
     if drives.len() != n {
         return Err(VpmError::DriveCount {
-            file: drives.file.clone(),
+            file: drives.file().to_string(),
             expected: n,
             found: drives.len(),
         });
     }
-    let dparams = DriveParams::from_drives(drives)?;
+    let dparams = DriveParams::from_drives(drives);
     for j in &desc.joints {
         if j.kind == JointKind::Prismatic {
             return Err(VpmError::Prismatic {

@@ -13,15 +13,6 @@ pub enum VpmError {
         value: f64,
         requirement: &'static str,
     },
-    /// A drive parameter is out of range (non-positive stiffness, ratio, ...).
-    #[error("{file}: drive of joint '{joint}': {what} = {value} must be {requirement}")]
-    Drive {
-        file: String,
-        joint: String,
-        what: &'static str,
-        value: f64,
-        requirement: &'static str,
-    },
     /// The drives do not match the active joints.
     #[error("{file}: {found} drives for {expected} active joints")]
     DriveCount {

@@ -2,7 +2,6 @@
 //! parameters and armatures. Built once by [`VirtualPrototype::new`](super::VirtualPrototype::new)
 //! and never changed by a run (the simulation state lives in [`super::world::World`]).
 
-use super::VpmError;
 use crate::drives::Drives;
 use nalgebra::{Isometry3, Matrix3};
 use rapier3d_f64::prelude::RigidBodyHandle;
@@ -22,38 +21,21 @@ pub(super) struct DriveParams {
 }
 
 impl DriveParams {
-    /// The drive file => checked parameters, one per drive (in file order).
-    pub(super) fn from_drives(drives: &Drives) -> Result<Vec<DriveParams>, VpmError> {
-        let mut dparams = Vec::with_capacity(drives.len());
-        for d in &drives.drives {
-            let check = |what: &'static str, v: f64, allow_zero: bool| {
-                if v.is_finite() && (v > 0.0 || (allow_zero && v == 0.0)) {
-                    Ok(v)
-                } else {
-                    Err(VpmError::Drive {
-                        file: drives.file.clone(),
-                        joint: d.joint.clone(),
-                        what,
-                        value: v,
-                        requirement: if allow_zero {
-                            "finite and >= 0"
-                        } else {
-                            "positive and finite"
-                        },
-                    })
-                }
-            };
-            dparams.push(DriveParams {
-                jm: check("rotor_inertia", d.rotor_inertia, false)?,
-                k: check("reducer_stiffness", d.stiffness, false)?,
-                b: check("reducer_damping", d.damping, true)?,
-                ratio: check("reduction_ratio", d.ratio, false)?,
-                limit: check("motor_torque_limit", d.torque_limit, false)?,
-                fv: check("friction_viscous", d.friction_viscous, true)?,
-                fc: check("friction_coulomb", d.friction_coulomb, true)?,
-            });
-        }
-        Ok(dparams)
+    /// The drives (checked when they were made, [`crate::drives::Drive::new`]) => the prototype's
+    /// parameters, one per drive (in file order).
+    pub(super) fn from_drives(drives: &Drives) -> Vec<DriveParams> {
+        drives
+            .iter()
+            .map(|d| DriveParams {
+                jm: d.rotor_inertia(),
+                k: d.stiffness(),
+                b: d.damping(),
+                ratio: d.ratio(),
+                limit: d.torque_limit(),
+                fv: d.friction_viscous(),
+                fc: d.friction_coulomb(),
+            })
+            .collect()
     }
 }
 

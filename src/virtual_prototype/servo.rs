@@ -27,11 +27,10 @@ impl ServoGains {
     pub fn from_bandwidth(drives: &Drives, m_jj: &[f64], hz: f64, zeta: f64) -> Self {
         let w = 2.0 * std::f64::consts::PI * hz;
         let j: Vec<f64> = drives
-            .drives
             .iter()
             .enumerate()
             .map(|(k, d)| {
-                d.rotor_inertia + m_jj.get(k).copied().unwrap_or(0.0) / (d.ratio * d.ratio)
+                d.rotor_inertia() + m_jj.get(k).copied().unwrap_or(0.0) / (d.ratio() * d.ratio())
             })
             .collect();
         ServoGains {
@@ -99,11 +98,11 @@ impl ServoCommands {
         for k in 0..count {
             plan.eval(k as f64 * period, &mut q, &mut dq, &mut ddq);
             let tau = rdm.inverse_dynamics(&q, &dq, &ddq);
-            let d = &drives.drives;
+            let d = drives;
             out.theta_m_ref
-                .push((0..n).map(|j| d[j].ratio * q[j]).collect());
+                .push((0..n).map(|j| d[j].ratio() * q[j]).collect());
             out.dtheta_m_ref
-                .push((0..n).map(|j| d[j].ratio * dq[j]).collect());
+                .push((0..n).map(|j| d[j].ratio() * dq[j]).collect());
             out.torque_ff.push(
                 (0..n)
                     .map(|j| d[j].rigid_motor_torque(ddq[j], tau[j]))

@@ -79,9 +79,9 @@ pub fn run(
     let drives = robot.drives.clone();
     let model = RobotModel::palletizer(&core, &drives, pick[3]);
     let limits = [
-        drives.drives[0].torque_limit,
-        drives.drives[1].torque_limit,
-        drives.drives[2].torque_limit,
+        drives[0].torque_limit(),
+        drives[1].torque_limit(),
+        drives[2].torque_limit(),
     ];
     let use_limits = planning::torque_limits(p);
     let problem = Problem {

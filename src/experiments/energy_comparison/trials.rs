@@ -4,6 +4,7 @@
 
 use super::Trial;
 use super::config::TrialsSection;
+use crate::drives::DriveSpec;
 use crate::dynamics::rnea::Rdm;
 use crate::experiments::config::{Robot, value_or};
 use crate::experiments::defaults::trials as default;
@@ -68,11 +69,14 @@ pub fn run(
         let mut desc = robot.desc.clone();
         desc.set_link_mass(&robot.payload_link, mass)
             .map_err(|e| RunError::Model(e.to_string()))?;
-        let mut dr = robot.drives.clone();
-        for d in dr.drives.iter_mut() {
-            d.friction_viscous *= fscale;
-            d.friction_coulomb *= fscale;
-        }
+        let dr = robot
+            .drives
+            .map(|d| DriveSpec {
+                friction_viscous: d.friction_viscous * fscale,
+                friction_coulomb: d.friction_coulomb * fscale,
+                ..d.clone()
+            })
+            .map_err(|e| RunError::Model(format!("trial {}: {e}", i + 1)))?;
         let play = |plan: &dyn Trajectory| {
             play_servo(
                 plan,

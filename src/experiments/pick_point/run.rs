@@ -80,9 +80,11 @@ pub fn run(job: Job, robot: &Robot, progress: &dyn Progress) -> Result<SearchOut
     let core = planning::reduced_core(core_kind, &rdm)?;
     let model = RobotModel::palletizer(&core, &robot.drives, 0.0);
     let boundary = planning::boundary(p, defaults::jerk_penalty::PICK_POINT);
-    let limits: Vec<f64> = robot.drives.drives[..3]
+    let limits: Vec<f64> = robot
+        .drives
         .iter()
-        .map(|d| d.torque_limit)
+        .take(3)
+        .map(|d| d.torque_limit())
         .collect();
     let basis = planning::basis(p, defaults::basis::PICK_POINT);
     let se = &cfg.search;

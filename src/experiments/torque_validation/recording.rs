@@ -82,7 +82,7 @@ pub fn input<'a>(desc: &'a Description, v: &TorqueValidation, text: &str) -> Rec
                 col(&m.t_m),
             ));
         }
-        let lim = v.drives.drives[k].torque_limit;
+        let lim = v.drives[k].torque_limit();
         input
             .series
             .push(Series::motor_torque_limit(k, 0.0, t_end, -lim, lim));

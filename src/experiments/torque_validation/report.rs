@@ -269,15 +269,14 @@ pub fn summary(v: &TorqueValidation) -> Summary<'_> {
         payload_mass_kg: v.payload_mass,
         drives: v
             .drives
-            .drives
             .iter()
             .map(|d| DriveSummary {
-                joint: d.joint.clone(),
-                rotor_inertia_kg_m2: d.rotor_inertia,
-                stiffness_n_m_per_rad: d.stiffness,
-                damping_n_m_s_per_rad: d.damping,
-                ratio: d.ratio,
-                motor_torque_limit_n_m: d.torque_limit,
+                joint: d.joint().to_string(),
+                rotor_inertia_kg_m2: d.rotor_inertia(),
+                stiffness_n_m_per_rad: d.stiffness(),
+                damping_n_m_s_per_rad: d.damping(),
+                ratio: d.ratio(),
+                motor_torque_limit_n_m: d.torque_limit(),
             })
             .collect(),
         vpm: VpmSummaryJson {
