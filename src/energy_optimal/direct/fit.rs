@@ -1,0 +1,269 @@
+//! The direct method's optimiser: Levenberg-Marquardt on the residuals of `residuals`
+//! (damping loop and step), inside rounds of the augmented Lagrangian that enforces
+//! the motor torque limits of eq. (11) at the check points.
+
+use super::DirectOptions;
+use super::basis::BasisTrajectory;
+use super::limits::{limit_gaps, peak_on};
+use super::residuals::{Fit, Scratches};
+use crate::energy_optimal::{PlanError, PlanningModel, Problem, check_problem};
+use nalgebra::{DMatrix, DVector};
+
+/// The optimum as basis coefficients (no sampling): what the pick-point search needs.
+#[derive(Debug, Clone)]
+pub struct Coefficients {
+    pub traj: BasisTrajectory,
+    /// J by quadrature, N²·m²·s.
+    pub j: f64,
+    /// J plus the jerk penalty term.
+    pub objective: f64,
+    pub iterations: usize,
+    pub grad_norm: f64,
+}
+
+/// State of one solve: the current coefficients and what is reported of them.
+struct State {
+    traj: BasisTrajectory,
+    scr: Scratches,
+    /// Levenberg-Marquardt iterations over all rounds.
+    total_iter: usize,
+    /// Largest gradient component at the start of the last iteration.
+    grad_norm: f64,
+    /// J at the current coefficients.
+    last_j: f64,
+}
+
+/// The augmented Lagrangian of the torque limits: rows `sqrt(rho h) max(0, |T| - L +
+/// mu / rho)`, multipliers `mu >= 0` updated after each inner solve.
+struct Penalty {
+    /// Penalty weight (0: the first, unconstrained round).
+    rho: f64,
+    /// Multipliers, point-major (`k * n + joint`).
+    mu: Vec<f64>,
+    /// Rounds left.
+    outer_left: i32,
+    /// J and relative violation of the previous round.
+    prev_j: f64,
+    prev_viol: f64,
+}
+
+/// The Levenberg-Marquardt point: residuals, Jacobian, cost and damping.
+struct Lm {
+    r: DVector<f64>,
+    jac: DMatrix<f64>,
+    cost: f64,
+    lambda: f64,
+}
+
+/// Solve with the direct method and return the coefficients. Torque limits, when
+/// given, are enforced at `opt.limit_points` uniformly spaced check points.
+pub fn solve_coefficients<M: PlanningModel>(
+    p: &Problem<M>,
+    opt: &DirectOptions,
+    warm: Option<&[f64]>,
+) -> Result<Coefficients, PlanError> {
+    check_problem(p)?;
+    if opt.basis < 1 || opt.quadrature < 4 {
+        return Err(PlanError::BadInput(
+            "direct method: basis >= 1 and quadrature >= 4".into(),
+        ));
+    }
+    let (fit, poly7) = Fit::new(p, opt)?;
+    let model = p.model;
+    let mut st = State {
+        traj: BasisTrajectory {
+            poly7,
+            coeffs: match warm {
+                Some(w) if w.len() == fit.np => w.to_vec(),
+                _ => vec![0.0; fit.np],
+            },
+            nb: fit.nb,
+            m: fit.m,
+        },
+        scr: Scratches {
+            dual: model.scratch::<num_dual::Dual64>(),
+            f: model.scratch::<f64>(),
+        },
+        total_iter: 0,
+        grad_norm: f64::INFINITY,
+        last_j: f64::NAN,
+    };
+    // Motor torque limits (eq. (11)) by an augmented Lagrangian over the check points.
+    // Its optimum does not depend on the starting point (a plain quadratic penalty's
+    // does, through the final weight).
+    let mut pen = Penalty {
+        rho: 0.0,
+        mu: vec![0.0; fit.lp.len() * fit.n],
+        outer_left: if fit.limits.is_some() { 40 } else { 1 },
+        prev_j: f64::INFINITY,
+        prev_viol: f64::INFINITY,
+    };
+    // a warm start is usually close: start almost undamped (Gauss-Newton)
+    let lambda0 = if warm.is_some() { 1e-9 } else { 1e-4 };
+    loop {
+        fit.levenberg_marquardt(&mut st, &pen, lambda0, opt);
+        let Some(l) = &fit.limits else { break };
+        if fit.penalty_round(&mut st, &mut pen, l)? {
+            break;
+        }
+    }
+    if !st.grad_norm.is_finite() {
+        return Err(PlanError::NoConvergence {
+            method: "direct",
+            iterations: st.total_iter,
+            residual: st.grad_norm,
+        });
+    }
+    let obj = fit
+        .assemble(&st.traj, 0.0, &pen.mu, &mut st.scr, false)
+        .objective;
+    Ok(Coefficients {
+        traj: st.traj,
+        j: st.last_j,
+        objective: obj,
+        iterations: st.total_iter,
+        grad_norm: st.grad_norm,
+    })
+}
+
+impl<M: PlanningModel> Fit<'_, M> {
+    // coefficients, penalty, initial damping => coefficients after at most
+    // `opt.max_iterations` iterations (stops when no step decreases the cost enough)
+    fn levenberg_marquardt(
+        &self,
+        st: &mut State,
+        pen: &Penalty,
+        lambda0: f64,
+        opt: &DirectOptions,
+    ) {
+        let a = self.assemble(&st.traj, pen.rho, &pen.mu, &mut st.scr, true);
+        let mut lm = Lm {
+            cost: a.r.norm_squared(),
+            r: a.r,
+            jac: a.jac,
+            lambda: lambda0,
+        };
+        st.last_j = a.j;
+        for _ in 0..opt.max_iterations {
+            if !self.lm_iteration(st, &mut lm, pen, opt.tolerance) {
+                break;
+            }
+        }
+    }
+
+    // LM point => the next point, raising the damping until the cost does not grow
+    // (at most 12 tries); true while the relative decrease exceeds `tolerance`
+    fn lm_iteration(&self, st: &mut State, lm: &mut Lm, pen: &Penalty, tolerance: f64) -> bool {
+        st.total_iter += 1;
+        let jtj = lm.jac.transpose() * &lm.jac;
+        let g = lm.jac.transpose() * &lm.r;
+        st.grad_norm = g.amax();
+        for _try in 0..12 {
+            let Some(cand) = self.lm_step(&st.traj, &jtj, &g, lm.lambda) else {
+                lm.lambda *= 10.0;
+                continue;
+            };
+            let c2 = self
+                .assemble(&cand, pen.rho, &pen.mu, &mut st.scr, false)
+                .r
+                .norm_squared();
+            if c2.is_finite() && c2 <= lm.cost {
+                let rel = (lm.cost - c2) / lm.cost.max(1e-300);
+                st.traj = cand;
+                let a = self.assemble(&st.traj, pen.rho, &pen.mu, &mut st.scr, true);
+                lm.r = a.r;
+                lm.jac = a.jac;
+                st.last_j = a.j;
+                lm.cost = c2;
+                lm.lambda = (lm.lambda * 0.3).max(1e-15);
+                return rel > tolerance;
+            }
+            lm.lambda *= 10.0;
+        }
+        false
+    }
+
+    // coefficients, J^T J, gradient, damping => candidate coefficients (None: the
+    // damped matrix is not positive definite)
+    fn lm_step(
+        &self,
+        traj: &BasisTrajectory,
+        jtj: &DMatrix<f64>,
+        g: &DVector<f64>,
+        lambda: f64,
+    ) -> Option<BasisTrajectory> {
+        let np = self.np;
+        let mut a = jtj.clone();
+        for d in 0..np {
+            a[(d, d)] += lambda * (jtj[(d, d)] + 1e-12 * (1.0 + jtj[(d, d)]));
+        }
+        let ch = a.cholesky()?;
+        let step = ch.solve(&(-g));
+        let mut cand = traj.clone();
+        for d in 0..np {
+            cand.coeffs[d] += step[d];
+        }
+        Some(cand)
+    }
+
+    // coefficients after a round, penalty, limits l => updated penalty; true when done
+    // (limits met, or converged, or out of rounds), error when clearly infeasible
+    fn penalty_round(
+        &self,
+        st: &mut State,
+        pen: &mut Penalty,
+        l: &[f64],
+    ) -> Result<bool, PlanError> {
+        let n = self.n;
+        let gaps = limit_gaps(self.model, &st.traj, &self.lp, l, &mut st.scr.f);
+        // largest violation relative to the limit
+        let viol = gaps
+            .iter()
+            .enumerate()
+            .map(|(idx, g)| (g / l[idx % n]).max(0.0))
+            .fold(0.0, f64::max);
+        pen.outer_left -= 1;
+        if pen.rho == 0.0 {
+            if viol <= 1e-6 {
+                return Ok(true); // the unconstrained optimum respects the limits
+            }
+            pen.rho = 1e3;
+        } else {
+            for (m, g) in pen.mu.iter_mut().zip(&gaps) {
+                *m = (*m + pen.rho * g).max(0.0);
+            }
+            let converged =
+                viol <= 1e-5 && (st.last_j - pen.prev_j).abs() <= 1e-9 * st.last_j.abs();
+            if converged {
+                return Ok(true);
+            }
+            if viol > 0.25 * pen.prev_viol {
+                pen.rho *= 4.0;
+            }
+        }
+        if pen.outer_left == 0 {
+            if viol > 0.005 {
+                return Err(self.infeasible(st, l));
+            }
+            return Ok(true);
+        }
+        pen.prev_j = st.last_j;
+        pen.prev_viol = viol;
+        Ok(false)
+    }
+
+    // coefficients, limits => the joint whose peak torque exceeds its limit the most
+    fn infeasible(&self, st: &mut State, l: &[f64]) -> PlanError {
+        let peak = peak_on(self.model, &st.traj, &self.lp, &mut st.scr.f);
+        let (k, ratio) = peak
+            .iter()
+            .enumerate()
+            .map(|(k, x)| (k, x / l[k]))
+            .fold((0, 0.0), |a, b| if b.1 > a.1 { b } else { a });
+        PlanError::LimitsInfeasible {
+            joint: k + 1,
+            needed: ratio * l[k],
+            limit: l[k],
+        }
+    }
+}

@@ -1,0 +1,108 @@
+//! The direct method: the trajectory is the 7th-degree polynomial plus corrections
+//!
+//! ```text
+//! theta_i(t) = poly7_i(t) + sum_j c_ij phi_j(t / T),   phi_j(u) = 4^m u^m (1-u)^m P_j(2u - 1)
+//! ```
+//!
+//! with `P_j` the Legendre polynomials and `m = 2` (position and velocity fixed: the
+//! corrections vanish with their first derivative at both ends) or `m = 3` (all of
+//! eq. (12): also the acceleration). J (eq. (10)) is integrated by Gauss-Legendre
+//! quadrature and minimised by Levenberg-Marquardt on the residuals
+//! `sqrt(w_k) T_m(t_k)` (plus `sqrt(eps w_k) dddtheta(t_k)` with the jerk penalty). The
+//! Jacobian is exact: dual numbers through the model give dT_m/d(theta, dtheta,
+//! ddtheta), the basis derivatives are analytic. Motor torque limits (eq. (11)) are
+//! enforced at dense check points by an augmented Lagrangian (multiplier updates with
+//! a growing penalty weight) until the violation vanishes.
+//!
+//! This file owns the options and [`solve`] (sampling and checks of the optimum); the
+//! basis and quadrature are in `basis`, the residual rows and their Jacobian in
+//! `residuals`, Levenberg-Marquardt and the penalty rounds in `fit`, the torques at
+//! the check points in `limits`.
+
+mod basis;
+mod fit;
+mod limits;
+mod residuals;
+
+pub use basis::{BasisTrajectory, basis_at, gauss_legendre};
+pub use fit::{Coefficients, solve_coefficients};
+
+use super::{PlanError, PlanningModel, Problem, Solution, limit_check};
+
+/// Options of the direct method.
+#[derive(Debug, Clone)]
+pub struct DirectOptions {
+    /// Basis functions per joint.
+    pub basis: usize,
+    /// Gauss-Legendre points.
+    pub quadrature: usize,
+    /// Levenberg-Marquardt iterations per penalty round.
+    pub max_iterations: usize,
+    /// Stop when the relative decrease of the objective is below this.
+    pub tolerance: f64,
+    /// Points where the torque limits are checked and penalised.
+    pub limit_points: usize,
+    /// Sampling of the returned trajectory, s.
+    pub output_dt: f64,
+}
+
+impl Default for DirectOptions {
+    fn default() -> Self {
+        DirectOptions {
+            basis: 10,
+            quadrature: 40,
+            max_iterations: 60,
+            tolerance: 1e-13,
+            limit_points: 200,
+            output_dt: 1e-3,
+        }
+    }
+}
+
+/// Solve with the direct method. `warm` is an optional coefficient vector (joint-major,
+/// `basis` per joint) to start from. Returns the solution (sampled at
+/// `opt.output_dt`, limits checked there) and its coefficients.
+pub fn solve<M: PlanningModel>(
+    p: &Problem<M>,
+    opt: &DirectOptions,
+    warm: Option<&[f64]>,
+) -> Result<(Solution, Vec<f64>), PlanError> {
+    let c = solve_coefficients(p, opt, warm)?;
+    let model = p.model;
+    let n = model.n();
+    let tt = p.duration;
+    let m = c.traj.m;
+    let traj = c.traj;
+    let limits = p.torque_limits.clone();
+    let sampled = traj.sample("energy_optimal_direct", opt.output_dt);
+    let (peak, met) = limit_check(model, &sampled, &limits);
+    // boundary residual: exact by construction up to round-off; measure it
+    let mut st = vec![[0.0; 4]; n];
+    let mut bres: f64 = 0.0;
+    for (t, target) in [(0.0, &p.start), (tt, &p.goal)] {
+        traj.state(t, &mut st);
+        for i in 0..n {
+            bres = bres.max((st[i][0] - target[i]).abs()).max(st[i][1].abs());
+            if m == 3 {
+                bres = bres.max(st[i][2].abs());
+            }
+        }
+    }
+    let (last_j, obj, total_iter, grad_norm) = (c.j, c.objective, c.iterations, c.grad_norm);
+    let coeffs = traj.coeffs.clone();
+    Ok((
+        Solution {
+            method: "direct",
+            boundary: p.boundary,
+            trajectory: sampled,
+            j: last_j,
+            objective: obj,
+            iterations: total_iter,
+            boundary_residual: bres,
+            max_abs_tm: peak,
+            limits_met: met,
+            solver_residual: grad_norm,
+        },
+        coeffs,
+    ))
+}
