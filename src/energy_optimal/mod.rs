@@ -1,30 +1,30 @@
 //! Energy-optimal trajectory planning, the paper's Sec. 3: between fixed pick and place
-//! configurations in a fixed time, minimise the energy index (equation (10))
+//! configurations in a fixed time, minimise the energy index (eq. (10))
 //!
 //! ```text
 //! J = integral_0^T  T_m^T T_m  dt,   T_m = J_m I ddtheta + tau(theta, dtheta, ddtheta) / I
 //! ```
 //!
 //! (motor-side torques of the rigid model with rotor inertia, joints 1-3; theta4 is held
-//! at its start value), subject to the boundary conditions of equation (12) and, in the
-//! direct method, the motor torque limits of equation (11).
+//! at its start value), subject to the boundary conditions of eq. (12) and, in the
+//! direct method, the motor torque limits of eq. (11).
 //!
 //! Two methods solve the same problems and are checked against each other:
-//! * [`indirect`]: the Euler-Lagrange equations (13)-(15) of `F = T_m^T T_m` as a
-//!   first-order system (equation (16)) with state X of 12 components (`theta`,
+//! * [`indirect`]: the Euler-Lagrange equations of eq. (13)-(15) for `F = T_m^T T_m` as a
+//!   first-order system (eq. (16)) with state X of 12 components (`theta`,
 //!   `dtheta` and the two Ostrogradsky momenta, equivalent to the paper's
-//!   `(theta, dtheta, ddtheta, dddtheta)`), integrated by RK4 (equation (17)), solved by
+//!   `(theta, dtheta, ddtheta, dddtheta)`), integrated by RK4 (eq. (17)), solved by
 //!   multiple shooting with Newton's method on exact (dual-number) Jacobians.
 //! * [`direct`]: the 7th-degree polynomial plus a Legendre basis of corrections that
 //!   vanish at both ends with as many derivatives as the boundary conditions fix, J by
 //!   Gauss-Legendre quadrature, minimised by Levenberg-Marquardt on the torque
-//!   residuals; torque limits by a penalty continuation.
+//!   residuals; torque limits by an augmented Lagrangian.
 //!
 //! The paper's boundary value problem is over-determined (NOTES.md): F depends on
 //! theta up to its second derivative, so the Euler-Lagrange equations are 4th order and
 //! admit 12 conditions, not 18. Two well-posed versions are implemented
 //! ([`Boundary`]): position and velocity fixed at both ends (accelerations free), and
-//! all of equation (12) with a small jerk penalty `eps |dddtheta|^2` added to F (6th
+//! all of eq. (12) with a small jerk penalty `eps |dddtheta|^2` added to F (6th
 //! order, 18 conditions). Without the penalty and with end accelerations fixed no
 //! minimiser exists: J keeps falling towards the free-acceleration optimum.
 //!
@@ -238,7 +238,7 @@ pub enum Boundary {
     /// Position and velocity (zero) fixed at both ends; accelerations free. 4th-order
     /// Euler-Lagrange equations, 12 conditions: well posed.
     PositionVelocity,
-    /// All of equation (12): position, zero velocity and zero acceleration at both ends,
+    /// All of eq. (12): position, zero velocity and zero acceleration at both ends,
     /// with `jerk_penalty * |dddtheta|^2` (N²·m²·s⁴) added to F: 6th order, 18
     /// conditions.
     Full { jerk_penalty: f64 },
