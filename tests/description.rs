@@ -69,7 +69,7 @@ fn shipped_urdf_has_only_primitive_geometry_and_valid_inertials() {
             ));
         }
         if let Some(i) = l.inertial {
-            i.validate().unwrap();
+            i.check().unwrap();
             assert!(i.mass > 0.0);
         }
     }

@@ -92,10 +92,4 @@ impl Inertial {
         }
         Ok(())
     }
-
-    /// [`Inertial::check`] with the reason as text (kept for callers that carry
-    /// errors as `String`).
-    pub fn validate(&self) -> Result<(), String> {
-        self.check().map_err(|e| e.to_string())
-    }
 }

@@ -53,48 +53,65 @@ impl LoopSidecar {
             file: file.clone(),
             message: e.to_string(),
         })?;
-        let sidecar_err = |message: String| DescriptionError::Sidecar {
-            file: file.clone(),
-            message,
-        };
         for c in &s.closure {
-            check_closure(c, desc).map_err(sidecar_err)?;
+            check_closure(c, desc, &file)?;
         }
         for l in &s.combined_limit {
-            check_combined_limit(l, desc).map_err(sidecar_err)?;
+            check_combined_limit(l, desc, &file)?;
         }
         Ok(s)
     }
 }
 
-// closure => Err(message) when a frame is not a link of `desc`
-fn check_closure(c: &LoopClosure, desc: &Description) -> Result<(), String> {
+/// The sidecar error at `file`.
+fn sidecar(file: &str, message: String) -> DescriptionError {
+    DescriptionError::Sidecar {
+        file: file.to_string(),
+        message,
+    }
+}
+
+// closure => an error when a frame is not a link of `desc`
+fn check_closure(c: &LoopClosure, desc: &Description, file: &str) -> Result<(), DescriptionError> {
     for fr in [&c.frame_a, &c.frame_b] {
         if desc.link_index(fr).is_err() {
-            return Err(format!(
-                "closure '{}': frame '{fr}' is not a link of {}",
-                c.name, desc.file
+            return Err(sidecar(
+                file,
+                format!(
+                    "closure '{}': frame '{fr}' is not a link of {}",
+                    c.name, desc.file
+                ),
             ));
         }
     }
     Ok(())
 }
 
-// combined limit => Err(message) when the lengths differ or a joint is not in `desc`
-fn check_combined_limit(l: &CombinedLimit, desc: &Description) -> Result<(), String> {
+// combined limit => an error when the lengths differ or a joint is not in `desc`
+fn check_combined_limit(
+    l: &CombinedLimit,
+    desc: &Description,
+    file: &str,
+) -> Result<(), DescriptionError> {
     if l.joints.len() != l.coefficients.len() {
-        return Err(format!(
-            "combined_limit '{}': {} joints but {} coefficients",
-            l.name,
-            l.joints.len(),
-            l.coefficients.len()
+        return Err(sidecar(
+            file,
+            format!(
+                "combined_limit '{}': {} joints but {} coefficients",
+                l.name,
+                l.joints.len(),
+                l.coefficients.len()
+            ),
         ));
     }
     for jn in &l.joints {
         if desc.joint_index(jn).is_err() {
-            return Err(format!(
-                "combined_limit '{}': joint '{jn}' is not a joint of {}",
-                l.name, desc.file
+            return Err(sidecar(
+                file,
+                format!(
+                    "combined_limit '{}': joint '{jn}' is not a joint of {}",
+                    l.name, desc.file
+                ),
             ));
         }
     }

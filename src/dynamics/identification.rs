@@ -30,7 +30,10 @@ pub enum IdentificationError {
     Dynamics(#[from] DynamicsError),
     /// The fit produced a physically invalid inertial.
     #[error("identified inertial of {link} is invalid: {reason}")]
-    Invalid { link: String, reason: String },
+    Invalid {
+        link: String,
+        reason: crate::description::InertialError,
+    },
 }
 
 /// Entries compared with the paper: (label, row, column).
@@ -315,11 +318,10 @@ pub fn identify(design: &Design, grid_n: usize) -> Result<Identification, Identi
         .map(|a| (unknowns.links[a].name.clone(), unknowns.inertial(a, &u)))
         .collect();
     for (name, ine) in &inertials {
-        ine.validate()
-            .map_err(|reason| IdentificationError::Invalid {
-                link: name.clone(),
-                reason: reason.to_string(),
-            })?;
+        ine.check().map_err(|reason| IdentificationError::Invalid {
+            link: name.clone(),
+            reason,
+        })?;
     }
     // Report from a URDF built with the result (what is shipped).
     let text = urdf_text(design, &inertials, "identification result");
