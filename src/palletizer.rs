@@ -1,7 +1,7 @@
 //! The palletizer of the paper (Fig. 1-2) as a design: every body, joint and frame,
 //! with the provenance of each number, and the writer of `robots/palletizer.urdf` and
 //! its loop sidecar. The inertial values are not chosen here: they come from the
-//! identification ([`crate::dynamics::identification`]) against the paper's equation (3).
+//! identification ([`crate::dynamics::identification`]) against the paper's eq. (3).
 //!
 //! Geometry sources:
 //! - Table 1 of the paper: l1 = 0.945, l2 = 1.025, l3 = 0.400, s1 = 0.267, s2 = 0.740 m

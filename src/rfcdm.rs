@@ -1,4 +1,4 @@
-//! The rigid-flexible coupling dynamics model (RFCDM), the paper's equations (7)-(8),
+//! The rigid-flexible coupling dynamics model (RFCDM), the paper's eq. (7)-(8),
 //! on either rigid core ([`RigidCore`]):
 //!
 //! ```text

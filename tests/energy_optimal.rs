@@ -227,7 +227,7 @@ fn closed_form_torque_jacobian_matches_dual_numbers() {
     }
 }
 
-/// The indirect solution satisfies the Euler-Lagrange equations (14) of F = T_m^T T_m:
+/// The indirect solution satisfies the Euler-Lagrange eq. (14) of F = T_m^T T_m:
 /// `F_q - d/dt F_dq + d^2/dt^2 F_ddq = 0`, evaluated independently of the solver: with
 /// the URDF RNEA (the solver used the closed-form core) and dual-number partials at the
 /// RK4 samples, the time derivatives by central differences on the 10 ms sample grid.

@@ -373,7 +373,7 @@ fn couplings_keep_loops_closed() {
 }
 
 /// Servo mode (PD + rigid-model feedforward at 1 kHz) follows the plan, and its energy is
-/// close to the ideal servo's. Also: the sampled sum of equation (23) agrees with the exact
+/// close to the ideal servo's. Also: the sampled sum of eq. (23) agrees with the exact
 /// work of the internal steps, and the positive-part sum is at least the signed sum.
 #[test]
 fn servo_tracks_and_energy_agrees() {

@@ -1,5 +1,5 @@
 //! `identify`: regenerate `robots/palletizer.urdf` (and its loop sidecar) from the
-//! palletizer design and the paper's published inertia matrix, equation (3), and print
+//! palletizer design and the paper's published inertia matrix, eq. (3), and print
 //! the residual per entry over the working range.
 //!
 //! Usage: `cargo run --release --bin identify [-- --out robots --grid 41 --check]`

@@ -54,9 +54,9 @@ pub struct VpmSummary {
     pub max_coupling_residual: f64,
     /// Index of that coupling in [`VirtualPrototype::coupling_names`].
     pub worst_coupling: usize,
-    /// Eq. (23), negative power counted, J (all joints).
+    /// eq. (23), negative power counted, J (all joints).
     pub energy_signed: f64,
-    /// Eq. (23) with `max(P, 0)`, J (all joints).
+    /// eq. (23) with `max(P, 0)`, J (all joints).
     pub energy_positive: f64,
     /// Per joint, J.
     pub energy_signed_per_joint: Vec<f64>,

@@ -31,13 +31,13 @@ use serde::Serialize;
 #[derive(Debug, Clone, Serialize)]
 pub struct TrajectoryMetrics {
     pub name: String,
-    /// Eq. (10), N²·m²·s (model, joints 1-3).
+    /// eq. (10), N²·m²·s (model, joints 1-3).
     pub j: f64,
-    /// Eq. (9), J (model).
+    /// eq. (9), J (model).
     pub e: f64,
-    /// Eq. (23) in the prototype, nominal, signed (regeneration counted), J.
+    /// eq. (23) in the prototype, nominal, signed (regeneration counted), J.
     pub ea_signed: f64,
-    /// Eq. (23) with positive power only, J.
+    /// eq. (23) with positive power only, J.
     pub ea_positive: f64,
     /// Peak |T_m| per joint 1-3 (model), N·m, motor side.
     pub max_tm: [f64; 3],
