@@ -113,3 +113,80 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
         source,
     })
 }
+
+/// The output set of one run: every file is written into a hidden temporary directory
+/// inside the output directory, and [`commit`](OutputSet::commit) first removes the
+/// stale files a previous run may have left (the names it is given), then moves the
+/// new files in. So the directory never mixes files of two runs, a file under a final
+/// name is always complete, and an interrupted or failed run leaves the previous
+/// run's files removed only if it got as far as the commit. Dropped without a commit,
+/// the temporary directory is removed.
+#[derive(Debug)]
+pub struct OutputSet {
+    dir: PathBuf,
+    tmp: PathBuf,
+    names: Vec<String>,
+    committed: bool,
+}
+
+impl OutputSet {
+    /// Prepare writing into `dir` (created if needed).
+    pub fn new(dir: &Path) -> Result<Self, OutputError> {
+        let tmp = dir.join(format!(".partial-{}", std::process::id()));
+        std::fs::create_dir_all(&tmp).map_err(|source| OutputError::Directory {
+            dir: tmp.clone(),
+            source,
+        })?;
+        Ok(OutputSet {
+            dir: dir.to_path_buf(),
+            tmp,
+            names: Vec::new(),
+            committed: false,
+        })
+    }
+
+    /// Where a writer that wants a path writes `name`; register it with [`add`](Self::add).
+    pub fn path(&self, name: &str) -> PathBuf {
+        self.tmp.join(name)
+    }
+
+    /// A file written at [`path`](Self::path) becomes part of the set.
+    pub fn add(&mut self, name: &str) {
+        self.names.push(name.to_string());
+    }
+
+    /// Write `name` into the set.
+    pub fn write(&mut self, name: &str, bytes: &[u8]) -> Result<(), OutputError> {
+        write_atomic(&self.path(name), bytes)?;
+        self.add(name);
+        Ok(())
+    }
+
+    /// Remove the `stale` names from the output directory, then move the set in.
+    pub fn commit(mut self, stale: &[String]) -> Result<(), OutputError> {
+        for name in stale {
+            let p = self.dir.join(name);
+            match std::fs::remove_file(&p) {
+                Ok(()) => {}
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+                Err(source) => return Err(OutputError::Write { path: p, source }),
+            }
+        }
+        for name in &self.names {
+            let to = self.dir.join(name);
+            std::fs::rename(self.tmp.join(name), &to)
+                .map_err(|source| OutputError::Write { path: to, source })?;
+        }
+        self.committed = true;
+        let _ = std::fs::remove_dir_all(&self.tmp);
+        Ok(())
+    }
+}
+
+impl Drop for OutputSet {
+    fn drop(&mut self) {
+        if !self.committed {
+            let _ = std::fs::remove_dir_all(&self.tmp);
+        }
+    }
+}

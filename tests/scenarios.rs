@@ -237,3 +237,182 @@ fn keys_of_another_kind_are_errors_not_ignored() {
         "{err}"
     );
 }
+
+/// Run `validate` with the pause hook at `stage`, send SIGINT once it is paused there,
+/// and return its exit code and stderr.
+fn interrupt_at(stage: &str, args: &[&str]) -> (i32, String) {
+    use std::io::{BufRead, BufReader};
+    let mut child = Command::new(env!("CARGO_BIN_EXE_validate"))
+        .args(args)
+        .env("PALLETIZER_ENERGY_PAUSE_AT", stage)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut err = BufReader::new(child.stderr.take().unwrap());
+    let mut text = String::new();
+    loop {
+        let mut line = String::new();
+        // a run that ends without reaching the stage closes stderr: the test fails below
+        if err.read_line(&mut line).unwrap() == 0 {
+            break;
+        }
+        text.push_str(&line);
+        if line.contains(&format!("paused at stage '{stage}'")) {
+            let ok = Command::new("kill")
+                .args(["-INT", &child.id().to_string()])
+                .status()
+                .unwrap();
+            assert!(ok.success());
+            break;
+        }
+    }
+    let mut rest = String::new();
+    std::io::Read::read_to_string(&mut err, &mut rest).unwrap();
+    text.push_str(&rest);
+    let code = child.wait().unwrap().code().unwrap_or(-1);
+    assert!(
+        text.contains("paused at stage"),
+        "never reached '{stage}':\n{text}"
+    );
+    (code, text)
+}
+
+#[test]
+fn ctrl_c_in_a_late_search_stage_leaves_only_partial_names() {
+    let out = std::env::temp_dir().join(format!("pe-int-pp-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let scn = repo("tests/golden/pick_point_small.toml");
+    let args = [scn.to_str().unwrap(), "--out", out.to_str().unwrap(), "-q"];
+    // a complete run first: its files must not survive under their names
+    let (code, _, err) = validate(&args);
+    assert_eq!(code, 0, "{err}");
+    for stage in ["refinement", "whole stack"] {
+        let (code, err) = interrupt_at(stage, &args);
+        assert_eq!(code, 130, "{stage}: {err}");
+        let names: Vec<String> = std::fs::read_dir(&out)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        for n in ["pick_points.partial.csv", "summary.partial.json"] {
+            assert!(names.iter().any(|x| x == n), "{stage}: {names:?}");
+        }
+        for n in ["pick_points.csv", "summary.json", "pick_point_small.rrd"] {
+            assert!(
+                !names.iter().any(|x| x == n),
+                "{stage}: stale {n} in {names:?}"
+            );
+        }
+        assert!(
+            !names.iter().any(|x| x.starts_with(".partial")),
+            "{names:?}"
+        );
+        let json = std::fs::read_to_string(out.join("summary.partial.json")).unwrap();
+        assert!(json.contains("\"interrupted\": true"), "{json}");
+    }
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn ctrl_c_in_the_rfcdm_stage_writes_nothing_and_a_new_set_replaces_the_old() {
+    let out = std::env::temp_dir().join(format!("pe-int-tv-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let scn = repo("scenarios/door_velocity.toml");
+    let args = [scn.to_str().unwrap(), "--out", out.to_str().unwrap(), "-q"];
+    let (code, err) = interrupt_at("model rfcdm", &args);
+    assert_eq!(code, 130, "{err}");
+    assert!(err.contains("nothing written"), "{err}");
+    assert!(
+        !out.join("timeseries.csv").exists() && !out.join("summary.json").exists(),
+        "an interrupted run wrote outputs"
+    );
+    // with a recording, then without: the earlier .rrd does not survive --no-rrd
+    let (code, _, err) = validate(&args);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.join("door_velocity.rrd").exists());
+    let no_rrd = [args[0], args[1], args[2], args[3], "--no-rrd"];
+    let (code, _, err) = validate(&no_rrd);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.join("timeseries.csv").exists() && out.join("summary.json").exists());
+    assert!(!out.join("door_velocity.rrd").exists(), "stale recording");
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn out_of_range_values_exit_2_naming_file_key_and_line() {
+    // (base scenario, line to replace, replacement, key the error must name)
+    let cases = [
+        (
+            "energy_optimal_vs_poly7",
+            "duration = 1.0",
+            "duration = 1e9",
+            "task.duration",
+        ),
+        (
+            "energy_optimal_vs_poly7",
+            "duration = 1.0",
+            "duration = 1e300",
+            "task.duration",
+        ),
+        (
+            "energy_optimal_vs_poly7",
+            "min_reduction_j = 50.0",
+            "min_reduction_j = nan",
+            "bounds.min_reduction_j",
+        ),
+        (
+            "pick_point_search",
+            "jerk_penalty = 1e-2",
+            "jerk_penalty = 0",
+            "planning.jerk_penalty",
+        ),
+        (
+            "pick_point_search",
+            "jerk_penalty = 1e-2",
+            "jerk_penalty = nan",
+            "planning.jerk_penalty",
+        ),
+        (
+            "pick_point_search",
+            "basis = 8",
+            "basis = 0",
+            "planning.basis",
+        ),
+        (
+            "pick_point_search",
+            "d_min = 1.0",
+            "d_min = 1e9",
+            "search.d_min",
+        ),
+        (
+            "pick_point_search",
+            "elevations = 100",
+            "elevations = 2000",
+            "search.elevations",
+        ),
+        (
+            "door_velocity",
+            "output_dt = 0.001",
+            "output_dt = 1e-9",
+            "simulation.output_dt",
+        ),
+        (
+            "door_velocity",
+            "duration = 1.5",
+            "duration = 4000.0",
+            "trajectory.duration",
+        ),
+    ];
+    for (i, (base, from, to, key)) in cases.iter().enumerate() {
+        let p = write_variant_of(base, &format!("range-{i}"), |t| {
+            assert!(t.contains(from), "{base} has no '{from}'");
+            t.replacen(from, to, 1)
+        });
+        let (code, _, err) = validate(&[p.to_str().unwrap(), "--no-rrd", "-q"]);
+        assert_eq!(code, 2, "{to}: {err}");
+        assert!(
+            err.contains(key) && err.contains("scenario.toml:"),
+            "{to}: {err}"
+        );
+    }
+}

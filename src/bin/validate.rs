@@ -17,7 +17,7 @@ use palletizer_energy::experiments::pick_point::{self, Job, parse_candidates_csv
 use palletizer_energy::experiments::{
     Experiment, Progress, RunError, Verdict, energy_comparison, torque_validation,
 };
-use palletizer_energy::output::write_atomic;
+use palletizer_energy::output::OutputSet;
 use palletizer_energy::recording::write_rrd;
 use palletizer_energy::scenario::{ExperimentConfig, Scenario};
 use std::path::{Path, PathBuf};
@@ -88,11 +88,22 @@ struct Bar {
     tick: bool,
 }
 
+/// Test hook: with `PALLETIZER_ENERGY_PAUSE_AT=<stage>` in the environment, a run
+/// pauses when that stage begins, says so on stderr, and waits for Ctrl-C, so that a
+/// test's SIGINT arrives in that stage deterministically.
+const PAUSE_AT: &str = "PALLETIZER_ENERGY_PAUSE_AT";
+
 impl Progress for Bar {
     fn stage(&self, name: &str) {
         self.bar.set_message(format!("{}: {name}", self.name));
         if self.tick {
             self.bar.tick();
+        }
+        if std::env::var(PAUSE_AT).is_ok_and(|at| at == name) {
+            eprintln!("paused at stage '{name}'");
+            while !self.stopped() {
+                std::thread::sleep(std::time::Duration::from_millis(10));
+            }
         }
     }
     fn total(&self, total: u64) {
@@ -114,7 +125,13 @@ fn main() -> ExitCode {
     let interrupted = Arc::new(AtomicBool::new(false));
     {
         let flag = interrupted.clone();
-        let _ = ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst));
+        // the first Ctrl-C asks every stage to stop (exit 130 when it has); a second one
+        // exits at once
+        let _ = ctrlc::set_handler(move || {
+            if flag.swap(true, Ordering::SeqCst) {
+                std::process::exit(130);
+            }
+        });
     }
     let scn = match Scenario::from_file(&args.scenario) {
         Ok(s) => s,
@@ -250,13 +267,25 @@ fn finish<E: Experiment>(
         .summary_json()
         .map_err(|e| fail(format!("summary: {e}")))?;
     let tables = v.tables().map_err(fail)?;
+    // a stopped run's files say they are partial
+    let partial = v.verdict() == Verdict::Partial;
+    let named = |n: &str| {
+        if partial {
+            partial_name(n)
+        } else {
+            n.to_string()
+        }
+    };
+    let mut set = OutputSet::new(ctx.out).map_err(fail)?;
     for f in &tables {
-        write_atomic(&ctx.out.join(f.name), f.text.as_bytes()).map_err(fail)?;
+        set.write(&named(f.name), f.text.as_bytes()).map_err(fail)?;
     }
-    write_atomic(&ctx.out.join("summary.json"), json.as_bytes()).map_err(fail)?;
+    set.write(&named("summary.json"), json.as_bytes())
+        .map_err(fail)?;
     if !ctx.args.no_rrd {
-        write_recording(ctx, &v, &text, run_time)?;
+        write_recording(ctx, &mut set, &v, &text, run_time)?;
     }
+    set.commit(&stale_names(v.scenario())).map_err(fail)?;
     if ctx.args.json {
         println!("{json}");
     } else {
@@ -269,16 +298,39 @@ fn finish<E: Experiment>(
         Verdict::Partial => {
             eprintln!(
                 "interrupted: the complete rows are in {}",
-                ctx.out.join("pick_points.csv").display()
+                ctx.out.join(partial_name("pick_points.csv")).display()
             );
             ExitCode::from(130)
         }
     })
 }
 
+/// `name.ext` -> `name.partial.ext`: the name of a stopped run's file.
+fn partial_name(name: &str) -> String {
+    match name.rsplit_once('.') {
+        Some((stem, ext)) => format!("{stem}.partial.{ext}"),
+        None => format!("{name}.partial"),
+    }
+}
+
+/// Every file a run of `scenario` may leave in its output directory, complete or
+/// partial: removed before a new set moves in, so no file of an earlier run survives.
+fn stale_names(scenario: &str) -> Vec<String> {
+    let full = [
+        "timeseries.csv".to_string(),
+        "pick_points.csv".to_string(),
+        "summary.json".to_string(),
+        format!("{scenario}.rrd"),
+    ];
+    full.iter()
+        .flat_map(|n| [n.clone(), partial_name(n)])
+        .collect()
+}
+
 /// The `.rrd`, when the run has one; its cost is reported against the run time.
 fn write_recording<E: Experiment>(
     ctx: &Ctx,
+    set: &mut OutputSet,
     v: &E,
     text: &str,
     run_time: f64,
@@ -290,8 +342,10 @@ fn write_recording<E: Experiment>(
     else {
         return Ok(());
     };
-    let path = ctx.out.join(format!("{}.rrd", v.scenario()));
-    write_rrd(&path, &input).map_err(fail)?;
+    let name = format!("{}.rrd", v.scenario());
+    write_rrd(&set.path(&name), &input).map_err(fail)?;
+    set.add(&name);
+    let path = ctx.out.join(&name);
     let dt = t0.elapsed().as_secs_f64();
     eprintln!(
         "recording {} written in {dt:.2} s ({:.0} % of the {run_time:.2} s run)",

@@ -1,6 +1,11 @@
 //! The checks of a scenario's values where they enter: every number finite and in its
 //! documented range, every vector of its length, names that can be column names.
 //! Each failure names the file, the key and the line.
+//!
+//! The upper limits ([`limits`]) keep every run's work bounded: durations up to an
+//! hour (a controller log's length), and estimates of the samples, integration steps
+//! and planning solves a run would make, refused above a stated size. They are
+//! documented in `scenarios/README.md`.
 
 use super::{ExperimentConfig, Scenario, ScenarioError};
 use crate::experiments::config::{EndPoint, PlanningSection, SimulationSection};
@@ -8,6 +13,71 @@ use crate::experiments::energy_comparison::config as ec;
 use crate::experiments::pick_point::config as pp;
 use crate::experiments::torque_validation::config as tv;
 use toml::Spanned;
+
+/// The documented ranges and work limits of scenario values.
+pub mod limits {
+    /// Longest motion (trajectory, task), s: an hour.
+    pub const MAX_DURATION: f64 = 3600.0;
+    /// Longest settle time after a motion, s.
+    pub const MAX_SETTLE: f64 = 60.0;
+    /// Output period, s.
+    pub const OUTPUT_DT: (f64, f64) = (1e-5, 0.1);
+    /// Most output samples of one run (the prototype's own limit).
+    pub const MAX_SAMPLES: f64 = 1e7;
+    /// Most prototype steps (output samples x substeps) or RFCDM steps of one run.
+    pub const MAX_STEPS: f64 = 1e8;
+    /// RFCDM integration step, s.
+    pub const RFCDM_STEP: (f64, f64) = (1e-6, 0.1);
+    /// Payload mass, kg.
+    pub const MAX_PAYLOAD: f64 = 10_000.0;
+    /// Lengths (box sizes, sphere radius, clearance), m.
+    pub const MAX_LENGTH: f64 = 10.0;
+    /// Mean palletizing speed, m/s.
+    pub const MEAN_SPEED: (f64, f64) = (0.01, 10.0);
+    /// Most boxes in a stack, and most task solves (candidates x boxes) of a search.
+    pub const MAX_BOXES: i64 = 10_000;
+    pub const MAX_SOLVES: f64 = 1e7;
+    /// Jerk penalty, N²·m²·s⁴.
+    pub const JERK_PENALTY: (f64, f64) = (1e-12, 1e6);
+}
+
+/// `v` must be finite and in `[lo, hi]` (`(lo, hi]` when `open`).
+fn within(
+    s: &Scenario,
+    key: &str,
+    v: &Spanned<f64>,
+    lo: f64,
+    hi: f64,
+    open: bool,
+) -> Result<f64, ScenarioError> {
+    let x = *v.get_ref();
+    let above = if open { x > lo } else { x >= lo };
+    if x.is_finite() && above && x <= hi {
+        Ok(x)
+    } else {
+        let b = if open { "(" } else { "[" };
+        Err(s.err(key, v, format!("{x} must be a number in {b}{lo}, {hi}]")))
+    }
+}
+
+/// A run's estimated work (samples, steps) against its limit.
+fn work(
+    s: &Scenario,
+    key: &str,
+    v: &Spanned<f64>,
+    what: &str,
+    n: f64,
+    max: f64,
+) -> Result<(), ScenarioError> {
+    if n > max {
+        return Err(s.err(
+            key,
+            v,
+            format!("the run would take {n:.3e} {what}, more than the limit of {max:.0e}: shorten the motion or coarsen the step"),
+        ));
+    }
+    Ok(())
+}
 
 /// Check a parsed scenario.
 pub(super) fn check(s: &Scenario) -> Result<(), ScenarioError> {
@@ -21,23 +91,18 @@ pub(super) fn check(s: &Scenario) -> Result<(), ScenarioError> {
     }
     if let Some(m) = &s.robot.payload_mass {
         let x = *m.get_ref();
-        if !(x.is_finite() && x >= 0.0) {
-            return Err(s.err("robot.payload_mass", m, format!("{x} kg must be >= 0")));
+        if !(x.is_finite() && (0.0..=limits::MAX_PAYLOAD).contains(&x)) {
+            return Err(s.err(
+                "robot.payload_mass",
+                m,
+                format!("{x} kg must be in [0, {}]", limits::MAX_PAYLOAD),
+            ));
         }
     }
     match &s.experiment {
         ExperimentConfig::TorqueValidation(c) => torque_validation(s, c),
         ExperimentConfig::EnergyComparison(c) => energy_comparison(s, c),
         ExperimentConfig::PickPointSearch(c) => pick_point(s, c),
-    }
-}
-
-fn positive(s: &Scenario, key: &str, v: &Spanned<f64>) -> Result<f64, ScenarioError> {
-    let x = *v.get_ref();
-    if x.is_finite() && x > 0.0 {
-        Ok(x)
-    } else {
-        Err(s.err(key, v, format!("{x} must be a positive number")))
     }
 }
 
@@ -76,6 +141,9 @@ fn endpoint(s: &Scenario, key: &str, e: &Spanned<EndPoint>) -> Result<(), Scenar
             if p.get_ref().len() != 3 || p.get_ref().iter().any(|x| !x.is_finite()) {
                 return Err(s.err(&format!("{key}.point"), p, "give a point [x, y, z] in m"));
             }
+            if ep.theta4.is_some_and(|t| !t.is_finite()) {
+                return Err(s.err(key, e, "theta4 must be a finite angle (rad)"));
+            }
         }
         _ => return Err(s.err(key, e, "give exactly one of 'joints' or 'point'")),
     }
@@ -84,19 +152,16 @@ fn endpoint(s: &Scenario, key: &str, e: &Spanned<EndPoint>) -> Result<(), Scenar
 
 fn simulation(s: &Scenario, sim: Option<&SimulationSection>) -> Result<(), ScenarioError> {
     let Some(sim) = sim else { return Ok(()) };
-    for (k, v) in [
-        ("simulation.output_dt", &sim.output_dt),
-        ("simulation.rfcdm_step", &sim.rfcdm_step),
-    ] {
-        if let Some(v) = v {
-            positive(s, k, v)?;
-        }
+    if let Some(v) = &sim.output_dt {
+        let (lo, hi) = limits::OUTPUT_DT;
+        within(s, "simulation.output_dt", v, lo, hi, false)?;
+    }
+    if let Some(v) = &sim.rfcdm_step {
+        let (lo, hi) = limits::RFCDM_STEP;
+        within(s, "simulation.rfcdm_step", v, lo, hi, false)?;
     }
     if let Some(v) = &sim.settle {
-        let x = *v.get_ref();
-        if !(x.is_finite() && x >= 0.0) {
-            return Err(s.err("simulation.settle", v, format!("{x} s must be >= 0")));
-        }
+        within(s, "simulation.settle", v, 0.0, limits::MAX_SETTLE, false)?;
     }
     if let Some(v) = &sim.substeps {
         if *v.get_ref() < 1 || *v.get_ref() > 10_000 {
@@ -142,10 +207,42 @@ fn torque_validation_only(
     unused(s, "simulation.rfcdm_step", &sim.rfcdm_step, tv)
 }
 
+/// A motion of `duration` (at key `v`) played through the prototype (and the RFCDM when
+/// `rfcdm`): its samples and steps against the limits. Unset values count at their
+/// smallest (a settle of 0, one substep, the default 1 ms output and 0.25 ms RFCDM step).
+fn motion_work(
+    s: &Scenario,
+    key: &str,
+    v: &Spanned<f64>,
+    sim: Option<&SimulationSection>,
+    rfcdm: bool,
+) -> Result<(), ScenarioError> {
+    let get = |f: fn(&SimulationSection) -> Option<f64>, d: f64| sim.and_then(f).unwrap_or(d);
+    let t = *v.get_ref() + get(|x| x.settle.as_ref().map(|v| *v.get_ref()), 0.0);
+    let dt = get(|x| x.output_dt.as_ref().map(|v| *v.get_ref()), 1e-3);
+    let sub = get(|x| x.substeps.as_ref().map(|v| *v.get_ref() as f64), 1.0);
+    let samples = t / dt;
+    work(s, key, v, "output samples", samples, limits::MAX_SAMPLES)?;
+    work(
+        s,
+        key,
+        v,
+        "prototype steps",
+        samples * sub,
+        limits::MAX_STEPS,
+    )?;
+    if rfcdm {
+        let h = get(|x| x.rfcdm_step.as_ref().map(|v| *v.get_ref()), 2.5e-4);
+        work(s, key, v, "RFCDM steps", t / h, limits::MAX_STEPS)?;
+    }
+    Ok(())
+}
+
 fn planning(s: &Scenario, p: Option<&PlanningSection>) -> Result<(), ScenarioError> {
     let Some(p) = p else { return Ok(()) };
     if let Some(v) = &p.jerk_penalty {
-        positive(s, "planning.jerk_penalty", v)?;
+        let (lo, hi) = limits::JERK_PENALTY;
+        within(s, "planning.jerk_penalty", v, lo, hi, false)?;
     }
     if let Some(v) = &p.basis {
         if !(1..=40).contains(v.get_ref()) {
@@ -160,7 +257,14 @@ fn planning(s: &Scenario, p: Option<&PlanningSection>) -> Result<(), ScenarioErr
 
 fn torque_validation(s: &Scenario, c: &tv::Config) -> Result<(), ScenarioError> {
     let t = &c.trajectory;
-    positive(s, "trajectory.duration", &t.duration)?;
+    within(
+        s,
+        "trajectory.duration",
+        &t.duration,
+        0.0,
+        limits::MAX_DURATION,
+        true,
+    )?;
     if let Some(a) = &t.accel_fraction {
         fraction_half(s, "trajectory.accel_fraction", a)?;
     }
@@ -168,6 +272,14 @@ fn torque_validation(s: &Scenario, c: &tv::Config) -> Result<(), ScenarioError> 
         endpoint(s, key, e)?;
     }
     simulation(s, c.simulation.as_ref())?;
+    let rfcdm = c.models.iter().any(|m| m.kind == tv::ModelKind::Rfcdm);
+    motion_work(
+        s,
+        "trajectory.duration",
+        &t.duration,
+        c.simulation.as_ref(),
+        rfcdm,
+    )?;
     if c.models.is_empty() {
         return Err(s.err_at(
             "model",
@@ -204,10 +316,12 @@ fn energy_comparison(s: &Scenario, c: &ec::Config) -> Result<(), ScenarioError> 
     endpoint(s, "task.place", &t.place)?;
     match (&t.duration, &t.mean_speed) {
         (Some(d), None) => {
-            positive(s, "task.duration", d)?;
+            within(s, "task.duration", d, 0.0, limits::MAX_DURATION, true)?;
+            motion_work(s, "task.duration", d, c.simulation.as_ref(), false)?;
         }
         (None, Some(v)) => {
-            positive(s, "task.mean_speed", v)?;
+            let (lo, hi) = limits::MEAN_SPEED;
+            within(s, "task.mean_speed", v, lo, hi, false)?;
         }
         _ => {
             return Err(s.err_at(
@@ -238,26 +352,54 @@ fn energy_comparison(s: &Scenario, c: &ec::Config) -> Result<(), ScenarioError> 
             }
         }
     }
+    if let Some(b) = &c.bounds {
+        for (k, v) in [
+            ("bounds.min_reduction_j", &b.min_reduction_j),
+            ("bounds.min_reduction_ea", &b.min_reduction_ea),
+            ("bounds.min_reduction_trials", &b.min_reduction_trials),
+        ] {
+            if let Some(v) = v {
+                within(s, k, v, -1000.0, 100.0, false)?;
+            }
+        }
+        if let Some(v) = &b.max_method_difference {
+            within(s, "bounds.max_method_difference", v, 0.0, 100.0, false)?;
+        }
+    }
     Ok(())
 }
 
 fn pick_point(s: &Scenario, c: &pp::Config) -> Result<(), ScenarioError> {
     let st = &c.stack;
     let v = st.box_size.get_ref();
-    if v.len() != 3 || v.iter().any(|x| !(x.is_finite() && *x > 0.0)) {
-        return Err(s.err("stack.box_size", &st.box_size, "give 3 positive sizes (m)"));
+    let max = limits::MAX_LENGTH;
+    if v.len() != 3 || v.iter().any(|x| !(x.is_finite() && *x > 0.0 && *x <= max)) {
+        return Err(s.err(
+            "stack.box_size",
+            &st.box_size,
+            format!("give 3 sizes in (0, {max}] m"),
+        ));
     }
     let n = st.counts.get_ref();
-    if n.len() != 3 || n.iter().any(|x| !(1..=1000).contains(x)) {
-        return Err(s.err("stack.counts", &st.counts, "give 3 counts in 1..=1000"));
+    let boxes = n.iter().try_fold(1i64, |a, x| a.checked_mul(*x));
+    if n.len() != 3 || n.iter().any(|x| *x < 1) || boxes.is_none_or(|b| b > limits::MAX_BOXES) {
+        return Err(s.err(
+            "stack.counts",
+            &st.counts,
+            format!(
+                "give 3 counts >= 1, at most {} boxes in all",
+                limits::MAX_BOXES
+            ),
+        ));
     }
     point3(s, "stack.center", &st.center)?;
     if let Some(v) = &st.tool_offset {
         point3(s, "stack.tool_offset", v)?;
     }
     let se = &c.search;
-    positive(s, "search.d_min", &se.d_min)?;
-    positive(s, "search.mean_speed", &se.mean_speed)?;
+    within(s, "search.d_min", &se.d_min, 0.0, limits::MAX_LENGTH, true)?;
+    let (lo, hi) = limits::MEAN_SPEED;
+    within(s, "search.mean_speed", &se.mean_speed, lo, hi, false)?;
     if !(2..=2000).contains(se.elevations.get_ref()) {
         return Err(s.err(
             "search.elevations",
@@ -272,11 +414,23 @@ fn pick_point(s: &Scenario, c: &pp::Config) -> Result<(), ScenarioError> {
             "must be an integer in 1..=2000",
         ));
     }
+    let (a, b) = (
+        *se.elevations.get_ref() as f64,
+        *se.azimuths.get_ref() as f64,
+    );
+    let solves = (2.0 + (a - 2.0) * b) * boxes.unwrap_or(0) as f64;
+    if solves > limits::MAX_SOLVES {
+        return Err(s.err(
+            "search.elevations",
+            &se.elevations,
+            format!(
+                "the search would make {solves:.3e} task solves (candidates x boxes), more than the limit of {:.0e}",
+                limits::MAX_SOLVES
+            ),
+        ));
+    }
     if let Some(v) = &se.clearance {
-        let x = *v.get_ref();
-        if !(x.is_finite() && x >= 0.0) {
-            return Err(s.err("search.clearance", v, "must be >= 0 (m)"));
-        }
+        within(s, "search.clearance", v, 0.0, limits::MAX_LENGTH, false)?;
     }
     if let Some(v) = c.compare.as_ref().and_then(|c| c.edge_point.as_ref()) {
         point3(s, "compare.edge_point", v)?;

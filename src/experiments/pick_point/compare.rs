@@ -7,9 +7,9 @@ use super::search::Context;
 use crate::dynamics::rnea::Rdm;
 use crate::energy_optimal::direct::BasisTrajectory;
 use crate::energy_optimal::energy_metrics;
-use crate::experiments::RunError;
 use crate::experiments::config::Robot;
 use crate::experiments::playback::{WithHeld, play_servo};
+use crate::experiments::{Progress, RunError};
 use crate::trajectory::{Poly7, Trajectory};
 use crate::virtual_prototype::VpmSettings;
 use rayon::prelude::*;
@@ -48,6 +48,7 @@ pub fn whole_stack(
     ctx: &Context,
     point: [f64; 3],
     bench: Option<&Bench>,
+    progress: &dyn Progress,
 ) -> Result<StackComparison, RunError> {
     let model_err = |m: String| RunError::Model(m);
     let pick = ctx
@@ -58,6 +59,9 @@ pub fn whole_stack(
     let mut tasks = Vec::new();
     let mut warm: Option<Vec<f64>> = None;
     for b in 0..ctx.boxes.len() {
+        if progress.stopped() {
+            return Err(RunError::Interrupted);
+        }
         let t = ctx
             .task(&pick, b, warm.as_deref())
             .map_err(|e| model_err(e.to_string()))?;
@@ -91,6 +95,9 @@ pub fn whole_stack(
     // both sets  =>  E_a over the stack in the prototype
     if let Some(bench) = bench {
         let play = |plan: &dyn Trajectory| -> Result<(f64, f64), RunError> {
+            if progress.stopped() {
+                return Err(RunError::Interrupted);
+            }
             let rec = play_servo(
                 plan,
                 &bench.robot.desc,

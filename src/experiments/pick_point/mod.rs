@@ -98,11 +98,13 @@ impl Experiment for SearchOutcome {
         }
         Ok(Some(recording::input(&robot.desc, self, report)))
     }
+    /// Partial when interrupted; Violated when a complete search finds no feasible
+    /// pick point (a result, not bad input); else Pass.
     fn verdict(&self) -> Verdict {
         if self.interrupted {
             Verdict::Partial
         } else {
-            Verdict::Pass
+            Verdict::of_bounds(!(self.complete() && self.feasible_candidates == 0))
         }
     }
 }

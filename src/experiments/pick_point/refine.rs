@@ -7,7 +7,13 @@ use std::f64::consts::PI;
 impl Context<'_> {
     /// Continuous refinement of (alpha, beta) from a grid point: Nelder-Mead on J_S
     /// (infeasible points count as +infinity), at most `max_eval` evaluations.
-    pub fn refine(&self, start: &Candidate, max_eval: usize) -> (Candidate, usize) {
+    /// Stops early (with the best point so far) when `stopped()` says so.
+    pub fn refine(
+        &self,
+        start: &Candidate,
+        max_eval: usize,
+        stopped: &dyn Fn() -> bool,
+    ) -> (Candidate, usize) {
         let mut warm: Vec<Option<Vec<f64>>> = vec![None; self.boxes.len()];
         let evals = std::cell::Cell::new(0usize);
         let da = PI / (self.grid.elevations - 1) as f64;
@@ -31,7 +37,7 @@ impl Context<'_> {
         let mut vals = [start.j_s, 0.0, 0.0];
         vals[1] = f(simplex[1], &mut warm, &mut best);
         vals[2] = f(simplex[2], &mut warm, &mut best);
-        while evals.get() < max_eval {
+        while evals.get() < max_eval && !stopped() {
             // order
             let mut idx = [0, 1, 2];
             idx.sort_by(|&a, &b| {

@@ -56,9 +56,18 @@ fn header(s: &mut String, v: &SearchOutcome) {
         v.core.label(),
         v.boundary
     );
+    let per_solve = if v.solves > 0 {
+        format!(
+            "{:.0} us per solve (wall x threads / solves: {:.0} us)",
+            v.us_per_solve,
+            v.us_per_solve * v.threads as f64
+        )
+    } else {
+        "no solve".to_string()
+    };
     let _ = writeln!(
         s,
-        "evaluated: {} candidates in {} rows (shard {}/{}{}), {} feasible; {} task solves in {:.1} s on {} threads = {:.0} us per solve (wall x threads / solves: {:.0} us)",
+        "evaluated: {} candidates in {} rows (shard {}/{}{}), {} feasible; {} task solves in {:.1} s on {} threads = {per_solve}",
         v.candidates.len(),
         v.complete_rows.len(),
         v.shard.0 + 1,
@@ -68,9 +77,13 @@ fn header(s: &mut String, v: &SearchOutcome) {
         v.solves,
         v.search_wall_s,
         v.threads,
-        v.us_per_solve,
-        v.us_per_solve * v.threads as f64
     );
+    if v.complete() && v.feasible_candidates == 0 {
+        let _ = writeln!(
+            s,
+            "result: NO FEASIBLE PICK POINT on this sphere (see the reasons below)"
+        );
+    }
 }
 
 /// How many candidates are infeasible, by category.

@@ -184,11 +184,16 @@ fn finish(
     out: &mut SearchOutcome,
     progress: &dyn Progress,
 ) -> Result<(), RunError> {
+    // a stop in these stages keeps the complete search: the outcome is partial
+    let stopped = |out: &mut SearchOutcome| {
+        out.interrupted |= progress.stopped();
+        out.interrupted
+    };
     // best grid point  =>  refined optimum
     progress.stage("refinement");
     let refined = match (&out.grid_best, cfg.search.refine.unwrap_or(true)) {
         (Some(b), true) => {
-            let (r, n) = ctx.refine(b, 40);
+            let (r, n) = ctx.refine(b, 40, &|| progress.stopped());
             out.refine_evaluations = n;
             Some(r)
         }
@@ -196,6 +201,9 @@ fn finish(
         (None, _) => None,
     };
     out.refined = refined.clone();
+    if stopped(out) {
+        return Ok(());
+    }
     // [compare] edge_point  =>  its candidate
     if let Some(p) = cfg.compare.as_ref().and_then(|c| c.edge_point.as_ref()) {
         progress.stage("edge point");
@@ -210,6 +218,9 @@ fn finish(
             point,
             result,
         ));
+    }
+    if stopped(out) {
+        return Ok(());
     }
     // optimum  =>  whole stack, energy-optimal against poly7
     if let Some(r) = &refined {
@@ -228,7 +239,11 @@ fn finish(
                 .map(|s| value_or(&s.settle, defaults::settle::PICK_POINT))
                 .unwrap_or(defaults::settle::PICK_POINT),
         });
-        out.comparison = Some(compare::whole_stack(ctx, r.point, bench.as_ref())?);
+        match compare::whole_stack(ctx, r.point, bench.as_ref(), progress) {
+            Ok(c) => out.comparison = Some(c),
+            Err(RunError::Interrupted) => out.interrupted = true,
+            Err(e) => return Err(e),
+        }
     }
     Ok(())
 }
