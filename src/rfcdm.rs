@@ -38,6 +38,114 @@ pub enum RfcdmError {
     },
     #[error("RFCDM: the mass matrix is singular at t = {time:.4} s")]
     Singular { time: f64 },
+    /// The static link equilibrium did not reach [`StaticSolve::rtol`] within
+    /// [`StaticSolve::max_iterations`]; `residual` is `K D - G` of the worst joint, N·m.
+    #[error(
+        "RFCDM static equilibrium at t = {t:.4} s: joint {joint} keeps a residual K D - G = {residual:.3e} N·m (tolerance {tolerance:.3e} N·m) after {iterations} iterations"
+    )]
+    NoConvergence {
+        t: f64,
+        joint: String,
+        residual: f64,
+        tolerance: f64,
+        iterations: usize,
+    },
+    /// `t_end / output_dt` gives too few samples for the form (inverse: 2, for the torque
+    /// slope) or more than [`MAX_SAMPLES`].
+    #[error(
+        "RFCDM {form} form: t_end = {t_end} s at output_dt = {output_dt} s gives {samples} samples, outside {min}..={max}"
+    )]
+    Samples {
+        form: &'static str,
+        t_end: f64,
+        output_dt: f64,
+        samples: f64,
+        min: usize,
+        max: usize,
+    },
+    /// A [`StaticSolve`] setting is out of range.
+    #[error("RFCDM static solve: {what} = {value} must be {requirement}")]
+    Solve {
+        what: &'static str,
+        value: f64,
+        requirement: &'static str,
+    },
+}
+
+/// Most samples one RFCDM run may record (as the virtual prototype's limit).
+pub const MAX_SAMPLES: usize = 10_000_000;
+
+/// Stopping rule of the static link equilibrium [`static_link_angles`], the fixed point
+/// `theta = theta_plan - G(theta) / K` (a contraction with factor about
+/// `|dG/dtheta| / K`, 3e-4 on the shipped drives).
+///
+/// Converged when every joint's torque residual `|K_k D_k - G_k(theta)|` (N·m) is at most
+/// `rtol max_j |G_j(theta)| + 64 eps K_k (1 + |theta_plan_k|)`: relative to the gravity
+/// load, the torque scale the equilibrium balances (so the rule does not depend on units
+/// or on the robot's size), with a floor at the rounding of `K D` (`D` is the difference
+/// of two angles of order `theta_plan`, known to a few `eps |theta_plan|`, times `K`);
+/// on the shipped drives the floor, about 4e-7 N·m, is the binding term.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StaticSolve {
+    /// Relative tolerance (default 1e-12: far below any torque of interest, 2e-9 N·m of
+    /// the shipped robot's 1.8 kN·m gravity load).
+    pub rtol: f64,
+    /// Iterations always taken before the check (default 20, the fixed count of earlier
+    /// versions: their results are kept bit for bit).
+    pub min_iterations: usize,
+    /// Cap; reaching it unconverged is [`RfcdmError::NoConvergence`] (default 200).
+    pub max_iterations: usize,
+}
+
+impl Default for StaticSolve {
+    fn default() -> Self {
+        StaticSolve {
+            rtol: 1e-12,
+            min_iterations: 20,
+            max_iterations: 200,
+        }
+    }
+}
+
+impl StaticSolve {
+    fn validate(&self) -> Result<(), RfcdmError> {
+        if !(self.rtol.is_finite() && self.rtol >= 0.0) {
+            return Err(RfcdmError::Solve {
+                what: "rtol",
+                value: self.rtol,
+                requirement: "finite and >= 0",
+            });
+        }
+        if self.max_iterations == 0 || self.max_iterations < self.min_iterations {
+            return Err(RfcdmError::Solve {
+                what: "max_iterations",
+                value: self.max_iterations as f64,
+                requirement: "at least 1 and at least min_iterations",
+            });
+        }
+        Ok(())
+    }
+}
+
+// t_end / output_dt => the number of samples (rounded, + 1), unless outside min..=MAX
+fn sample_count(
+    form: &'static str,
+    t_end: f64,
+    output_dt: f64,
+    min: usize,
+) -> Result<usize, RfcdmError> {
+    let samples = (t_end / output_dt).round() + 1.0;
+    if !(samples >= min as f64 && samples <= MAX_SAMPLES as f64) {
+        return Err(RfcdmError::Samples {
+            form,
+            t_end,
+            output_dt,
+            samples,
+            min,
+            max: MAX_SAMPLES,
+        });
+    }
+    Ok(samples as usize)
 }
 
 /// Time series of one RFCDM run, sampled at the output times. Angles rad, rates rad/s,
@@ -112,22 +220,76 @@ fn spring(drives: &Drives, q: &[f64], dq: &[f64], qm: &[f64], dqm: &[f64], out: 
     }
 }
 
-/// Static equilibrium of the link under the prescribed motor angles: the link sags by
-/// `D = G(theta) / K` (fixed-point iteration, converges because K is stiff).
-pub fn static_link_angles(core: &RigidCore, drives: &Drives, theta_plan: &[f64]) -> Vec<f64> {
+/// Static equilibrium of the link under the prescribed motor angles `I theta_plan` (the
+/// plan sampled at `t`, which only labels errors): the link sags by `D = G(theta) / K`.
+/// Fixed-point iteration to the tolerance of `solve` ([`StaticSolve`]), at least
+/// `solve.min_iterations`, at most `solve.max_iterations`.
+pub fn static_link_angles(
+    core: &RigidCore,
+    drives: &Drives,
+    theta_plan: &[f64],
+    t: f64,
+    solve: &StaticSolve,
+) -> Result<Vec<f64>, RfcdmError> {
+    solve.validate()?;
     let mut q = theta_plan.to_vec();
-    for _ in 0..20 {
-        let g = core.gravity(&q);
+    let mut g = core.gravity(&q);
+    let mut worst = (0, f64::NAN, 0.0);
+    let mut iterations = 0;
+    for it in 1..=solve.max_iterations {
+        iterations = it;
         for (k, d) in drives.iter().enumerate() {
             q[k] = theta_plan[k] - g[k] / d.stiffness();
         }
+        g = core.gravity(&q);
+        if it < solve.min_iterations {
+            continue;
+        }
+        worst = worst_residual(drives, theta_plan, &q, &g, solve.rtol);
+        if worst.1.abs() <= worst.2 {
+            return Ok(q);
+        }
+        if !worst.1.is_finite() {
+            break;
+        }
     }
-    q
+    Err(RfcdmError::NoConvergence {
+        t,
+        joint: core.rdm().joint_names()[worst.0].clone(),
+        residual: worst.1,
+        tolerance: worst.2,
+        iterations,
+    })
+}
+
+// iterate, gravity there => the joint whose residual `K D - G` is largest against its
+// tolerance (see [`StaticSolve`]): (joint, residual N·m, tolerance N·m); a non-finite
+// residual is the worst
+fn worst_residual(
+    drives: &Drives,
+    theta_plan: &[f64],
+    q: &[f64],
+    g: &[f64],
+    rtol: f64,
+) -> (usize, f64, f64) {
+    let load = g.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+    let mut worst: (usize, f64, f64) = (0, 0.0, 1.0);
+    for (k, d) in drives.iter().enumerate() {
+        let r = d.stiffness() * (theta_plan[k] - q[k]) - g[k];
+        let tol = rtol * load + 64.0 * f64::EPSILON * d.stiffness() * (1.0 + theta_plan[k].abs());
+        if !r.is_finite() {
+            return (k, r, tol);
+        }
+        if r.abs() / tol > worst.1.abs() / worst.2 {
+            worst = (k, r, tol);
+        }
+    }
+    worst
 }
 
 /// Forward RFCDM: drive the motors along `theta_m = I plan(t)`, integrate the link side
-/// with RK4 at step `step` (s) from static equilibrium at rest, and sample every
-/// `output_dt` up to `t_end`.
+/// with RK4 at step `step` (s) from static equilibrium at rest ([`StaticSolve`] default),
+/// and sample every `output_dt` up to `t_end` (`round(t_end / output_dt) + 1` samples).
 pub fn forward(
     core: &RigidCore,
     drives: &Drives,
@@ -135,6 +297,20 @@ pub fn forward(
     step: f64,
     output_dt: f64,
     t_end: f64,
+) -> Result<RfcdmRecord, RfcdmError> {
+    let solve = StaticSolve::default();
+    forward_with(core, drives, plan, step, output_dt, t_end, &solve)
+}
+
+/// [`forward`] with the stopping rule of the starting equilibrium.
+pub fn forward_with(
+    core: &RigidCore,
+    drives: &Drives,
+    plan: &dyn Trajectory,
+    step: f64,
+    output_dt: f64,
+    t_end: f64,
+    solve: &StaticSolve,
 ) -> Result<RfcdmRecord, RfcdmError> {
     let n = core.n();
     if plan.n() != n || drives.len() != n {
@@ -151,7 +327,7 @@ pub fn forward(
     // integer number of RK4 steps per output sample
     let sub = (output_dt / step).ceil().max(1.0) as usize;
     let h = output_dt / sub as f64;
-    let n_out = (t_end / output_dt).round() as usize + 1;
+    let n_out = sample_count("forward", t_end, output_dt, 1)?;
     let mut dy = Dyn {
         core,
         drives,
@@ -169,7 +345,7 @@ pub fn forward(
         (qm, dqm, ddqm)
     };
     let (p0, _, _) = plan.at(0.0);
-    let mut q = static_link_angles(core, drives, &p0);
+    let mut q = static_link_angles(core, drives, &p0, 0.0, solve)?;
     let mut dq = vec![0.0; n];
     let mut rec = RfcdmRecord::default();
     let mut tl = vec![0.0; n];
@@ -248,7 +424,9 @@ pub fn forward(
 /// Inverse RFCDM: for the link trajectory `plan`, sampled every `output_dt` up to
 /// `t_end`, the rigid core's torque `tau = K D + B dD` is met by the deflection D
 /// (solved exactly between samples for a torque varying linearly, starting from the
-/// static deflection), giving the motor angles, rates, accelerations and `T_m`.
+/// static deflection), giving the motor angles, rates, accelerations and `T_m`. Needs
+/// `round(t_end / output_dt) + 1 >= 2` samples (one sample has no torque slope):
+/// otherwise [`RfcdmError::Samples`].
 pub fn inverse(
     core: &RigidCore,
     drives: &Drives,
@@ -268,7 +446,8 @@ pub fn inverse(
             return Err(RfcdmError::Step(s));
         }
     }
-    let n_out = (t_end / output_dt).round() as usize + 1;
+    // two samples at least: the last one's torque slope is that of the interval before it
+    let n_out = sample_count("inverse", t_end, output_dt, 2)?;
     let mut ws = RneaWorkspace::new(core.rdm());
     let mut tau = vec![0.0; n];
     let mut rec = RfcdmRecord::default();

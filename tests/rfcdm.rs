@@ -1,5 +1,6 @@
 //! The RFCDM (eq. (7)-(8)): its rigid limit, agreement of its forward and inverse forms,
-//! and the natural frequency of a flexible pendulum against the closed form.
+//! the natural frequency of a flexible pendulum against the closed form, the stopping
+//! rule of the static equilibrium and the sample-count errors.
 
 mod common;
 use common::*;
@@ -7,7 +8,9 @@ use palletizer_energy::description::Description;
 use palletizer_energy::drives::{DriveSpec, Drives};
 use palletizer_energy::dynamics::core::{CoreKind, RigidCore};
 use palletizer_energy::dynamics::rnea::{GRAVITY, Rdm};
-use palletizer_energy::rfcdm::{forward, inverse};
+use palletizer_energy::rfcdm::{
+    MAX_SAMPLES, RfcdmError, StaticSolve, forward, forward_with, inverse, static_link_angles,
+};
 use palletizer_energy::trajectory::{Poly7, Sampled, Trajectory};
 
 fn plan() -> Poly7 {
@@ -142,4 +145,120 @@ fn flexible_pendulum_oscillates_at_the_closed_form_frequency() {
         (omega - expect).abs() < 1e-3 * expect,
         "{omega} vs {expect}"
     );
+}
+
+/// The static equilibrium on the shipped robot meets its tolerance: `K D = G(theta)` to
+/// the rounding of `K D` (plus 1e-12 of the gravity load), at three postures.
+#[test]
+fn static_equilibrium_converges_on_the_shipped_robot() {
+    let d = palletizer();
+    let dr = drives(&d);
+    let core = RigidCore::new(CoreKind::Urdf, Rdm::new(&d).unwrap()).unwrap();
+    for plan0 in [
+        [1.37, 1.30, 2.99, 0.0],
+        [0.0, 1.2, 3.3, 0.0],
+        [1.2, 0.7, 2.9, 0.0],
+    ] {
+        let s = StaticSolve::default();
+        let q = static_link_angles(&core, &dr, &plan0, 0.0, &s).unwrap();
+        let g = core.gravity(&q);
+        let load = g.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+        for k in 0..4 {
+            let r = dr[k].stiffness() * (plan0[k] - q[k]) - g[k];
+            let tol =
+                s.rtol * load + 64.0 * f64::EPSILON * dr[k].stiffness() * (1.0 + plan0[k].abs());
+            assert!(r.abs() <= tol, "joint {}: {r:e} N·m > {tol:e}", k + 1);
+        }
+        // the robot does sag (D ~ 1e-4 rad at joint 2): the solve is not the identity
+        assert!((q[1] - plan0[1]).abs() > 1e-6, "{q:?}");
+    }
+}
+
+/// A cap too small for the fixed point (one iteration: the residual is still
+/// `G(plan) - G(theta_1)`, about `dG/dtheta D`) is `NoConvergence`, naming the time, the
+/// joint and the residual, in `static_link_angles` and through `forward_with`.
+#[test]
+fn static_equilibrium_reports_no_convergence_at_an_absurd_cap() {
+    let d = palletizer();
+    let dr = drives(&d);
+    let core = RigidCore::new(CoreKind::Urdf, Rdm::new(&d).unwrap()).unwrap();
+    let p = plan();
+    let one = StaticSolve {
+        min_iterations: 0,
+        max_iterations: 1,
+        ..StaticSolve::default()
+    };
+    let (p0, _, _) = p.at(0.0);
+    match static_link_angles(&core, &dr, &p0, 0.25, &one) {
+        Err(RfcdmError::NoConvergence {
+            t,
+            joint,
+            residual,
+            tolerance,
+            iterations,
+        }) => {
+            assert_eq!(t, 0.25);
+            assert_eq!(iterations, 1);
+            assert!(d.joints.iter().any(|j| j.name == joint), "{joint}");
+            assert!(residual.abs() > tolerance && tolerance > 0.0);
+        }
+        other => panic!("expected NoConvergence, got {other:?}"),
+    }
+    let e = forward_with(&core, &dr, &p, 1e-4, 1e-3, 0.01, &one).unwrap_err();
+    assert!(matches!(e, RfcdmError::NoConvergence { t: 0.0, .. }), "{e}");
+    // settings out of range
+    for bad in [
+        StaticSolve {
+            rtol: f64::NAN,
+            ..StaticSolve::default()
+        },
+        StaticSolve {
+            max_iterations: 0,
+            min_iterations: 0,
+            ..StaticSolve::default()
+        },
+        StaticSolve {
+            max_iterations: 5,
+            ..StaticSolve::default()
+        },
+    ] {
+        let e = static_link_angles(&core, &dr, &p0, 0.0, &bad).unwrap_err();
+        assert!(matches!(e, RfcdmError::Solve { .. }), "{e}");
+    }
+}
+
+/// One sample (`t_end < output_dt / 2`) has no torque slope: the inverse form refuses it
+/// (it used to underflow `i - 1`); the forward form records the one sample. An absurd
+/// sample count is refused by both instead of overflowing.
+#[test]
+fn sample_counts_out_of_range_are_errors() {
+    let d = palletizer();
+    let dr = drives(&d);
+    let core = RigidCore::new(CoreKind::Urdf, Rdm::new(&d).unwrap()).unwrap();
+    let p = plan();
+    let e = inverse(&core, &dr, &p, 1e-3, 4e-4).unwrap_err();
+    assert!(
+        matches!(e, RfcdmError::Samples { form: "inverse", samples, min: 2, .. } if samples == 1.0),
+        "{e}"
+    );
+    let two = inverse(&core, &dr, &p, 1e-3, 1e-3).unwrap();
+    assert_eq!(two.t.len(), 2);
+    assert!(two.t_m.iter().flatten().all(|x| x.is_finite()));
+    let one = forward(&core, &dr, &p, 1e-4, 1e-3, 4e-4).unwrap();
+    assert_eq!(one.t.len(), 1);
+    for e in [
+        inverse(&core, &dr, &p, 1e-300, 1.0).unwrap_err(),
+        forward(&core, &dr, &p, 1e-4, 1e-300, 1.0).unwrap_err(),
+    ] {
+        assert!(
+            matches!(
+                e,
+                RfcdmError::Samples {
+                    max: MAX_SAMPLES,
+                    ..
+                }
+            ),
+            "{e}"
+        );
+    }
 }
