@@ -63,13 +63,10 @@ pub enum RfcdmError {
         min: usize,
         max: usize,
     },
-    /// A [`StaticSolve`] setting is out of range.
-    #[error("RFCDM static solve: {what} = {value} must be {requirement}")]
-    Solve {
-        what: &'static str,
-        value: f64,
-        requirement: &'static str,
-    },
+    /// A [`StaticSolve`] out of range: `rtol` must be finite and `>= 0`, `max_iterations`
+    /// at least 1 and at least `min_iterations`.
+    #[error("RFCDM static solve settings out of range: {0:?}")]
+    Solve(StaticSolve),
 }
 
 /// Most samples one RFCDM run may record (as the virtual prototype's limit).
@@ -109,21 +106,13 @@ impl Default for StaticSolve {
 
 impl StaticSolve {
     fn validate(&self) -> Result<(), RfcdmError> {
-        if !(self.rtol.is_finite() && self.rtol >= 0.0) {
-            return Err(RfcdmError::Solve {
-                what: "rtol",
-                value: self.rtol,
-                requirement: "finite and >= 0",
-            });
+        let rtol = self.rtol.is_finite() && self.rtol >= 0.0;
+        let cap = self.max_iterations >= self.min_iterations.max(1);
+        if rtol && cap {
+            Ok(())
+        } else {
+            Err(RfcdmError::Solve(*self))
         }
-        if self.max_iterations == 0 || self.max_iterations < self.min_iterations {
-            return Err(RfcdmError::Solve {
-                what: "max_iterations",
-                value: self.max_iterations as f64,
-                requirement: "at least 1 and at least min_iterations",
-            });
-        }
-        Ok(())
     }
 }
 

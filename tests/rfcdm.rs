@@ -223,7 +223,10 @@ fn static_equilibrium_reports_no_convergence_at_an_absurd_cap() {
         },
     ] {
         let e = static_link_angles(&core, &dr, &p0, 0.0, &bad).unwrap_err();
-        assert!(matches!(e, RfcdmError::Solve { .. }), "{e}");
+        assert!(
+            matches!(e, RfcdmError::Solve(s) if s.max_iterations == bad.max_iterations),
+            "{e}"
+        );
     }
 }
 

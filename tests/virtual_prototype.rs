@@ -153,8 +153,14 @@ fn model_matches_description_and_rdm() {
     assert_eq!(reg.joints, vec!["parallel_arm_pivot_joint".to_string()]);
     assert_eq!(reg.compensation.len(), 1, "{reg:?}");
     assert!(reg.delta_mass_matrix.amax() < 1e-12, "{reg:?}");
+    assert!(
+        matches!(&reg.status, CompensationStatus::Applied { theta, bound }
+            if *theta == desc.mid_range() && *bound > 0.0 && *bound <= COMPENSATION_BOUND),
+        "{reg:?}"
+    );
     let reg_raw = raw.regularisation();
     assert!(reg_raw.compensation.is_empty());
+    assert_eq!(reg_raw.status, CompensationStatus::Disabled);
     assert_eq!(
         reg_raw.delta_mass_matrix[(2, 2)],
         VpmSettings::default().regularisation_armature
@@ -565,23 +571,132 @@ fn bad_input_is_an_error() {
             1.0,
         )
         .unwrap_err();
-    assert!(matches!(e, VpmError::Commands(_)), "{e}");
+    assert!(
+        matches!(
+            e,
+            VpmError::Commands(CommandError::TooShort {
+                found: 501,
+                needed: 1001,
+                ..
+            })
+        ),
+        "{e}"
+    );
     let odd = ServoCommands {
         period: 0.7e-3,
-        ..cmd
+        ..cmd.clone()
     };
     let e = vpm
         .simulate(
             &plan,
             &DriveMode::Servo {
-                gains,
+                gains: gains.clone(),
                 commands: odd,
             },
             0.4,
         )
         .unwrap_err();
-    assert!(matches!(e, VpmError::Commands(_)), "{e}");
-    assert!(ServoCommands::from_plan(&plan, &drives, &rdm, 0.0, 1.0).is_err());
+    assert!(
+        matches!(e, VpmError::Commands(CommandError::NotMultiple { period, .. }) if period == 0.7e-3),
+        "{e}"
+    );
+    assert!(matches!(
+        ServoCommands::from_plan(&plan, &drives, &rdm, 0.0, 1.0),
+        Err(VpmError::Commands(CommandError::Period { .. }))
+    ));
+    // a non-finite command or gain names the joint and the value
+    let mut holed = cmd.clone();
+    holed.torque_ff[3][2] = f64::NAN;
+    let bad_gains = ServoGains {
+        kd: vec![1.0, 1.0, 1.0, -2.0],
+        ..gains.clone()
+    };
+    for (g, c) in [(gains.clone(), holed), (bad_gains, cmd.clone())] {
+        let mode = DriveMode::Servo {
+            gains: g,
+            commands: c,
+        };
+        match vpm.simulate(&plan, &mode, 0.4).unwrap_err() {
+            VpmError::Commands(CommandError::NotFinite {
+                sample: 3,
+                series: "torque_ff",
+                joint,
+                ..
+            }) => assert_eq!(joint, "joint3"),
+            VpmError::Commands(CommandError::Gain {
+                gain: "kd",
+                joint,
+                value,
+            }) => assert!(joint == "joint4" && value == -2.0),
+            e => panic!("{e}"),
+        }
+    }
+}
+
+/// The massless pivot's coordinate enters the compensation squared (`-a c^2 / c_i^2`):
+/// a pivot that mimics joint 3 with multiplier -100 instead of -1 asks for a negative
+/// armature 1e4 times larger on `wrist_level`, far beyond the softening bound. The
+/// prototype refuses it, naming the joint and the bound, unless the compensation is
+/// switched off, when the regularisation says so and its effect is `a c^2` on `M33`.
+#[test]
+fn a_compensation_that_fails_is_an_error() {
+    let text = std::fs::read_to_string(common::repo("robots/palletizer.urdf")).unwrap();
+    let at = text
+        .find(r#"<joint name="parallel_arm_pivot_joint""#)
+        .unwrap();
+    let mimic = r#"<mimic joint="joint3" multiplier="-1" offset="0"/>"#;
+    let end = at + text[at..].find(mimic).unwrap();
+    let steep = r#"<mimic joint="joint3" multiplier="-100" offset="0"/>"#;
+    let urdf = format!("{}{steep}{}", &text[..end], &text[end + mimic.len()..]);
+    let desc = Description::from_urdf_str(&urdf, "steep_pivot.urdf").unwrap();
+    let drives = common::drives(&common::palletizer());
+    let e = VirtualPrototype::new(&desc, &drives, &VpmSettings::default()).unwrap_err();
+    match &e {
+        VpmError::Compensation {
+            joint,
+            armature,
+            theta,
+            failure: CompensationFailure::Bound { bound, limit },
+            ..
+        } => {
+            assert_eq!(joint, "wrist_level");
+            assert_eq!(*armature, VpmSettings::default().regularisation_armature);
+            assert_eq!(*theta, desc.mid_range());
+            assert!(*bound > *limit && *limit == COMPENSATION_BOUND, "{e}");
+        }
+        other => panic!("expected a compensation error, got {other}"),
+    }
+    println!("{e}");
+    let off = VpmSettings {
+        compensate_regularisation: false,
+        ..VpmSettings::default()
+    };
+    let vpm = VirtualPrototype::new(&desc, &drives, &off).unwrap();
+    let reg = vpm.regularisation();
+    assert_eq!(reg.status, CompensationStatus::Disabled);
+    assert!(!reg.status.applied() && reg.compensation.is_empty());
+    let a = off.regularisation_armature;
+    assert!((reg.delta_mass_matrix[(2, 2)] - a * 1e4).abs() < 1e-9 * a * 1e4);
+}
+
+/// A run's summary carries the regularisation (for `summary.json`) and no warnings on
+/// the shipped robot (the coupling preload applies).
+#[test]
+fn summary_states_the_regularisation() {
+    let desc = common::palletizer();
+    let drives = common::drives(&desc);
+    let mut vpm = VirtualPrototype::new(&desc, &drives, &VpmSettings::default()).unwrap();
+    let plan = Poly7::new(&START, &GOAL, 1.0).unwrap();
+    for mode in [DriveMode::PrescribedMotor, DriveMode::Passive] {
+        let rec = vpm.simulate(&plan, &mode, 0.05).unwrap();
+        assert_eq!(rec.summary.regularisation, vpm.regularisation());
+        assert!(rec.summary.regularisation.status.applied());
+        assert!(
+            rec.summary.warnings.is_empty(),
+            "{:?}",
+            rec.summary.warnings
+        );
+    }
 }
 
 /// An absurd step for the stiff reducers (explicit scheme, 20 ms steps with 100x stiffer
@@ -598,14 +713,20 @@ fn divergence_is_reported() {
     let mut vpm = VirtualPrototype::new(&desc, &drives, &s).unwrap();
     let plan = Poly7::new(&START, &GOAL, DURATION).unwrap();
     match vpm.simulate(&plan, &DriveMode::PrescribedMotor, DURATION) {
-        Err(VpmError::Diverged {
-            time,
-            joint,
-            reason,
-        }) => {
-            println!("diverged at {time} s, {joint}: {reason}");
+        Err(VpmError::Diverged { time, joint, cause }) => {
+            println!("diverged at {time} s, {joint}: {cause}");
             assert!(time > 0.0 && time <= DURATION);
             assert!(desc.joints.iter().any(|j| j.name == joint), "{joint}");
+            // the cause carries the offending value
+            match cause {
+                Divergence::CouplingResidual { value, limit }
+                | Divergence::Deflection { value, limit } => {
+                    assert!(!(value.abs() <= limit), "{value} {limit}")
+                }
+                Divergence::StateNotFinite { value, .. }
+                | Divergence::LinkRateNotFinite { value }
+                | Divergence::DriveNotFinite { value, .. } => assert!(!value.is_finite()),
+            }
         }
         other => panic!("expected divergence, got {other:?}"),
     }
@@ -756,7 +877,18 @@ fn tradeoff_table() {
             regularisation_armature: arm,
             ..no_friction()
         };
-        let mut v = VirtualPrototype::new(&desc, &drives, &s).unwrap();
+        // an armature whose compensation fails (10 kg·m² exceeds the softening bound) is
+        // refused by the prototype: the row says so
+        let mut v = match VirtualPrototype::new(&desc, &drives, &s) {
+            Ok(v) => v,
+            Err(e) => {
+                println!(
+                    "| {scheme:?} | {:.2} | {pgs} | {arm} | refused: {e} |",
+                    s.internal_dt() * 1e3
+                );
+                continue;
+            }
+        };
         let flex = v.simulate(&trap, &DriveMode::PrescribedMotor, t_end);
         let transient = match v.simulate(&hold, &DriveMode::PrescribedMotor, 0.2) {
             Ok(r) => {

@@ -1,6 +1,7 @@
 //! [`VirtualPrototype::new`]: URDF description => rapier multibody, in named stages.
 
 use super::model::{BodyInfo, CouplingInfo, DofInfo, DriveParams, Model, Vector3};
+use super::regularisation::CompensationStatus;
 use super::world::{World, m3, to_pose, v3};
 use super::{VirtualPrototype, VpmError, VpmSettings};
 use crate::description::{Description, JointKind};
@@ -76,6 +77,7 @@ impl VirtualPrototype {
             couplings,
             armature,
             regularised,
+            compensation: CompensationStatus::NotNeeded,
         };
         let world = World::new(
             bodies,

@@ -2,6 +2,7 @@
 //! from the rapier model), and the start at rest with the couplings preloaded.
 
 use super::drive::{RunState, StepInputs};
+use super::error::VpmWarning;
 use super::servo::{ServoCommands, ServoGains};
 use super::{VirtualPrototype, VpmError};
 use nalgebra::{DMatrix, DVector};
@@ -16,7 +17,18 @@ impl VirtualPrototype {
     /// instead makes the first step slip by that residual, a start-up transient. The
     /// drift is read from [`PRELOAD_PASSES`] trial steps, each from the state at rest
     /// preloaded with the previous estimate (active joints exact).
-    pub(super) fn start_at_rest(&mut self, theta_l: &[f64], theta_m: &[f64], implicit: bool) {
+    ///
+    /// A drift that is not finite or beyond [`super::VpmSettings::max_coupling_residual`]
+    /// (the run would report it as divergence at once) is not applied: the start is then
+    /// at rest with exact couplings, and the returned [`VpmWarning::PreloadDropped`]
+    /// (kept in the run's summary) says so. Not an error: the run itself can proceed, and
+    /// stops with `Diverged` if the state really blows up.
+    pub(super) fn start_at_rest(
+        &mut self,
+        theta_l: &[f64],
+        theta_m: &[f64],
+        implicit: bool,
+    ) -> Option<VpmWarning> {
         let n = theta_l.len();
         self.write_state(theta_l, &vec![0.0; n]);
         let mut inputs = StepInputs::new(n);
@@ -39,7 +51,7 @@ impl VirtualPrototype {
             .collect();
         let zero = vec![0.0; exact.len()];
         let mut q = exact.clone();
-        for _ in 0..PRELOAD_PASSES {
+        for pass in 0..PRELOAD_PASSES {
             self.apply_drive_torques(&inputs, &rs, implicit);
             self.rapier_step();
             self.read_state();
@@ -49,6 +61,10 @@ impl VirtualPrototype {
                 .iter()
                 .map(|c| self.world.q[c.follower] - c.coeff * self.world.q[c.leader] - c.offset)
                 .collect();
+            if let Some(w) = self.unusable_drift(pass, &drift) {
+                self.write_dofs(&exact, &zero);
+                return Some(w);
+            }
             q.copy_from_slice(&exact);
             // followers after their leaders (chains of mimics resolve in as many passes)
             for _ in 0..self.model.couplings.len() {
@@ -56,13 +72,22 @@ impl VirtualPrototype {
                     q[cp.follower] = cp.coeff * q[cp.leader] + cp.offset + drift[c];
                 }
             }
-            if !q.iter().all(|x| x.is_finite() && (x.abs() < 1e3)) {
-                q.copy_from_slice(&exact);
-                self.write_dofs(&q, &zero);
-                return;
-            }
             self.write_dofs(&q, &zero);
         }
+        None
+    }
+
+    // trial pass, coupling drifts => the warning if a drift is not finite or beyond the
+    // divergence threshold of the couplings
+    fn unusable_drift(&self, pass: usize, drift: &[f64]) -> Option<VpmWarning> {
+        let limit = self.settings.max_coupling_residual;
+        let c = drift.iter().position(|x| !(x.abs() <= limit))?;
+        Some(VpmWarning::PreloadDropped {
+            pass,
+            coupling: self.model.couplings[c].name.clone(),
+            drift: drift[c],
+            limit,
+        })
     }
 
     /// Newton solve of the static link equilibrium `K (theta_m(theta_l) / I - theta_l) =
@@ -184,5 +209,66 @@ impl VirtualPrototype {
             .map(|j| commands.theta_m_ref[0][j] / self.model.drives[j].ratio)
             .collect();
         self.solve_equilibrium(&guess, &motor)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::{VirtualPrototype, VpmSettings};
+    use super::VpmWarning;
+    use crate::description::Description;
+    use crate::drives::Drives;
+    use std::path::Path;
+
+    /// A coupling drift beyond the divergence threshold is not preloaded: the start is at
+    /// rest with exact couplings, and the warning names the coupling and its drift. At
+    /// the default threshold the shipped robot's drift is preloaded (no warning).
+    #[test]
+    fn an_unusable_preload_is_dropped_with_a_warning() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+        let desc = Description::from_file(root.join("robots/palletizer.urdf")).unwrap();
+        let drives = Drives::from_file(&root.join("robots/palletizer.drives.toml"), &desc).unwrap();
+        let plan0 = [0.0, 1.2, 3.3, 0.0];
+        for limit in [0.05, 1e-300] {
+            let s = VpmSettings {
+                max_coupling_residual: limit,
+                ..VpmSettings::default()
+            };
+            let mut vpm = VirtualPrototype::new(&desc, &drives, &s).unwrap();
+            let th = vpm.equilibrium(&plan0).unwrap();
+            let tm: Vec<f64> = (0..4)
+                .map(|j| vpm.model.drives[j].ratio * plan0[j])
+                .collect();
+            let w = vpm.start_at_rest(&th, &tm, false);
+            vpm.read_state();
+            let residual: Vec<f64> = vpm
+                .model
+                .couplings
+                .iter()
+                .map(|c| vpm.world.q[c.follower] - c.coeff * vpm.world.q[c.leader] - c.offset)
+                .collect();
+            let largest = residual.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+            if limit == 0.05 {
+                assert_eq!(w, None);
+                // preloaded: the couplings carry the steady drift
+                assert!(largest > 0.0 && largest < limit, "{residual:?}");
+                continue;
+            }
+            match w {
+                Some(VpmWarning::PreloadDropped {
+                    pass,
+                    coupling,
+                    drift,
+                    limit: l,
+                }) => {
+                    assert_eq!((pass, l), (0, limit));
+                    assert!(desc.joints.iter().any(|j| j.name == coupling), "{coupling}");
+                    assert!(drift.abs() > limit);
+                }
+                None => panic!("expected the preload to be dropped"),
+            }
+            // exact couplings (to rounding)
+            assert!(largest < 1e-12, "{residual:?}");
+        }
     }
 }

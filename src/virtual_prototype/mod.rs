@@ -20,7 +20,9 @@
 //!   approximately: every residual is recorded, and the run stops if one exceeds
 //!   [`VpmSettings::max_coupling_residual`]. Under a static load PGS settles to a small
 //!   steady drift; driven runs start with the couplings preloaded with it (a few trial
-//!   steps), otherwise the first step slips by it (a start-up transient).
+//!   steps), otherwise the first step slips by it (a start-up transient). A drift that is
+//!   not finite or beyond `max_coupling_residual` is not preloaded: the run starts with
+//!   exact couplings and its summary records a [`VpmWarning::PreloadDropped`].
 //! * **Regularisation.** A DoF whose body has no mass (the shipped `parallel_arm_pivot`,
 //!   whose rotation duplicates the parallel arm's own joint) makes the joint-space mass
 //!   matrix singular. It gets an armature `a` ([`VpmSettings::regularisation_armature`],
@@ -29,7 +31,11 @@
 //!   ([`VpmSettings::compensate_regularisation`]) by a negative armature `-a` on the DoF
 //!   that follows the same active joint with the largest tree Schur inertia
 //!   (`wrist_level`), so the constrained dynamics are the URDF's
-//!   ([`VirtualPrototype::regularisation`] reports both). `a` trades PGS convergence (a
+//!   ([`VirtualPrototype::regularisation`] reports both, and whether the compensation is
+//!   applied; so does every run's [`VpmSummary::regularisation`]). The compensation is
+//!   kept only while it softens the tree mass matrix by at most a factor 2
+//!   ([`COMPENSATION_BOUND`]); otherwise `new` fails with [`VpmError::Compensation`]
+//!   (about `a > 7.6` kg·m² on the shipped robot), never skips it silently. `a` trades PGS convergence (a
 //!   light DoF makes the coupling rows nearly dependent) against softening the
 //!   compensating DoF (the trade-off is measured in `tests/virtual_prototype.rs`).
 //!   Uncompensated, `a` would change `T_l` of joint 3 by `a ddtheta3`.
@@ -136,10 +142,12 @@
 //! `mass_matrix` and `gravity` are computed on a copy of the multibody and leave the
 //! simulation state as it is.
 //!
-//! Errors are [`VpmError`]s: bad settings or drives, a singular mass matrix, mismatched
-//! trajectories or commands, no static equilibrium, and divergence (non-finite state,
-//! coupling residual or reducer deflection beyond the thresholds), which names the time
-//! and the joint. Nothing here panics on user input or returns NaN.
+//! Errors are [`VpmError`]s: bad settings or drives, a singular mass matrix, a
+//! regularisation that cannot be compensated ([`CompensationFailure`]), mismatched
+//! trajectories or commands ([`CommandError`]), no static equilibrium, and divergence
+//! (non-finite state, coupling residual or reducer deflection beyond the thresholds,
+//! [`Divergence`]), which names the time, the joint and the value. Nothing here panics
+//! on user input or returns NaN.
 
 mod build;
 mod drive;
@@ -153,9 +161,9 @@ mod servo;
 mod settings;
 mod world;
 
-pub use error::VpmError;
+pub use error::{CommandError, CompensationFailure, Divergence, VpmError, VpmWarning};
 pub use record::{VpmRecord, VpmSample, VpmSummary};
-pub use regularisation::Regularisation;
+pub use regularisation::{COMPENSATION_BOUND, CompensationStatus, Regularisation};
 pub use servo::{ServoCommands, ServoGains};
 pub use settings::{DriveMode, SpringScheme, VpmSettings};
 

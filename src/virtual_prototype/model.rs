@@ -2,6 +2,7 @@
 //! parameters and armatures. Built once by [`VirtualPrototype::new`](super::VirtualPrototype::new)
 //! and never changed by a run (the simulation state lives in [`super::world::World`]).
 
+use super::regularisation::CompensationStatus;
 use crate::drives::Drives;
 use nalgebra::{Isometry3, Matrix3};
 use rapier3d_f64::prelude::RigidBodyHandle;
@@ -102,6 +103,8 @@ pub(super) struct Model {
     pub(super) armature: Vec<f64>,
     /// Indices (into `dofs`) of the regularised DoFs.
     pub(super) regularised: Vec<usize>,
+    /// Whether the regularisation is compensated (set once by `new`).
+    pub(super) compensation: CompensationStatus,
 }
 
 impl Model {

@@ -2,10 +2,11 @@
 //! accounting of a sample (started at its time, finished after the next step, which
 //! gives its centred link rates).
 
-use super::VirtualPrototype;
-use super::VpmError;
 use super::drive::{RunState, StepInputs};
+use super::error::{Divergence, VpmWarning};
 use super::model::{DriveParams, Vector3};
+use super::regularisation::Regularisation;
+use super::{VirtualPrototype, VpmError};
 use crate::dynamics::rnea::GRAVITY;
 use nalgebra::{DVector, Matrix3};
 
@@ -74,6 +75,12 @@ pub struct VpmSummary {
     pub internal_steps: usize,
     /// Wall-clock time of the run, s.
     pub wall_time: f64,
+    /// The prototype's regularisation: armature, compensation and whether it was applied
+    /// ([`VirtualPrototype::regularisation`]).
+    pub regularisation: Regularisation,
+    /// What the run did differently from the model doc but could continue from (empty
+    /// normally).
+    pub warnings: Vec<VpmWarning>,
 }
 
 /// The result of [`VirtualPrototype::simulate`].
@@ -111,8 +118,8 @@ pub(super) struct Pending {
 }
 
 impl VpmSummary {
-    /// Nothing recorded yet, `n` joints.
-    pub(super) fn new(n: usize) -> Self {
+    /// Nothing recorded yet, `n` joints, the prototype's regularisation.
+    pub(super) fn new(n: usize, regularisation: Regularisation) -> Self {
         VpmSummary {
             max_coupling_residual: 0.0,
             worst_coupling: 0,
@@ -126,6 +133,8 @@ impl VpmSummary {
             peak_deflection: vec![0.0; n],
             internal_steps: 0,
             wall_time: 0.0,
+            regularisation,
+            warnings: Vec::new(),
         }
     }
 
@@ -255,12 +264,15 @@ impl VirtualPrototype {
         v += mb.generalized_velocity();
         v *= 0.5;
         let mut s = p.sample;
-        if v.iter().any(|x| !x.is_finite()) {
-            return Err(VpmError::Diverged {
-                time: s.time,
-                joint: self.model.active_names.first().cloned().unwrap_or_default(),
-                reason: "the link velocities are not finite".into(),
-            });
+        for d in &self.model.dofs {
+            let value = v[d.assembly];
+            if !value.is_finite() {
+                return Err(VpmError::Diverged {
+                    time: s.time,
+                    joint: self.model.joint_name(d.joint),
+                    cause: Divergence::LinkRateNotFinite { value },
+                });
+            }
         }
         for j in 0..s.dtheta_l.len() {
             s.dtheta_l[j] = v[self.model.dofs[self.model.active_dof[j]].assembly];

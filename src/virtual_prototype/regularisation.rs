@@ -2,8 +2,33 @@
 //! its exact compensation in the constrained dynamics, and the regularity checks
 //! ([`Regularisation`] reports the effect).
 
+use super::error::CompensationFailure;
 use super::{VirtualPrototype, VpmError};
 use nalgebra::DMatrix;
+
+/// Largest softening bound `sum_i |d_i| (M^-1)_ii` of the compensation: the tree mass
+/// matrix `M + diag(d)` then stays positive definite (softened at most by a factor 2).
+pub const COMPENSATION_BOUND: f64 = 0.5;
+
+/// Whether the regularisation is compensated, and why not.
+#[derive(Debug, Clone, PartialEq)]
+pub enum CompensationStatus {
+    /// Applied, checked at `theta` (the description's mid-range configuration), where the
+    /// softening bound was `bound` (at most [`COMPENSATION_BOUND`]).
+    Applied { theta: Vec<f64>, bound: f64 },
+    /// Off by [`super::VpmSettings::compensate_regularisation`]: the armature acts on the
+    /// dynamics, by [`Regularisation::delta_mass_matrix`].
+    Disabled,
+    /// No DoF is regularised: nothing to compensate.
+    NotNeeded,
+}
+
+impl CompensationStatus {
+    /// `true` when the compensation acts.
+    pub fn applied(&self) -> bool {
+        matches!(self, CompensationStatus::Applied { .. })
+    }
+}
 
 /// The exact effect of the regularisation on the active coordinates.
 #[derive(Debug, Clone, PartialEq)]
@@ -17,6 +42,9 @@ pub struct Regularisation {
     /// `S^T diag(armature) S`, kg·m², added to the active-coordinate mass matrix (no
     /// gravity, no Coriolis terms: the armature is a constant generalized inertia).
     pub delta_mass_matrix: DMatrix<f64>,
+    /// Whether the compensation is applied, and why not. (A compensation that was asked
+    /// for but fails is an error of [`VirtualPrototype::new`], never a silent skip.)
+    pub status: CompensationStatus,
 }
 
 impl VirtualPrototype {
@@ -44,6 +72,7 @@ impl VirtualPrototype {
                 .map(|(d, a)| (self.model.joint_names[d.joint].clone(), *a))
                 .collect(),
             delta_mass_matrix: dm,
+            status: self.model.compensation.clone(),
         }
     }
 
@@ -66,12 +95,15 @@ impl VirtualPrototype {
     /// Cancel the regularisation in the constrained dynamics: for each regularised DoF
     /// (armature `a`, `q = c theta_k + o`) put `-a c^2 / c_i^2` on the DoF `i` that
     /// follows the same `theta_k` and has the largest tree Schur inertia
-    /// `1 / (M^-1)_ii`. Kept only if `sum_i |d_i| (M^-1)_ii <= 1/2` (which bounds the
-    /// softening of the tree mass matrix to a factor 2, so it stays positive definite).
-    fn compensate(&mut self, theta: &[f64]) -> Result<(), VpmError> {
+    /// `1 / (M^-1)_ii`. Error unless `sum_i |d_i| (M^-1)_ii <= 1/2`
+    /// ([`COMPENSATION_BOUND`], which bounds the softening of the tree mass matrix to a
+    /// factor 2, so it stays positive definite), or if the tree mass matrix has no inverse
+    /// or a regularised DoF no partner. Returns the bound.
+    fn compensate(&mut self, theta: &[f64]) -> Result<f64, VpmError> {
         let mt = self.check_regular(theta)?;
+        let first = self.model.regularised[0];
         let Some(mi) = mt.try_inverse() else {
-            return Ok(());
+            return Err(self.compensation_error(first, theta, CompensationFailure::SingularTree));
         };
         let mut delta = vec![0.0; self.model.dofs.len()];
         for &r in &self.model.regularised {
@@ -82,13 +114,25 @@ impl VirtualPrototype {
                     self.model.dofs[i].active == d.active && self.model.dofs[i].coeff != 0.0
                 })
                 .max_by(|&a, &b| (1.0 / mi[(a, a)]).total_cmp(&(1.0 / mi[(b, b)])));
-            let Some(i) = best else { continue };
+            let Some(i) = best else {
+                let failure = CompensationFailure::NoPartner { active: d.active };
+                return Err(self.compensation_error(r, theta, failure));
+            };
             let ci = self.model.dofs[i].coeff;
             delta[i] -= self.model.armature[r] * d.coeff * d.coeff / (ci * ci);
         }
-        let bound: f64 = (0..delta.len()).map(|i| delta[i].abs() * mi[(i, i)]).sum();
-        if bound > 0.5 {
-            return Ok(());
+        let terms: Vec<f64> = (0..delta.len())
+            .map(|i| delta[i].abs() * mi[(i, i)])
+            .collect();
+        let bound: f64 = terms.iter().sum();
+        if !(bound <= COMPENSATION_BOUND) {
+            // the DoF softened most
+            let worst = (0..terms.len()).fold(0, |w, i| if terms[i] > terms[w] { i } else { w });
+            let failure = CompensationFailure::Bound {
+                bound,
+                limit: COMPENSATION_BOUND,
+            };
+            return Err(self.compensation_error(worst, theta, failure));
         }
         for i in 0..delta.len() {
             self.model.armature[i] += delta[i];
@@ -105,17 +149,42 @@ impl VirtualPrototype {
             mb.armature_mut()[asm] = a;
         }
         self.check_regular(theta)?;
-        Ok(())
+        Ok(bound)
+    }
+
+    // DoF, configuration, failure => the error naming them
+    fn compensation_error(
+        &self,
+        dof: usize,
+        theta: &[f64],
+        failure: CompensationFailure,
+    ) -> VpmError {
+        VpmError::Compensation {
+            file: self.model.file.clone(),
+            joint: self.model.joint_name(self.model.dofs[dof].joint),
+            armature: self.settings.regularisation_armature,
+            theta: theta.to_vec(),
+            failure,
+        }
     }
 
     /// Representative configuration `theta0` => error unless the mass matrix is regular
-    /// there; the regularisation compensated (when the settings ask for it).
+    /// there; the regularisation compensated when the settings ask for it (error if it
+    /// cannot be), its status recorded.
     pub(super) fn check_and_compensate(&mut self, theta0: &[f64]) -> Result<(), VpmError> {
         self.set_configuration(theta0)?;
         self.check_regular(theta0)?;
-        if self.settings.compensate_regularisation && !self.model.regularised.is_empty() {
-            self.compensate(theta0)?;
-        }
+        self.model.compensation = if self.model.regularised.is_empty() {
+            CompensationStatus::NotNeeded
+        } else if !self.settings.compensate_regularisation {
+            CompensationStatus::Disabled
+        } else {
+            let bound = self.compensate(theta0)?;
+            CompensationStatus::Applied {
+                theta: theta0.to_vec(),
+                bound,
+            }
+        };
         Ok(())
     }
 

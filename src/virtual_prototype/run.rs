@@ -3,6 +3,7 @@
 //! record, command, damper rates, drive inputs, divergence check, advance, rapier step).
 
 use super::drive::{RunState, StepInputs};
+use super::error::{Divergence, VpmWarning};
 use super::record::{Pending, VpmRecord, VpmSample, VpmSummary};
 use super::{DriveMode, MAX_SAMPLES, SpringScheme, VirtualPrototype, VpmError, servo};
 use crate::trajectory::Trajectory;
@@ -84,9 +85,10 @@ impl VirtualPrototype {
         let run = self.run_spec(plan, mode, t_end)?;
         self.world.params.dt = run.h;
         self.configure_scheme(run.implicit);
-        let mut rs = self.start(&run)?;
+        let (mut rs, warning) = self.start(&run)?;
         self.check_start_regular()?;
         let mut rec = self.recorder(&run);
+        rec.summary.warnings.extend(warning);
         let mut buf = self.buffers(&rs);
         // One extra step after the last sample gives the centred rates of that sample.
         for step in 0..=run.n_steps {
@@ -155,8 +157,9 @@ impl VirtualPrototype {
         let implicit = self.settings.spring == SpringScheme::Implicit && !passive;
         let mut steps_per_tick = 1usize;
         if let DriveMode::Servo { gains, commands } = mode {
-            gains.check(n)?;
-            steps_per_tick = commands.steps_per_tick(n, h, n_steps, t_end)?;
+            let names = &self.model.active_names;
+            gains.check(names)?;
+            steps_per_tick = commands.steps_per_tick(names, h, n_steps, t_end)?;
         }
         Ok(RunSpec {
             plan,
@@ -175,8 +178,8 @@ impl VirtualPrototype {
     }
 
     // plan(0), mode => the start written to rapier (passive: plan(0) and its rates;
-    // driven: the static equilibrium at rest), the motor state
-    fn start(&mut self, run: &RunSpec) -> Result<RunState, VpmError> {
+    // driven: the static equilibrium at rest), the motor state, a dropped preload
+    fn start(&mut self, run: &RunSpec) -> Result<(RunState, Option<VpmWarning>), VpmError> {
         let n = self.model.active_names.len();
         let (mut p0, mut dp0, mut ddp0) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
         run.plan.eval(0.0, &mut p0, &mut dp0, &mut ddp0);
@@ -186,31 +189,32 @@ impl VirtualPrototype {
             });
         }
         let mut rs = RunState::new(n);
-        match run.mode {
+        let warning = match run.mode {
             DriveMode::Passive => {
                 self.write_state(&p0, &dp0);
+                None
             }
             DriveMode::PrescribedMotor => {
                 let th = self.equilibrium(&p0)?;
                 for j in 0..n {
                     rs.theta_m[j] = self.model.drives[j].ratio * p0[j];
                 }
-                self.start_at_rest(&th, &rs.theta_m, run.implicit);
+                self.start_at_rest(&th, &rs.theta_m, run.implicit)
             }
             DriveMode::Servo { gains, commands } => {
                 let (th, tm) = self.servo_equilibrium(gains, commands)?;
                 rs.theta_m = tm;
-                self.start_at_rest(&th, &rs.theta_m, run.implicit);
+                self.start_at_rest(&th, &rs.theta_m, run.implicit)
             }
-        }
-        Ok(rs)
+        };
+        Ok((rs, warning))
     }
 
     // run => an empty record
     fn recorder(&self, run: &RunSpec) -> Recorder {
         Recorder {
             samples: Vec::with_capacity(run.n_out + 1),
-            summary: VpmSummary::new(self.model.active_names.len()),
+            summary: VpmSummary::new(self.model.active_names.len(), self.regularisation()),
             pending: None,
         }
     }
@@ -357,55 +361,46 @@ impl VirtualPrototype {
         passive: bool,
         residual: &mut [f64],
     ) -> Result<(), VpmError> {
+        let diverged = |joint: String, cause: Divergence| VpmError::Diverged {
+            time: t,
+            joint,
+            cause,
+        };
         for (i, d) in self.model.dofs.iter().enumerate() {
-            if !(self.world.q[i].is_finite() && self.world.v[i].is_finite()) {
-                return Err(VpmError::Diverged {
-                    time: t,
-                    joint: self.model.joint_name(d.joint),
-                    reason: "the state is not finite".into(),
-                });
+            for (what, value) in [("position", self.world.q[i]), ("rate", self.world.v[i])] {
+                if !value.is_finite() {
+                    let cause = Divergence::StateNotFinite { what, value };
+                    return Err(diverged(self.model.joint_name(d.joint), cause));
+                }
             }
         }
         self.coupling_residuals(residual);
+        let limit = self.settings.max_coupling_residual;
         for (c, cp) in self.model.couplings.iter().enumerate() {
-            if !(residual[c] <= self.settings.max_coupling_residual) {
-                return Err(VpmError::Diverged {
-                    time: t,
-                    joint: cp.name.clone(),
-                    reason: format!(
-                        "coupling residual {:.3e} rad exceeds {:.3e} rad",
-                        residual[c], self.settings.max_coupling_residual
-                    ),
-                });
+            if !(residual[c] <= limit) {
+                let value = residual[c];
+                let cause = Divergence::CouplingResidual { value, limit };
+                return Err(diverged(cp.name.clone(), cause));
             }
         }
-        if !passive {
-            for j in 0..self.model.active_names.len() {
-                let vals = [
-                    inputs.t_l[j],
-                    inputs.t_m[j],
-                    inputs.theta_m_next[j],
-                    inputs.dtheta_m_next[j],
-                ];
-                if vals.iter().any(|x| !x.is_finite()) {
-                    return Err(VpmError::Diverged {
-                        time: t,
-                        joint: self.model.active_names[j].clone(),
-                        reason: "the drive state is not finite (check the plan and commands)"
-                            .into(),
-                    });
-                }
-                let d = rs.theta_m[j] / self.model.drives[j].ratio - inputs.theta_l[j];
-                if !(d.abs() <= self.settings.max_deflection) {
-                    return Err(VpmError::Diverged {
-                        time: t,
-                        joint: self.model.active_names[j].clone(),
-                        reason: format!(
-                            "reducer deflection {d:.3e} rad exceeds {:.3e} rad",
-                            self.settings.max_deflection
-                        ),
-                    });
-                }
+        if passive {
+            return Ok(());
+        }
+        let limit = self.settings.max_deflection;
+        for j in 0..self.model.active_names.len() {
+            let name = || self.model.active_names[j].clone();
+            let vals = [
+                ("T_l", inputs.t_l[j]),
+                ("T_m", inputs.t_m[j]),
+                ("next motor angle", inputs.theta_m_next[j]),
+                ("next motor rate", inputs.dtheta_m_next[j]),
+            ];
+            if let Some(&(what, value)) = vals.iter().find(|(_, x)| !x.is_finite()) {
+                return Err(diverged(name(), Divergence::DriveNotFinite { what, value }));
+            }
+            let value = rs.theta_m[j] / self.model.drives[j].ratio - inputs.theta_l[j];
+            if !(value.abs() <= limit) {
+                return Err(diverged(name(), Divergence::Deflection { value, limit }));
             }
         }
         Ok(())

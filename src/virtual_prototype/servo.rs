@@ -3,6 +3,7 @@
 
 use super::VpmError;
 use super::drive::RunState;
+use super::error::CommandError;
 use super::model::DriveParams;
 use crate::drives::Drives;
 use crate::dynamics::rnea::Rdm;
@@ -70,9 +71,7 @@ impl ServoCommands {
         t_end: f64,
     ) -> Result<Self, VpmError> {
         if !(period.is_finite() && period > 0.0) {
-            return Err(VpmError::Commands(format!(
-                "period {period} s must be positive and finite"
-            )));
+            return Err(VpmError::Commands(CommandError::Period { period }));
         }
         if !(t_end.is_finite() && t_end > 0.0) {
             return Err(VpmError::Duration(t_end));
@@ -114,8 +113,9 @@ impl ServoCommands {
 }
 
 impl ServoGains {
-    /// `n` gains each, finite and `>= 0`.
-    pub(super) fn check(&self, n: usize) -> Result<(), VpmError> {
+    /// One gain each per joint of `names`, finite and `>= 0`.
+    pub(super) fn check(&self, names: &[String]) -> Result<(), VpmError> {
+        let n = names.len();
         if self.kp.len() != n || self.kd.len() != n {
             return Err(VpmError::Length {
                 what: "the servo gains",
@@ -123,73 +123,93 @@ impl ServoGains {
                 found: self.kp.len().min(self.kd.len()),
             });
         }
-        if self
-            .kp
-            .iter()
-            .chain(&self.kd)
-            .any(|x| !(x.is_finite() && *x >= 0.0))
-        {
-            return Err(VpmError::Commands("gains must be finite and >= 0".into()));
+        for (gain, v) in [("kp", &self.kp), ("kd", &self.kd)] {
+            if let Some(j) = v.iter().position(|x| !(x.is_finite() && *x >= 0.0)) {
+                return Err(VpmError::Commands(CommandError::Gain {
+                    gain,
+                    joint: names[j].clone(),
+                    value: v[j],
+                }));
+            }
         }
         Ok(())
     }
 }
 
 impl ServoCommands {
-    /// Commands for a run of `n_steps` internal steps `h` (`t_end` for the message) =>
-    /// internal steps per command period. The period must be a multiple of `h`, and the
-    /// samples up to the last tick must have `n` finite values each.
+    /// Commands for a run of `n_steps` internal steps `h` (`t_end` for the message) of the
+    /// joints `names` => internal steps per command period. The period must be a multiple
+    /// of `h`, and the samples up to the last tick must have a finite value per joint.
     pub(super) fn steps_per_tick(
         &self,
-        n: usize,
+        names: &[String],
         h: f64,
         n_steps: usize,
         t_end: f64,
     ) -> Result<usize, VpmError> {
-        let p = self.period;
-        if !(p.is_finite() && p > 0.0) {
-            return Err(VpmError::Commands(format!(
-                "period {p} s must be positive and finite"
-            )));
+        let period = self.period;
+        if !(period.is_finite() && period > 0.0) {
+            return Err(VpmError::Commands(CommandError::Period { period }));
         }
-        let r = p / h;
+        let r = period / h;
         let steps_per_tick = r.round() as usize;
         if steps_per_tick == 0 || (r - steps_per_tick as f64).abs() > 1e-6 * r {
-            return Err(VpmError::Commands(format!(
-                "period {p} s is not a multiple of the internal step {h} s"
-            )));
+            return Err(VpmError::Commands(CommandError::NotMultiple {
+                period,
+                step: h,
+            }));
         }
-        let ticks = n_steps / steps_per_tick + 1;
-        let lens = [
-            self.theta_m_ref.len(),
-            self.dtheta_m_ref.len(),
-            self.torque_ff.len(),
-        ];
-        if lens.iter().any(|&l| l < ticks) {
-            return Err(VpmError::Commands(format!(
-                "{} samples needed for t_end = {t_end} s at {p} s, found {:?}",
-                ticks, lens
-            )));
-        }
-        for (k, ((a, b), c)) in self
-            .theta_m_ref
-            .iter()
-            .zip(&self.dtheta_m_ref)
-            .zip(&self.torque_ff)
-            .take(ticks)
-            .enumerate()
-        {
-            if a.len() != n || b.len() != n || c.len() != n {
-                return Err(VpmError::Commands(format!(
-                    "sample {k} does not have {n} joints"
-                )));
+        let needed = n_steps / steps_per_tick + 1;
+        for (series, v) in self.series() {
+            if v.len() < needed {
+                return Err(VpmError::Commands(CommandError::TooShort {
+                    series,
+                    found: v.len(),
+                    needed,
+                    t_end,
+                    period,
+                }));
             }
-            if a.iter().chain(b).chain(c).any(|x| !x.is_finite()) {
-                return Err(VpmError::Commands(format!("sample {k} is not finite")));
-            }
+            check_samples(series, &v[..needed], names)?;
         }
         Ok(steps_per_tick)
     }
+
+    // the three series with their names
+    fn series(&self) -> [(&'static str, &Vec<Vec<f64>>); 3] {
+        [
+            ("theta_m_ref", &self.theta_m_ref),
+            ("dtheta_m_ref", &self.dtheta_m_ref),
+            ("torque_ff", &self.torque_ff),
+        ]
+    }
+}
+
+// samples of one command series => error unless each has one finite value per joint
+fn check_samples(
+    series: &'static str,
+    samples: &[Vec<f64>],
+    names: &[String],
+) -> Result<(), VpmError> {
+    for (sample, a) in samples.iter().enumerate() {
+        if a.len() != names.len() {
+            return Err(VpmError::Commands(CommandError::Joints {
+                sample,
+                series,
+                found: a.len(),
+                expected: names.len(),
+            }));
+        }
+        if let Some(j) = a.iter().position(|x| !x.is_finite()) {
+            return Err(VpmError::Commands(CommandError::NotFinite {
+                sample,
+                series,
+                joint: names[j].clone(),
+                value: a[j],
+            }));
+        }
+    }
+    Ok(())
 }
 
 /// One servo tick: command sample `k`, motor state `rs` => held motor torque `rs.t_hold`

@@ -34,12 +34,19 @@ pub struct VpmSettings {
     /// Armature, kg·m², given to every DoF whose body has no mass of its own (so that the
     /// mass matrix stays regular; default 3). Its exact effect:
     /// [`VirtualPrototype::regularisation`].
+    ///
+    /// [`VirtualPrototype::regularisation`]: super::VirtualPrototype::regularisation
     pub regularisation_armature: f64,
     /// Cancel the regularisation's effect on the constrained dynamics exactly (default on)
     /// by a negative armature `-a c^2 / c_i^2` on the DoF `i` that follows the same active
     /// joint (`q = c theta + offset`) with the largest tree Schur inertia, so that
-    /// `S^T diag(armature) S = 0`. Skipped when that would soften the tree mass matrix by
-    /// more than a factor 2.
+    /// `S^T diag(armature) S = 0`. When that would soften the tree mass matrix by more
+    /// than a factor 2 (or cannot be built), [`VirtualPrototype::new`] refuses the
+    /// settings ([`VpmError::Compensation`]); set this to `false` to run uncompensated
+    /// ([`VirtualPrototype::regularisation`] then says so).
+    ///
+    /// [`VirtualPrototype::new`]: super::VirtualPrototype::new
+    /// [`VirtualPrototype::regularisation`]: super::VirtualPrototype::regularisation
     pub compensate_regularisation: bool,
     /// Divergence threshold on any coupling residual, rad (default 0.05).
     pub max_coupling_residual: f64,
