@@ -2,10 +2,11 @@
 //! merging fixed links, 7 mimic couplings), f64 and with 12-direction dual numbers.
 //! Target (issue 2): at most 1 us per f64 call on this machine.
 
-use criterion::{Criterion, black_box, criterion_group, criterion_main};
+use criterion::{Criterion, criterion_group, criterion_main};
 use num_dual::DualSVec64;
 use palletizer_energy::description::Description;
 use palletizer_energy::dynamics::rnea::{Rdm, RneaWorkspace};
+use std::hint::black_box;
 
 fn bench(c: &mut Criterion) {
     let d = Description::from_file(concat!(
