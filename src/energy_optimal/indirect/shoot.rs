@@ -290,7 +290,10 @@ impl<'a, M: PlanningModel> Shooting<'a, M> {
     //
     // Newton's method with exact Jacobians, reused while they still converge fast
     // (simplified Newton: a fresh Jacobian whenever the residual falls by less than
-    // half, or the line search fails with an old one).
+    // half, or the line search fails with an old one). Converged means the largest
+    // shooting residual is at most `tolerance (1 + max |z|)`; anything else (out of
+    // iterations, or no decreasing step along the Newton direction of a fresh
+    // Jacobian) is `NoConvergence` with the residual at the last iterate.
     fn newton(&self, opt: &IndirectOptions, z: Vec<f64>) -> Result<Newton, PlanError> {
         let mut nt = self.newton_start(z)?;
         let no_convergence = |nt: &Newton| PlanError::NoConvergence {
@@ -316,10 +319,7 @@ impl<'a, M: PlanningModel> Shooting<'a, M> {
                     self.refresh(&mut nt)?;
                     continue;
                 }
-                // at the round-off floor the line search cannot improve: accept if close
-                if nt.rnorm <= 1e3 * opt.tolerance * scale(&nt.z) {
-                    break;
-                }
+                // a fresh Jacobian and still no decrease: stuck above the tolerance
                 return Err(no_convergence(&nt));
             };
             self.accept(&mut nt, cand, rc)?;
