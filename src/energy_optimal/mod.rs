@@ -280,12 +280,19 @@ pub struct Problem<'m, M: PlanningModel> {
 pub enum PlanError {
     #[error("bad planning problem: {0}")]
     BadInput(String),
+    /// The solver stopped without meeting its convergence test. `residual` is the
+    /// tested measure at the last iterate: the indirect method's largest shooting
+    /// residual, the direct method's scaled gradient (module docs of [`direct`] and
+    /// [`indirect`]).
     #[error("{method} did not converge in {iterations} iterations (residual {residual:.3e})")]
     NoConvergence {
         method: &'static str,
         iterations: usize,
         residual: f64,
     },
+    /// The torque limits are still violated by more than [`direct::LIMIT_TOLERANCE`]
+    /// (relative) after the augmented-Lagrangian rounds: `needed` is the peak |T_m| of
+    /// the worst joint (1-based) at the check points.
     #[error(
         "torque limits infeasible: joint {joint} needs {needed:.2} N m against a limit of {limit:.2} N m"
     )]
@@ -322,7 +329,12 @@ pub struct Solution {
     pub max_abs_tm: Vec<f64>,
     /// Whether |T_m| <= limit everywhere (checked at 1 ms), when limits were given.
     pub limits_met: Option<bool>,
-    /// Indirect: largest norm of the shooting residual; direct: gradient norm.
+    /// Worst relative violation of the limits at 1 ms, `max_k max(0, peak_k / L_k -
+    /// 1)`, when limits were given (the direct method fails beyond
+    /// [`direct::LIMIT_TOLERANCE`] at its own check points).
+    pub limit_violation: Option<f64>,
+    /// At the returned point: indirect, largest component of the shooting residual;
+    /// direct, largest component of the gradient of the minimised sum of squares.
     pub solver_residual: f64,
 }
 
@@ -490,15 +502,22 @@ pub(crate) fn check_problem<M: PlanningModel>(p: &Problem<M>) -> Result<(), Plan
     Ok(())
 }
 
-/// Largest |T_m| per joint at 1 ms and whether the limits hold.
+/// Largest |T_m| per joint at 1 ms, whether the limits hold (to 1e-6 relative) and the
+/// worst relative violation `max_k max(0, peak_k / L_k - 1)`.
 pub(crate) fn limit_check<M: PlanningModel>(
     model: &M,
     traj: &dyn Trajectory,
     limits: &Option<Vec<f64>>,
-) -> (Vec<f64>, Option<bool>) {
+) -> (Vec<f64>, Option<bool>, Option<f64>) {
     let (_, _, peak) = energy_metrics(model, traj, 1e-3);
     let met = limits
         .as_ref()
         .map(|l| peak.iter().zip(l).all(|(p, l)| *p <= l * (1.0 + 1e-6)));
-    (peak, met)
+    let violation = limits.as_ref().map(|l| {
+        peak.iter()
+            .zip(l)
+            .map(|(p, l)| (p / l - 1.0).max(0.0))
+            .fold(0.0, f64::max)
+    });
+    (peak, met, violation)
 }

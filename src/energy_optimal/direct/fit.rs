@@ -1,6 +1,7 @@
 //! The direct method's optimiser: Levenberg-Marquardt on the residuals of `residuals`
 //! (damping loop and step), inside rounds of the augmented Lagrangian that enforces
-//! the motor torque limits of eq. (11) at the check points.
+//! the motor torque limits of eq. (11) at the check points. What "converged" means
+//! for both is stated in the module doc of [`super`].
 
 use super::DirectOptions;
 use super::basis::BasisTrajectory;
@@ -18,8 +19,24 @@ pub struct Coefficients {
     /// J plus the jerk penalty term.
     pub objective: f64,
     pub iterations: usize,
+    /// Largest component of the gradient `J^T r` of the minimised sum of squares at
+    /// the returned coefficients.
     pub grad_norm: f64,
+    /// The scaled gradient `max_j |(J^T r)_j| / (|J_j| |r|)` there (the convergence
+    /// measure, at most `sqrt(tolerance)` or the last step's relative decrease was).
+    pub scaled_gradient: f64,
+    /// Worst relative violation of the torque limits at the check points,
+    /// `max_k max(0, |T_m,k| / L_k - 1)` (at most [`LIMIT_TOLERANCE`]); None without
+    /// limits.
+    pub limit_violation: Option<f64>,
 }
+
+/// Relative violation of a torque limit left after the augmented-Lagrangian rounds
+/// beyond which the solve is an error ([`PlanError::LimitsInfeasible`]) rather than a
+/// solution: 0.1 % of the limit (0.07 N·m of 70 N·m), below the precision of drive
+/// data and ten times inside the 1 % the pick-point search allows between its own
+/// check points.
+pub const LIMIT_TOLERANCE: f64 = 1e-3;
 
 /// State of one solve: the current coefficients and what is reported of them.
 struct State {
@@ -27,8 +44,12 @@ struct State {
     scr: Scratches,
     /// Levenberg-Marquardt iterations over all rounds.
     total_iter: usize,
-    /// Largest gradient component at the start of the last iteration.
+    /// Largest gradient component at the current coefficients (after a run).
     grad_norm: f64,
+    /// Scaled gradient at the current coefficients (after a run).
+    scaled_gradient: f64,
+    /// The last Levenberg-Marquardt run met its stopping test.
+    converged: bool,
     /// J at the current coefficients.
     last_j: f64,
 }
@@ -86,6 +107,8 @@ pub fn solve_coefficients<M: PlanningModel>(
         },
         total_iter: 0,
         grad_norm: f64::INFINITY,
+        scaled_gradient: f64::INFINITY,
+        converged: false,
         last_j: f64::NAN,
     };
     // Motor torque limits (eq. (11)) by an augmented Lagrangian over the check points.
@@ -100,18 +123,20 @@ pub fn solve_coefficients<M: PlanningModel>(
     };
     // a warm start is usually close: start almost undamped (Gauss-Newton)
     let lambda0 = if warm.is_some() { 1e-9 } else { 1e-4 };
+    let mut violation = None;
     loop {
         fit.levenberg_marquardt(&mut st, &pen, lambda0, opt);
         let Some(l) = &fit.limits else { break };
-        if fit.penalty_round(&mut st, &mut pen, l)? {
+        if let Some(v) = fit.penalty_round(&mut st, &mut pen, l)? {
+            violation = Some(v);
             break;
         }
     }
-    if !st.grad_norm.is_finite() {
+    if !(st.converged && st.grad_norm.is_finite()) {
         return Err(PlanError::NoConvergence {
             method: "direct",
             iterations: st.total_iter,
-            residual: st.grad_norm,
+            residual: st.scaled_gradient,
         });
     }
     let obj = fit
@@ -123,12 +148,52 @@ pub fn solve_coefficients<M: PlanningModel>(
         objective: obj,
         iterations: st.total_iter,
         grad_norm: st.grad_norm,
+        scaled_gradient: st.scaled_gradient,
+        limit_violation: violation,
     })
+}
+
+/// How one Levenberg-Marquardt iteration ended.
+enum Step {
+    /// A step was accepted and the relative decrease exceeds the tolerance: go on.
+    Continue,
+    /// A step was accepted with a relative decrease at most the tolerance.
+    Small,
+    /// No damping in 12 tries gave a step that does not raise the cost.
+    Stuck,
+}
+
+/// Largest gradient component of `0.5 |r|^2`, `g = J^T r`, and the scaled gradient
+/// `max_j |g_j| / (|J_j| |r|)` (the cosine between the residual and the Jacobian's
+/// columns; 0 at a zero residual).
+fn gradient(lm: &Lm) -> (DVector<f64>, f64) {
+    let g = lm.jac.transpose() * &lm.r;
+    let rn = lm.r.norm();
+    let scaled = lm
+        .jac
+        .column_iter()
+        .zip(g.iter())
+        .map(|(col, gj)| {
+            let d = col.norm() * rn;
+            if d > 0.0 { gj.abs() / d } else { 0.0 }
+        })
+        .fold(0.0, nan_max);
+    (g, scaled)
+}
+
+/// The larger of two numbers, NaN when either is.
+fn nan_max(a: f64, b: f64) -> f64 {
+    if a.is_nan() || b.is_nan() {
+        f64::NAN
+    } else {
+        a.max(b)
+    }
 }
 
 impl<M: PlanningModel> Fit<'_, M> {
     // coefficients, penalty, initial damping => coefficients after at most
-    // `opt.max_iterations` iterations (stops when no step decreases the cost enough)
+    // `opt.max_iterations` iterations, with the gradient there and whether the run
+    // converged (the test of the module doc)
     fn levenberg_marquardt(
         &self,
         st: &mut State,
@@ -144,20 +209,30 @@ impl<M: PlanningModel> Fit<'_, M> {
             lambda: lambda0,
         };
         st.last_j = a.j;
+        let mut small_step = false;
         for _ in 0..opt.max_iterations {
-            if !self.lm_iteration(st, &mut lm, pen, opt.tolerance) {
-                break;
+            match self.lm_iteration(st, &mut lm, pen, opt.tolerance) {
+                Step::Continue => {}
+                Step::Small => {
+                    small_step = true;
+                    break;
+                }
+                Step::Stuck => break,
             }
         }
+        // lm.r and lm.jac are at the returned coefficients
+        let (g, scaled) = gradient(&lm);
+        st.grad_norm = g.iter().map(|x| x.abs()).fold(0.0, nan_max);
+        st.scaled_gradient = scaled;
+        st.converged = small_step || scaled <= opt.tolerance.sqrt();
     }
 
     // LM point => the next point, raising the damping until the cost does not grow
-    // (at most 12 tries); true while the relative decrease exceeds `tolerance`
-    fn lm_iteration(&self, st: &mut State, lm: &mut Lm, pen: &Penalty, tolerance: f64) -> bool {
+    // (at most 12 tries)
+    fn lm_iteration(&self, st: &mut State, lm: &mut Lm, pen: &Penalty, tolerance: f64) -> Step {
         st.total_iter += 1;
         let jtj = lm.jac.transpose() * &lm.jac;
         let g = lm.jac.transpose() * &lm.r;
-        st.grad_norm = g.amax();
         for _try in 0..12 {
             let Some(cand) = self.lm_step(&st.traj, &jtj, &g, lm.lambda) else {
                 lm.lambda *= 10.0;
@@ -176,11 +251,15 @@ impl<M: PlanningModel> Fit<'_, M> {
                 st.last_j = a.j;
                 lm.cost = c2;
                 lm.lambda = (lm.lambda * 0.3).max(1e-15);
-                return rel > tolerance;
+                return if rel > tolerance {
+                    Step::Continue
+                } else {
+                    Step::Small
+                };
             }
             lm.lambda *= 10.0;
         }
-        false
+        Step::Stuck
     }
 
     // coefficients, J^T J, gradient, damping => candidate coefficients (None: the
@@ -206,14 +285,15 @@ impl<M: PlanningModel> Fit<'_, M> {
         Some(cand)
     }
 
-    // coefficients after a round, penalty, limits l => updated penalty; true when done
-    // (limits met, or converged, or out of rounds), error when clearly infeasible
+    // coefficients after a round, penalty, limits l => updated penalty; the worst
+    // relative violation when done (limits met, or converged, or out of rounds with
+    // the violation within LIMIT_TOLERANCE), error when out of rounds beyond it
     fn penalty_round(
         &self,
         st: &mut State,
         pen: &mut Penalty,
         l: &[f64],
-    ) -> Result<bool, PlanError> {
+    ) -> Result<Option<f64>, PlanError> {
         let n = self.n;
         let gaps = limit_gaps(self.model, &st.traj, &self.lp, l, &mut st.scr.f);
         // largest violation relative to the limit
@@ -225,7 +305,7 @@ impl<M: PlanningModel> Fit<'_, M> {
         pen.outer_left -= 1;
         if pen.rho == 0.0 {
             if viol <= 1e-6 {
-                return Ok(true); // the unconstrained optimum respects the limits
+                return Ok(Some(viol)); // the unconstrained optimum respects the limits
             }
             pen.rho = 1e3;
         } else {
@@ -235,21 +315,21 @@ impl<M: PlanningModel> Fit<'_, M> {
             let converged =
                 viol <= 1e-5 && (st.last_j - pen.prev_j).abs() <= 1e-9 * st.last_j.abs();
             if converged {
-                return Ok(true);
+                return Ok(Some(viol));
             }
             if viol > 0.25 * pen.prev_viol {
                 pen.rho *= 4.0;
             }
         }
         if pen.outer_left == 0 {
-            if viol > 0.005 {
+            if viol > LIMIT_TOLERANCE {
                 return Err(self.infeasible(st, l));
             }
-            return Ok(true);
+            return Ok(Some(viol));
         }
         pen.prev_j = st.last_j;
         pen.prev_viol = viol;
-        Ok(false)
+        Ok(None)
     }
 
     // coefficients, limits => the joint whose peak torque exceeds its limit the most

@@ -14,6 +14,31 @@
 //! enforced at dense check points by an augmented Lagrangian (multiplier updates with
 //! a growing penalty weight) until the violation vanishes.
 //!
+//! Convergence. Levenberg-Marquardt on the sum of squares `S = |r|^2` stops at (a) an
+//! accepted step (S does not grow) whose relative decrease `(S - S') / S` is at most
+//! `tolerance`, (b) 12 damping tries without an accepted step, or (c) after
+//! `max_iterations` iterations. It has *converged* when it stopped by (a), or when at
+//! the returned coefficients the scaled gradient
+//!
+//! ```text
+//! g_s = max_j |(J^T r)_j| / (|J_j| |r|)   <=   sqrt(tolerance)
+//! ```
+//!
+//! (`J_j` the Jacobian's columns: `g_s` is the largest cosine between the residual and
+//! a column, and `g_s^2 S` is the decrease of the linearised S by the best step along
+//! that one coefficient, so no single coefficient can lower S by more than the
+//! relative `tolerance`). Otherwise the solve fails with [`PlanError::NoConvergence`],
+//! `residual = g_s` at the last iterate; a last iterate is never returned as an
+//! optimum. With torque limits the test applies to the last round (whose coefficients
+//! are returned); earlier rounds only start the next one. The rounds end when the
+//! worst relative violation `max_k max(0, |T_m,k| / L_k - 1)` at the check points is
+//! at most 1e-6 without the penalty, at most 1e-5 with J settled to 1e-9, or after 40
+//! rounds; a violation then above [`LIMIT_TOLERANCE`] (1e-3) fails with
+//! [`PlanError::LimitsInfeasible`], one at or below it is returned in
+//! [`Coefficients::limit_violation`]. The reported gradients
+//! ([`Coefficients::grad_norm`], `Solution::solver_residual`) are those at the
+//! returned coefficients.
+//!
 //! This file owns the options and [`solve`] (sampling and checks of the optimum); the
 //! basis and quadrature are in `basis`, the residual rows and their Jacobian in
 //! `residuals`, Levenberg-Marquardt and the penalty rounds in `fit`, the torques at
@@ -25,7 +50,7 @@ mod limits;
 mod residuals;
 
 pub use basis::{BasisTrajectory, basis_at, gauss_legendre};
-pub use fit::{Coefficients, solve_coefficients};
+pub use fit::{Coefficients, LIMIT_TOLERANCE, solve_coefficients};
 
 use super::{PlanError, PlanningModel, Problem, Solution, limit_check};
 
@@ -36,9 +61,11 @@ pub struct DirectOptions {
     pub basis: usize,
     /// Gauss-Legendre points.
     pub quadrature: usize,
-    /// Levenberg-Marquardt iterations per penalty round.
+    /// Levenberg-Marquardt iterations per penalty round (a round that runs out without
+    /// meeting the convergence test fails the solve when it is the last).
     pub max_iterations: usize,
-    /// Stop when the relative decrease of the objective is below this.
+    /// Stop when the relative decrease of the objective is below this; the
+    /// convergence test (module doc) also accepts a scaled gradient up to its root.
     pub tolerance: f64,
     /// Points where the torque limits are checked and penalised.
     pub limit_points: usize,
@@ -75,7 +102,7 @@ pub fn solve<M: PlanningModel>(
     let traj = c.traj;
     let limits = p.torque_limits.clone();
     let sampled = traj.sample("energy_optimal_direct", opt.output_dt);
-    let (peak, met) = limit_check(model, &sampled, &limits);
+    let (peak, met, violation) = limit_check(model, &sampled, &limits);
     // boundary residual: exact by construction up to round-off; measure it
     let mut st = vec![[0.0; 4]; n];
     let mut bres: f64 = 0.0;
@@ -101,6 +128,7 @@ pub fn solve<M: PlanningModel>(
             boundary_residual: bres,
             max_abs_tm: peak,
             limits_met: met,
+            limit_violation: violation,
             solver_residual: grad_norm,
         },
         coeffs,

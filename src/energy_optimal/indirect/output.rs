@@ -47,7 +47,7 @@ impl<M: PlanningModel> Shooting<'_, M> {
         let traj = self.sampled(&samples)?;
         let bres = self.boundary_residual(&samples);
         let (jv, jerk) = self.objective_terms(&samples, &traj);
-        let (peak, met) = limit_check(model, &traj, &p.torque_limits);
+        let (peak, met, violation) = limit_check(model, &traj, &p.torque_limits);
         let sol = Solution {
             method: "indirect",
             boundary: if eps > 0.0 {
@@ -62,6 +62,7 @@ impl<M: PlanningModel> Shooting<'_, M> {
             boundary_residual: bres,
             max_abs_tm: peak,
             limits_met: met,
+            limit_violation: violation,
             solver_residual: rnorm,
         };
         Ok((sol, samples, h))
