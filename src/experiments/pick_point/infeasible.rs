@@ -31,7 +31,10 @@ pub enum TaskFailure {
     JointRange { joint: usize, value: f64, t: f64 },
     /// The combined (parallelogram) limit `name` is violated: `value` rad at `t` s.
     CombinedLimit { name: String, value: f64, t: f64 },
-    /// The planner failed.
+    /// The planner stopped without converging; `residual` is its convergence measure
+    /// at the last iterate (the direct method's scaled gradient).
+    NoConvergence { residual: f64 },
+    /// The planner failed otherwise.
     Solver(PlanError),
 }
 
@@ -46,6 +49,7 @@ pub enum Category {
     JointRange,
     PickJointLimit,
     CombinedLimit,
+    NoConvergence,
     SolverFailure,
 }
 
@@ -60,6 +64,7 @@ impl Category {
             Category::JointRange => "a task leaves a joint's range",
             Category::PickJointLimit => "pick point outside the joint limits",
             Category::CombinedLimit => "parallelogram limit (theta3 - theta2)",
+            Category::NoConvergence => "solver did not converge",
             Category::SolverFailure => "solver failure",
         }
     }
@@ -68,7 +73,7 @@ impl Category {
     /// `pick_points.csv`, which keeps the text and not the type: first match wins, in
     /// this order.
     pub fn of_text(reason: &str) -> Category {
-        const NEEDLES: [(&[&str], Category); 8] = [
+        const NEEDLES: [(&[&str], Category); 9] = [
             (&["inside the stack"], Category::InsideStack),
             (&["singular"], Category::Singular),
             (&["unreachable"], Category::OutOfReach),
@@ -77,6 +82,7 @@ impl Category {
             (&["leaves its range"], Category::JointRange),
             (&["outside its limits"], Category::PickJointLimit),
             (&["combined limit", "violated"], Category::CombinedLimit),
+            (&["no convergence"], Category::NoConvergence),
         ];
         let r = reason.to_lowercase();
         NEEDLES
@@ -101,6 +107,7 @@ impl Infeasible {
                 TaskFailure::TorqueLimit { .. } => Category::TorqueLimit,
                 TaskFailure::JointRange { .. } => Category::JointRange,
                 TaskFailure::CombinedLimit { .. } => Category::CombinedLimit,
+                TaskFailure::NoConvergence { .. } => Category::NoConvergence,
                 TaskFailure::Solver(_) => Category::SolverFailure,
             },
         }
@@ -136,6 +143,9 @@ impl fmt::Display for TaskFailure {
             ),
             TaskFailure::CombinedLimit { name, value, t } => {
                 write!(f, "{name} violated ({value:.3} rad at t = {t:.3} s)")
+            }
+            TaskFailure::NoConvergence { residual } => {
+                write!(f, "no convergence, residual {residual:.3e}")
             }
             TaskFailure::Solver(e) => write!(f, "{e}"),
         }

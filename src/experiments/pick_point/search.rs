@@ -3,7 +3,8 @@
 //! neighbouring candidate of the same elevation row) in `t_f = d / v_mean,max`
 //! (eq. (11)); `J_S` and `E_S` sum J and E over the stack (eq. (19)). A candidate
 //! inside the stack, unreachable, outside the joint or torque limits on any task, or
-//! whose solve fails is infeasible with the reason, never dropped.
+//! whose solve fails (including a solve that does not converge: "no convergence,
+//! residual r") is infeasible with the reason, never dropped.
 //!
 //! Rows of the grid are independent units of work (a row always starts cold), so the
 //! result is the same for any number of threads and for any split into shards
@@ -105,6 +106,9 @@ impl Context<'_> {
                     needed,
                     limit,
                 },
+                PlanError::NoConvergence { residual, .. } => {
+                    TaskFailure::NoConvergence { residual }
+                }
                 e => TaskFailure::Solver(e),
             })
         })?;
