@@ -184,6 +184,10 @@ fn a_violated_bound_exits_1_and_outputs_are_complete() {
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(json["all_bounds_hold"], false);
     assert_eq!(json["scenario"], "door_velocity");
+    // the summary states the prototype's regularisation (the shipped robot's massless
+    // pivot is regularised, and the armature's effect compensated)
+    assert_eq!(json["vpm"]["notes"]["compensation"], "applied", "{json}");
+    assert!(json["vpm"]["notes"]["armature_kg_m2"].as_f64().unwrap() > 0.0);
     // no temporary files left behind
     for e in std::fs::read_dir(&out).unwrap() {
         let name = e.unwrap().file_name().into_string().unwrap();
@@ -282,7 +286,7 @@ fn interrupt_at(stage: &str, args: &[&str]) -> (i32, String) {
 fn ctrl_c_in_a_late_search_stage_leaves_only_partial_names() {
     let out = std::env::temp_dir().join(format!("pe-int-pp-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&out);
-    let scn = repo("tests/golden/pick_point_small.toml");
+    let scn = repo("tests/data/pick_point_small.toml");
     let args = [scn.to_str().unwrap(), "--out", out.to_str().unwrap(), "-q"];
     // a complete run first: its files must not survive under their names
     let (code, _, err) = validate(&args);

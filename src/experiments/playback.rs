@@ -105,3 +105,58 @@ impl Clone for Box<dyn TrajectoryClone> {
         self.boxed()
     }
 }
+
+/// The prototype's regularisation of its massless DoFs and its warnings, as
+/// `summary.json` states them (what the prototype adds to, or drops from, the model).
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct PrototypeNotes {
+    /// Description joints that received the regularising armature.
+    pub regularised_joints: Vec<String>,
+    /// Armature per regularised DoF, kg·m².
+    pub armature_kg_m2: f64,
+    /// `applied` (its effect on the dynamics cancelled by compensating armatures),
+    /// `disabled` (it acts on the dynamics) or `not_needed`.
+    pub compensation: &'static str,
+    /// Compensating (negative) armatures by joint, kg·m².
+    pub compensating_armature_kg_m2: Vec<(String, f64)>,
+    /// Largest |entry| of the armature's effect on the active mass matrix, kg·m² (0
+    /// when compensated exactly).
+    pub max_delta_mass_matrix_kg_m2: f64,
+    /// What the runs did differently from the model but could continue from.
+    pub warnings: Vec<String>,
+}
+
+impl PrototypeNotes {
+    /// The notes of one or more records of the same prototype (the regularisation of
+    /// the first, the warnings of all).
+    pub fn of(records: &[&VpmRecord]) -> Option<Self> {
+        use crate::virtual_prototype::{CompensationStatus, VpmWarning};
+        let r = &records.first()?.summary.regularisation;
+        let warnings = records
+            .iter()
+            .flat_map(|rec| rec.summary.warnings.iter())
+            .map(|w| match w {
+                VpmWarning::PreloadDropped {
+                    pass,
+                    coupling,
+                    drift,
+                    limit,
+                } => format!(
+                    "start at rest: coupling preload dropped at pass {pass} ({coupling} drifted {drift:.3e} rad, limit {limit:.1e})"
+                ),
+            })
+            .collect();
+        Some(PrototypeNotes {
+            regularised_joints: r.joints.clone(),
+            armature_kg_m2: r.armature,
+            compensation: match r.status {
+                CompensationStatus::Applied { .. } => "applied",
+                CompensationStatus::Disabled => "disabled",
+                CompensationStatus::NotNeeded => "not_needed",
+            },
+            compensating_armature_kg_m2: r.compensation.clone(),
+            max_delta_mass_matrix_kg_m2: r.delta_mass_matrix.abs().max(),
+            warnings,
+        })
+    }
+}

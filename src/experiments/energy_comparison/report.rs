@@ -5,6 +5,7 @@
 use super::{BoundsResult, EnergyComparison, PlannerReport, TrajectoryMetrics, Trial};
 use crate::csv::Csv;
 use crate::dynamics::paper::reported;
+use crate::experiments::playback::PrototypeNotes;
 use crate::experiments::stats::{mean_std, reduction};
 use serde::Serialize;
 use std::fmt::Write as _;
@@ -279,6 +280,8 @@ pub struct Summary<'a> {
     pub bounds: &'a BoundsResult,
     pub paper_simulated_reduction_percent: f64,
     pub paper_measured_reduction_percent: f64,
+    /// The prototype's regularisation, and the warnings of its nominal runs.
+    pub prototype: Option<PrototypeNotes>,
 }
 
 /// `summary.json` of an energy comparison.
@@ -313,5 +316,6 @@ pub fn summary(v: &EnergyComparison) -> Summary<'_> {
         bounds: &v.bounds,
         paper_simulated_reduction_percent: reported::SIMULATED_REDUCTION_PERCENT,
         paper_measured_reduction_percent: reported::MEASURED_REDUCTION_PERCENT,
+        prototype: PrototypeNotes::of(&v.records.iter().collect::<Vec<_>>()),
     }
 }

@@ -6,6 +6,7 @@ use super::config::{ModelKind, Profile};
 use crate::csv::Csv;
 use crate::dynamics::core::CoreKind;
 use crate::dynamics::paper::reported;
+use crate::experiments::playback::PrototypeNotes;
 use serde::Serialize;
 use std::fmt::Write as _;
 
@@ -233,6 +234,8 @@ pub struct VpmSummaryJson {
     pub energy_positive_j: f64,
     pub wall_time_s: f64,
     pub real_time_factor: f64,
+    /// The prototype's regularisation and warnings.
+    pub notes: Option<PrototypeNotes>,
 }
 
 #[derive(Debug, Serialize)]
@@ -298,6 +301,7 @@ pub fn summary(v: &TorqueValidation) -> Summary<'_> {
             } else {
                 f64::INFINITY
             },
+            notes: PrototypeNotes::of(&[&v.vpm]),
         },
         models: v
             .models
