@@ -420,3 +420,50 @@ fn out_of_range_values_exit_2_naming_file_key_and_line() {
         );
     }
 }
+
+#[test]
+fn a_sharded_search_merged_through_the_cli_equals_one_run() {
+    let dir = std::env::temp_dir().join(format!("pe-shards-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let scn = repo("tests/data/pick_point_small.toml");
+    let s = scn.to_str().unwrap();
+    let out = |n: &str| dir.join(n).to_str().unwrap().to_string();
+    // one run, with --json on stdout
+    let (code, stdout, err) = validate(&[s, "--out", &out("one"), "--no-rrd", "-q", "--json"]);
+    assert_eq!(code, 0, "{err}");
+    let json: serde_json::Value = serde_json::from_str(&stdout).expect("--json prints the summary");
+    assert_eq!(json["scenario"], "pick_point_small");
+    assert!(json["refined"]["j_s"].as_f64().unwrap() > 0.0, "{json}");
+    assert!(
+        json["comparison"]["optimal_ea_positive"].as_f64().is_some(),
+        "{json}"
+    );
+    // two shards, then the merge: the same candidates bit for bit, the same optimum
+    for k in ["1/2", "2/2"] {
+        let o = out(&format!("shard-{}", &k[..1]));
+        let (code, _, err) = validate(&[s, "--shard", k, "--out", &o, "--no-rrd", "-q"]);
+        assert_eq!(code, 0, "{k}: {err}");
+    }
+    let (code, stdout, err) = validate(&[
+        s,
+        "--merge",
+        &out("shard-1"),
+        &out("shard-2"),
+        "--out",
+        &out("merged"),
+        "--no-rrd",
+        "-q",
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let a = std::fs::read(dir.join("one/pick_points.csv")).unwrap();
+    let b = std::fs::read(dir.join("merged/pick_points.csv")).unwrap();
+    assert!(a == b, "merged pick_points.csv differs from one run");
+    let merged: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(merged["refined"], json["refined"]);
+    assert_eq!(merged["comparison"], json["comparison"]);
+    // a bad shard is refused
+    let (code, _, err) = validate(&[s, "--shard", "3/2", "--out", &out("bad"), "-q"]);
+    assert_eq!(code, 2, "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
