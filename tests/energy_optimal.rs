@@ -168,23 +168,43 @@ fn on_the_palletizer_both_methods_agree_and_beat_poly7_and_trapezoid() {
         "optimal {} poly7 {j7} trapezoid {jt}",
         ds.j
     );
-    // local optimality: random admissible perturbations never lower J
-    let mut rng = palletizer_energy::rng::SplitMix64::new(5);
-    for _ in 0..20 {
-        let pert: Vec<f64> = coeffs.iter().map(|c| c + rng.range(-1e-3, 1e-3)).collect();
+    // local optimality, as stationarity: along random directions d, the parabola
+    // through J(c - h d), J(c), J(c + h d) has its minimum at c, within a small fraction
+    // of h. Every J here comes from the same quadrature (the 1 ms trapezoid of
+    // `energy_metrics` on the sampled basis trajectory), so quadrature differences do
+    // not blur the test; a point 1 % off the optimum fails it (checked when written).
+    let at = |c: &[f64]| {
         let bt = direct::BasisTrajectory {
             poly7: p7.clone(),
-            coeffs: pert,
+            coeffs: c.to_vec(),
             nb: 10,
             m: 2,
         };
-        let (jp, _, _) = energy_metrics(&model, &bt.sample("p", 1e-3), 1e-3);
+        energy_metrics(&model, &bt.sample("p", 1e-3), 1e-3).0
+    };
+    let j0 = at(&coeffs);
+    assert!((j0 - ds.j).abs() < 1e-4 * ds.j, "{j0} vs {}", ds.j);
+    let mut rng = palletizer_energy::rng::SplitMix64::new(5);
+    let mut worst = 0.0f64;
+    for _ in 0..20 {
+        let d: Vec<f64> = coeffs.iter().map(|_| rng.range(-1e-3, 1e-3)).collect();
+        let plus: Vec<f64> = coeffs.iter().zip(&d).map(|(c, d)| c + d).collect();
+        let minus: Vec<f64> = coeffs.iter().zip(&d).map(|(c, d)| c - d).collect();
+        let (jp, jm) = (at(&plus), at(&minus));
+        let curvature = jp + jm - 2.0 * j0;
         assert!(
-            jp >= ds.j * (1.0 - 1e-9),
-            "perturbed {jp} < optimum {}",
-            ds.j
+            curvature > 0.0,
+            "not a minimum along a direction: {jp} {j0} {jm}"
         );
+        // the parabola's minimum, in units of the step
+        let offset = (jm - jp) / (2.0 * curvature);
+        worst = worst.max(offset.abs());
     }
+    eprintln!("largest offset of the minimum along a direction: {worst:.2e} steps");
+    assert!(
+        worst < 0.02,
+        "the optimum is {worst} steps off along a direction"
+    );
     eprintln!(
         "J direct {:.3} indirect {:.3} poly7 {j7:.3} trapezoid {jt:.3}; iterations {} / {}",
         ds.j, is.j, ds.iterations, is.iterations
