@@ -263,8 +263,8 @@ Identified links (mass kg; centre of mass m, link frame):
     <child link="payload"/>
     <origin xyz="0 0 -0.25" rpy="0 0 0"/>
   </joint>
-  <!-- Drive link of the small arm, coaxial with the shoulder, turned by the joint 3 motor: absolute angle theta3 (main parallelogram). Passive: generous limits; effort and velocity only so that urdfdom accepts the limit. -->
-  <joint name="drive_link_joint" type="revolute">
+  <!-- Drive link of the small arm, coaxial with the shoulder, turned by the joint 3 motor: absolute angle theta3 (main parallelogram). Named so that it sorts after joint2: urdfdom orders a link's child joints by name, and Pinocchio needs every mimic joint after its leader (joint3, in the joint2 branch) in that depth-first order. Passive: generous limits; effort and velocity only so that urdfdom accepts the limit. -->
+  <joint name="joint3_drive_link" type="revolute">
     <parent link="waist"/>
     <child link="drive_link"/>
     <origin xyz="0.267 -0.22 0.44" rpy="0 0 0"/>

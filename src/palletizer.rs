@@ -676,13 +676,13 @@ pub fn design() -> Design {
             "Payload box centre, hanging from the tool point.",
         ),
         mimic(
-            "drive_link_joint",
+            "joint3_drive_link",
             "waist",
             "drive_link",
             [S1, Y_MAIN, shoulder_z],
             "joint3",
             1.0,
-            "Drive link of the small arm, coaxial with the shoulder, turned by the joint 3 motor: absolute angle theta3 (main parallelogram).",
+            "Drive link of the small arm, coaxial with the shoulder, turned by the joint 3 motor: absolute angle theta3 (main parallelogram). Named so that it sorts after joint2: urdfdom orders a link's child joints by name, and Pinocchio needs every mimic joint after its leader (joint3, in the joint2 branch) in that depth-first order.",
         ),
         mimic(
             "parallel_arm_pivot_joint",
