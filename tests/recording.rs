@@ -9,8 +9,8 @@ use common::*;
 use palletizer_energy::description::Description;
 use palletizer_energy::kinematics::link_poses;
 use palletizer_energy::recording::{
-    BoxSet, LineSet, PointColors, PointSet, Quantity, RecordingError, RecordingInput, RobotMotion,
-    SIM_TIME, Series, Times, paths, write_rrd,
+    BoxSet, Energy, LineSet, PointColors, PointSet, Quantity, RecordingError, RecordingInput,
+    RobotMotion, SIM_TIME, Series, Times, paths, write_rrd,
 };
 use palletizer_energy::trajectory::{Poly7, Trajectory};
 use std::path::PathBuf;
@@ -133,7 +133,16 @@ fn synthetic<'a>(desc: &'a Description, n: usize) -> RecordingInput<'a> {
         energy += 0.5 * i as f64;
         e.push(energy);
     }
-    input.series.push(Series::energy("poly7", secs.clone(), e));
+    let positive: Vec<f64> = e.iter().map(|x| 2.0 * x).collect();
+    input
+        .series
+        .push(Series::energy(Energy::Signed, "poly7", secs.clone(), e));
+    input.series.push(Series::energy(
+        Energy::Positive,
+        "poly7",
+        secs.clone(),
+        positive,
+    ));
     input.series.push(Series::new(
         "search/J_S",
         "J",
@@ -302,7 +311,10 @@ fn a_synthetic_run_reads_back_with_rerun_s_decoder() {
     // documented paths
     assert!(chunks.contains_key(&ep("joints/1/motor_torque/limit")));
     assert!(chunks.contains_key(&ep("joints/4/torque_error/vpm")));
-    assert!(chunks.contains_key(&ep("energy/poly7")));
+    // the signed and the positive-only energy under distinct names
+    assert!(chunks.contains_key(&ep("energy/signed/poly7")));
+    assert!(chunks.contains_key(&ep("energy/positive/poly7")));
+    assert!(!chunks.contains_key(&ep("energy/poly7")));
 
     // Markers.
     for p in [
@@ -458,9 +470,12 @@ fn a_realistic_recording_is_written_quickly_and_appears_complete() {
             .series
             .push(Series::motor_torque_limit(k, 0.0, 3.0, -40.0, 40.0));
     }
-    input
-        .series
-        .push(Series::energy("poly7", secs.clone(), times.clone()));
+    input.series.push(Series::energy(
+        Energy::Positive,
+        "poly7",
+        secs.clone(),
+        times.clone(),
+    ));
     let rows: usize = input.series.iter().map(|s| s.times.len()).sum::<usize>()
         + input.robots.len() * desc.links.len() * n;
 

@@ -67,7 +67,7 @@ fn door_velocity_recording_matches_its_csv() {
         }
     }
     for p in [
-        "energy/vpm",
+        "energy/signed/vpm",
         "report",
         "world/tool_path/plan",
         "joints/1/torque_error/rdm",

@@ -2,7 +2,7 @@
 //! the report; on the right one tab per quantity with one plot per joint, then power &
 //! energy and any other top-level group of series.
 
-use super::{Quantity, RecordingInput, SIM_TIME, Series, paths};
+use super::{Energy, Quantity, RecordingInput, SIM_TIME, Series, paths};
 use rerun::blueprint::components::PanelState;
 use rerun::blueprint::{
     Blueprint, BlueprintPanel, ContainerLike, Horizontal, SelectionPanel, Spatial3DView, Tabs,
@@ -50,6 +50,11 @@ struct Groups {
     /// Other top-level groups, in order of first appearance.
     others: Vec<String>,
     has_energy: bool,
+    /// Second segments of the `energy/<kind>/<trajectory>` series, in order of first
+    /// appearance (one plot each).
+    energy_kinds: Vec<String>,
+    /// Some energy series is not under a kind (`energy/<name>`): one plot of `/energy`.
+    energy_flat: bool,
 }
 
 fn groups(series: &[Series]) -> Groups {
@@ -57,6 +62,8 @@ fn groups(series: &[Series]) -> Groups {
         joints: BTreeMap::new(),
         others: Vec::new(),
         has_energy: false,
+        energy_kinds: Vec::new(),
+        energy_flat: false,
     };
     let mut first_seen = 0usize;
     let mut order: BTreeMap<String, usize> = BTreeMap::new();
@@ -78,7 +85,17 @@ fn groups(series: &[Series]) -> Groups {
                     v.push(k);
                 }
             }
-            [e, ..] if *e == paths::ENERGY => g.has_energy = true,
+            [e, rest @ ..] if *e == paths::ENERGY => {
+                g.has_energy = true;
+                match rest {
+                    [kind, _, ..] => {
+                        if !g.energy_kinds.iter().any(|k| k == kind) {
+                            g.energy_kinds.push(kind.to_string());
+                        }
+                    }
+                    _ => g.energy_flat = true,
+                }
+            }
             [top, ..] => {
                 if !g.others.iter().any(|o| o == top) {
                     g.others.push(top.to_string());
@@ -106,12 +123,31 @@ fn tabs(input: &RecordingInput, groups: Groups) -> Vec<ContainerLike> {
     let series = &input.series;
     let mut tabs: Vec<ContainerLike> = Vec::new();
     let mut energy_placed = false;
-    let energy_view = || {
-        TimeSeriesView::new(format!("cumulative energy{}", unit_of(series, "energy/")))
-            .with_origin(format!("/{}", paths::ENERGY))
-            .into()
+    let energy_views = || -> Vec<ContainerLike> {
+        let unit = unit_of(series, "energy/");
+        if groups.energy_flat || groups.energy_kinds.is_empty() {
+            return vec![
+                TimeSeriesView::new(format!("cumulative energy{unit}"))
+                    .with_origin(format!("/{}", paths::ENERGY))
+                    .into(),
+            ];
+        }
+        groups
+            .energy_kinds
+            .iter()
+            .map(|kind| {
+                let what = match kind.as_str() {
+                    k if k == Energy::Signed.segment() => "signed".to_string(),
+                    k if k == Energy::Positive.segment() => "positive power only".to_string(),
+                    k => k.to_string(),
+                };
+                TimeSeriesView::new(format!("cumulative energy, {what}{unit}"))
+                    .with_origin(format!("/{}/{kind}", paths::ENERGY))
+                    .into()
+            })
+            .collect()
     };
-    for ((_, q), mut joints) in groups.joints {
+    for ((_, q), mut joints) in groups.joints.clone() {
         joints.sort_unstable();
         let quantity = Quantity::from_segment(&q);
         let title = quantity.map(|q| q.title().to_string()).unwrap_or(q.clone());
@@ -130,16 +166,16 @@ fn tabs(input: &RecordingInput, groups: Groups) -> Vec<ContainerLike> {
             .collect();
         let mut tab_name = capitalise(&title);
         if quantity == Some(Quantity::Power) && groups.has_energy {
-            views.push(energy_view());
+            views.extend(energy_views());
             energy_placed = true;
             tab_name = "Power & energy".into();
         }
         tabs.push(Vertical::new(views).with_name(tab_name).into());
     }
     if groups.has_energy && !energy_placed {
-        tabs.push(Vertical::new([energy_view()]).with_name("Energy").into());
+        tabs.push(Vertical::new(energy_views()).with_name("Energy").into());
     }
-    for top in groups.others {
+    for top in &groups.others {
         tabs.push(
             TimeSeriesView::new(top.clone())
                 .with_origin(format!("/{top}"))

@@ -223,6 +223,25 @@ impl Quantity {
     }
 }
 
+/// Which cumulative energy a series holds (`energy/<kind>/<trajectory>`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Energy {
+    /// `sum P dt` with negative power counted (regeneration recovered), J.
+    Signed,
+    /// `sum max(P, 0) dt`, positive power only (no recovery), J.
+    Positive,
+}
+
+impl Energy {
+    /// Path segment.
+    pub fn segment(self) -> &'static str {
+        match self {
+            Energy::Signed => "signed",
+            Energy::Positive => "positive",
+        }
+    }
+}
+
 /// A time series (one or more components per sample) on one entity.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Series {
@@ -288,9 +307,10 @@ impl Series {
         }
     }
 
-    /// `energy/<trajectory>`, cumulative energy in J.
-    pub fn energy(trajectory: &str, times: Times, values: Vec<f64>) -> Self {
-        Self::new(paths::energy(trajectory), "J", times, values)
+    /// `energy/<kind>/<trajectory>`, cumulative energy in J (its legend name and colour
+    /// are the trajectory's).
+    pub fn energy(kind: Energy, trajectory: &str, times: Times, values: Vec<f64>) -> Self {
+        Self::new(paths::energy(kind, trajectory), "J", times, values)
     }
 
     pub fn with_name(mut self, name: impl Into<String>) -> Self {

@@ -46,7 +46,8 @@
 //! | `joints/<k>/motor_torque/<model>` | `Scalars`, N·m, motor side | |
 //! | `joints/<k>/motor_torque/limit` | `Scalars` with two components (upper, lower) | [`Series::motor_torque_limit`] |
 //! | `joints/<k>/power/<trajectory>` | `Scalars`, W | motor power |
-//! | `energy/<trajectory>` | `Scalars`, J | cumulative energy |
+//! | `energy/signed/<trajectory>` | `Scalars`, J | cumulative energy, negative power counted ([`Energy::Signed`]) |
+//! | `energy/positive/<trajectory>` | `Scalars`, J | cumulative energy, positive power only ([`Energy::Positive`]) |
 //! | any other [`Series::path`] | `Scalars` | e.g. `search/J_S` on the `candidate` timeline |
 //! | `report` | `TextDocument` (markdown: title + the summary text verbatim) | static |
 //!
@@ -85,8 +86,8 @@ pub mod paths;
 mod style;
 
 pub use input::{
-    BoxSet, LineSet, PointColors, PointSet, Quantity, RecordingInput, RecordingStats, RobotLook,
-    RobotMotion, Series, Times,
+    BoxSet, Energy, LineSet, PointColors, PointSet, Quantity, RecordingInput, RecordingStats,
+    RobotLook, RobotMotion, Series, Times,
 };
 pub use style::{value_colors, viridis};
 

@@ -3,7 +3,7 @@
 //! or a name into a rerun entity path with its validation.
 
 use super::Problem;
-use super::Quantity;
+use super::{Energy, Quantity};
 use rerun::{EntityPath, EntityPathPart};
 
 pub const WORLD: &str = "world";
@@ -43,9 +43,10 @@ pub fn lines(name: &str) -> String {
 pub fn joint(active: usize, quantity: Quantity, source: &str) -> String {
     format!("joints/{}/{}/{source}", active + 1, quantity.segment())
 }
-/// `energy/<trajectory>`
-pub fn energy(trajectory: &str) -> String {
-    format!("energy/{trajectory}")
+/// `energy/<kind>/<trajectory>`: `energy/signed/<trajectory>` (eq. (23), negative power
+/// counted) or `energy/positive/<trajectory>` (positive power only).
+pub fn energy(kind: Energy, trajectory: &str) -> String {
+    format!("energy/{}/{trajectory}", kind.segment())
 }
 
 /// An entity path from `/`-separated segments, taken literally (no escaping).

@@ -1,11 +1,11 @@
 //! What an energy comparison puts in its `.rrd`: each trajectory's robot (the
 //! energy-optimal one solid, the others as ghosts), per joint its angles, the
-//! prototype's motor torques and powers, the cumulative positive motor energy (E_a+),
-//! and the motor torque limits.
+//! prototype's motor torques and powers, the cumulative positive motor energy (E_a+,
+//! `energy/positive/<trajectory>`), and the motor torque limits.
 
 use super::EnergyComparison;
 use crate::description::Description;
-use crate::recording::{Quantity, RecordingInput, RobotMotion, Series, Times};
+use crate::recording::{Energy, Quantity, RecordingInput, RobotMotion, Series, Times};
 
 /// The recording's input.
 pub fn input<'a>(desc: &'a Description, v: &EnergyComparison, text: &str) -> RecordingInput<'a> {
@@ -62,9 +62,12 @@ pub fn input<'a>(desc: &'a Description, v: &EnergyComparison, text: &str) -> Rec
                 acc
             })
             .collect();
-        input
-            .series
-            .push(Series::energy(&m.name, Times::Seconds(t.clone()), cum));
+        input.series.push(Series::energy(
+            Energy::Positive,
+            &m.name,
+            Times::Seconds(t.clone()),
+            cum,
+        ));
     }
     let t_end = v.records[0].times().last().copied().unwrap_or(v.duration);
     for k in 0..3 {

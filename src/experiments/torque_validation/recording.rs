@@ -1,11 +1,11 @@
 //! What a torque validation puts in its `.rrd`: the planned and the measured robot,
 //! per joint the angles, link-side and motor-side torques of every model and the
 //! prototype, the torque errors, the motor torque limits, and the prototype's
-//! cumulative signed motor energy (eq. (23)).
+//! cumulative signed motor energy (eq. (23), `energy/signed/vpm`).
 
 use super::TorqueValidation;
 use crate::description::Description;
-use crate::recording::{Quantity, RecordingInput, RobotMotion, Series, Times};
+use crate::recording::{Energy, Quantity, RecordingInput, RobotMotion, Series, Times};
 
 /// The recording's input.
 pub fn input<'a>(desc: &'a Description, v: &TorqueValidation, text: &str) -> RecordingInput<'a> {
@@ -104,6 +104,6 @@ pub fn input<'a>(desc: &'a Description, v: &TorqueValidation, text: &str) -> Rec
         .collect();
     input
         .series
-        .push(Series::energy("vpm", times(), cumulative));
+        .push(Series::energy(Energy::Signed, "vpm", times(), cumulative));
     input
 }
