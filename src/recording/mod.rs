@@ -40,7 +40,7 @@
 //! | `world/points/<name>` | `Points3D` ([`PointSet`]: pick point, candidate sphere coloured by a value, optimum) | static |
 //! | `world/lines/<name>` | `LineStrips3D` ([`LineSet`]) | static |
 //! | `joints/<k>/angle/<source>` | `Scalars`, rad | planned / measured angles (`plan`, `vpm`, ...) |
-//! | `joints/<k>/velocity/<source>` | `Scalars`, rad/s | |
+//! | `joints/<k>/velocity/<source>` | `Scalars`, rad/s | planned / measured link rates (`plan`, `vpm`, ...) |
 //! | `joints/<k>/torque/<model>` | `Scalars`, N·m, link side | `rdm`, `rfcdm`, `vpm`, ... on one plot |
 //! | `joints/<k>/torque_error/<model>` | `Scalars`, N·m | error of each model against the reference |
 //! | `joints/<k>/motor_torque/<model>` | `Scalars`, N·m, motor side | |

@@ -1,7 +1,7 @@
 //! What an energy comparison puts in its `.rrd`: each trajectory's robot (the
-//! energy-optimal one solid, the others as ghosts), per joint its angles, the
-//! prototype's motor torques and powers, the cumulative positive motor energy (E_a+,
-//! `energy/positive/<trajectory>`), and the motor torque limits.
+//! energy-optimal one solid, the others as ghosts), per joint its planned angles and
+//! velocities, the prototype's motor torques and powers, the cumulative positive motor
+//! energy (E_a+, `energy/positive/<trajectory>`), and the motor torque limits.
 
 use super::EnergyComparison;
 use crate::description::Description;
@@ -18,7 +18,16 @@ pub fn input<'a>(desc: &'a Description, v: &EnergyComparison, text: &str) -> Rec
         .enumerate()
     {
         let t = rec.times();
-        let theta: Vec<Vec<f64>> = t.iter().map(|&ti| tr.at(ti).0).collect();
+        let (theta, dtheta): (Vec<Vec<f64>>, Vec<Vec<f64>>) = t
+            .iter()
+            .map(|&ti| {
+                let (q, dq, _) = tr.at(ti);
+                (q, dq)
+            })
+            .unzip();
+        let col = |rows: &[Vec<f64>], k: usize| rows.iter().map(|r| r[k]).collect::<Vec<f64>>();
+        let (angles, rates): (Vec<_>, Vec<_>) =
+            (0..3).map(|k| (col(&theta, k), col(&dtheta, k))).unzip();
         let robot = RobotMotion::new(format!("plan_{}", m.name), Times::Seconds(t.clone()), theta)
             .with_tool_path("tcp");
         input.robots.push(if i == v.trajectories.len() - 1 {
@@ -26,13 +35,20 @@ pub fn input<'a>(desc: &'a Description, v: &EnergyComparison, text: &str) -> Rec
         } else {
             robot.ghost()
         });
-        for k in 0..3 {
+        for (k, (angle, rate)) in angles.into_iter().zip(rates).enumerate() {
             input.series.push(Series::joint(
                 k,
                 Quantity::Angle,
                 &m.name,
                 Times::Seconds(t.clone()),
-                t.iter().map(|&ti| tr.at(ti).0[k]).collect(),
+                angle,
+            ));
+            input.series.push(Series::joint(
+                k,
+                Quantity::Velocity,
+                &m.name,
+                Times::Seconds(t.clone()),
+                rate,
             ));
             input.series.push(Series::joint(
                 k,

@@ -1,7 +1,8 @@
 //! What a torque validation puts in its `.rrd`: the planned and the measured robot,
-//! per joint the angles, link-side and motor-side torques of every model and the
-//! prototype, the torque errors, the motor torque limits, and the prototype's
-//! cumulative signed motor energy (eq. (23), `energy/signed/vpm`).
+//! per joint the angles and link rates (planned and measured), link-side and motor-side
+//! torques of every model and the prototype, the torque errors, the prototype's motor
+//! power, the motor torque limits, and the prototype's cumulative signed motor energy
+//! (eq. (23), `energy/signed/vpm`).
 
 use super::TorqueValidation;
 use crate::description::Description;
@@ -38,6 +39,20 @@ pub fn input<'a>(desc: &'a Description, v: &TorqueValidation, text: &str) -> Rec
             "vpm",
             times(),
             v.vpm.samples.iter().map(|s| s.theta_l[k]).collect(),
+        ));
+        input.series.push(Series::joint(
+            k,
+            Quantity::Velocity,
+            "plan",
+            times(),
+            col(&v.plan_dq),
+        ));
+        input.series.push(Series::joint(
+            k,
+            Quantity::Velocity,
+            "vpm",
+            times(),
+            v.vpm.samples.iter().map(|s| s.dtheta_l[k]).collect(),
         ));
         let vpm_tau: Vec<f64> = v.vpm.samples.iter().map(|s| s.spring_torque[k]).collect();
         input.series.push(Series::joint(
