@@ -204,8 +204,10 @@ fn bounds(s: &mut String, v: &EnergyComparison) {
     );
 }
 
-/// `timeseries.csv` of an energy comparison: every trajectory's planned angles, model
-/// motor torques and prototype measurements on the common 1 ms grid.
+/// `timeseries.csv` of an energy comparison (units in README.md): every trajectory's
+/// planned angles, velocities and accelerations and the prototype's motor torques, link
+/// angles and motor powers, on the first record's sample times (a shorter record is
+/// padded with NaN).
 pub fn csv(v: &EnergyComparison) -> Csv {
     let mut csv = Csv::default();
     let rec0 = &v.records[0];
