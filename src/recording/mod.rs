@@ -40,13 +40,14 @@
 //! | `world/points/<name>` | `Points3D` ([`PointSet`]: pick point, candidate sphere coloured by a value, optimum) | static |
 //! | `world/lines/<name>` | `LineStrips3D` ([`LineSet`]) | static |
 //! | `joints/<k>/angle/<source>` | `Scalars`, rad | planned / measured angles (`plan`, `vpm`, ...) |
-//! | `joints/<k>/velocity/<source>` | `Scalars`, rad/s | |
+//! | `joints/<k>/velocity/<source>` | `Scalars`, rad/s | planned / measured link rates (`plan`, `vpm`, ...) |
 //! | `joints/<k>/torque/<model>` | `Scalars`, N·m, link side | `rdm`, `rfcdm`, `vpm`, ... on one plot |
 //! | `joints/<k>/torque_error/<model>` | `Scalars`, N·m | error of each model against the reference |
 //! | `joints/<k>/motor_torque/<model>` | `Scalars`, N·m, motor side | |
 //! | `joints/<k>/motor_torque/limit` | `Scalars` with two components (upper, lower) | [`Series::motor_torque_limit`] |
 //! | `joints/<k>/power/<trajectory>` | `Scalars`, W | motor power |
-//! | `energy/<trajectory>` | `Scalars`, J | cumulative energy |
+//! | `energy/signed/<trajectory>` | `Scalars`, J | cumulative energy, negative power counted ([`Energy::Signed`]) |
+//! | `energy/positive/<trajectory>` | `Scalars`, J | cumulative energy, positive power only ([`Energy::Positive`]) |
 //! | any other [`Series::path`] | `Scalars` | e.g. `search/J_S` on the `candidate` timeline |
 //! | `report` | `TextDocument` (markdown: title + the summary text verbatim) | static |
 //!
@@ -85,8 +86,8 @@ pub mod paths;
 mod style;
 
 pub use input::{
-    BoxSet, LineSet, PointColors, PointSet, Quantity, RecordingInput, RecordingStats, RobotLook,
-    RobotMotion, Series, Times,
+    BoxSet, Energy, LineSet, PointColors, PointSet, Quantity, RecordingInput, RecordingStats,
+    RobotLook, RobotMotion, Series, Times,
 };
 pub use style::{value_colors, viridis};
 
