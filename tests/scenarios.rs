@@ -213,13 +213,22 @@ fn keys_of_another_kind_are_errors_not_ignored() {
         err.contains("model") && err.contains("scenario.toml"),
         "{err}"
     );
-    // a planning key of the energy comparison in a pick-point search
+    // a planning key of the energy comparison in a pick-point search: named with its line
     let p = write_variant_of("pick_point_search", "method-in-pp", |t| {
         t.replace("basis = 8", "basis = 8\nmethod = \"indirect\"")
     });
+    let line = std::fs::read_to_string(&p)
+        .unwrap()
+        .lines()
+        .position(|l| l.starts_with("method = "))
+        .unwrap()
+        + 1;
     let (code, _, err) = validate(&[p.to_str().unwrap(), "--no-rrd", "-q"]);
     assert_eq!(code, 2, "{err}");
-    assert!(err.contains("planning.method"), "{err}");
+    assert!(
+        err.contains("planning.method") && err.contains(&format!("scenario.toml:{line}:")),
+        "{err}"
+    );
     // the position loop's gains in a pick-point search (it always uses its own)
     let p = write_variant_of("pick_point_search", "kp-in-pp", |t| {
         t.replace(
@@ -229,7 +238,10 @@ fn keys_of_another_kind_are_errors_not_ignored() {
     });
     let (code, _, err) = validate(&[p.to_str().unwrap(), "--no-rrd", "-q"]);
     assert_eq!(code, 2, "{err}");
-    assert!(err.contains("simulation.kp"), "{err}");
+    assert!(
+        err.contains("simulation.kp") && err.contains("scenario.toml:"),
+        "{err}"
+    );
     // a negative basis in a pick-point search (was a panic)
     let p = write_variant_of("pick_point_search", "basis-in-pp", |t| {
         t.replace("basis = 8", "basis = -1")

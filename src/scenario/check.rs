@@ -183,7 +183,7 @@ fn unused<T>(s: &Scenario, key: &str, v: &Option<T>, used_by: &str) -> Result<()
     if v.is_some() {
         return Err(s.err_at(
             key,
-            None,
+            key_span(&s.text, key),
             format!(
                 "only {used_by} scenarios use it; remove it from this {:?} scenario",
                 s.kind
@@ -191,6 +191,28 @@ fn unused<T>(s: &Scenario, key: &str, v: &Option<T>, used_by: &str) -> Result<()
         ));
     }
     Ok(())
+}
+
+/// The byte span of `section.name = ...` in the text (for values that carry no span):
+/// the first line starting with `name` after the `[section]` header.
+fn key_span(text: &str, key: &str) -> Option<std::ops::Range<usize>> {
+    let (section, name) = key.split_once('.')?;
+    let header = format!("[{section}]");
+    let mut offset = 0;
+    let mut inside = false;
+    for line in text.split_inclusive('\n') {
+        let t = line.trim_start();
+        if t.starts_with('[') {
+            inside = t.starts_with(&header);
+        } else if inside
+            && t.strip_prefix(name)
+                .is_some_and(|r| r.trim_start().starts_with('='))
+        {
+            return Some(offset..offset + line.len());
+        }
+        offset += line.len();
+    }
+    None
 }
 
 /// `[simulation]` keys of the torque validation only (the other kinds always drive
