@@ -187,6 +187,16 @@ fn a_violated_bound_exits_1_and_outputs_are_complete() {
     // the summary states the prototype's regularisation (the shipped robot's massless
     // pivot is regularised, and the armature's effect compensated)
     assert_eq!(json["vpm"]["notes"]["compensation"], "applied", "{json}");
+    // each comparison says what it is: the RFCDM on the URDF core is a self-check
+    for m in json["models"].as_array().unwrap() {
+        let want = match (m["kind"].as_str().unwrap(), m["core"].as_str().unwrap()) {
+            ("rfcdm", "urdf") => "self_check",
+            ("rfcdm", "paper") => "paper_analogue",
+            _ => "rigid",
+        };
+        assert_eq!(m["comparison"], want, "{m}");
+    }
+    assert!(stdout.contains("SELF-CHECK"), "{stdout}");
     assert!(json["vpm"]["notes"]["armature_kg_m2"].as_f64().unwrap() > 0.0);
     // no temporary files left behind
     for e in std::fs::read_dir(&out).unwrap() {

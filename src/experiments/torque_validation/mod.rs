@@ -2,6 +2,7 @@
 //! prototype's. `config` is what the scenario gives, `run` plays the trajectory and
 //! evaluates the models, `report` prints and tabulates, `recording` fills the `.rrd`.
 
+pub mod comparison;
 pub mod config;
 pub mod recording;
 pub mod report;

@@ -2,6 +2,7 @@
 //! `timeseries.csv` (units in README.md) and `summary.json`.
 
 use super::TorqueValidation;
+use super::comparison::Comparison;
 use super::config::{ModelKind, Profile};
 use crate::csv::Csv;
 use crate::dynamics::core::CoreKind;
@@ -75,6 +76,14 @@ pub fn csv(v: &TorqueValidation) -> Csv {
 /// The printed report of a torque validation.
 pub fn text(v: &TorqueValidation) -> String {
     let mut s = String::new();
+    table(&mut s, v);
+    paper_rows(&mut s);
+    comparisons_and_result(&mut s, v);
+    s
+}
+
+/// Scenario, trajectory, prototype, and the table of torque errors.
+fn table(s: &mut String, v: &TorqueValidation) {
     let _ = writeln!(
         s,
         "scenario {} (torque validation, paper Fig. 4)",
@@ -155,6 +164,10 @@ pub fn text(v: &TorqueValidation) -> String {
             holds
         );
     }
+}
+
+/// The paper's figures, for side-by-side reading.
+fn paper_rows(s: &mut String) {
     let p = reported::RDM_TORQUE_ERROR;
     let q = reported::RFCDM_TORQUE_ERROR;
     let _ = writeln!(
@@ -177,6 +190,20 @@ pub fn text(v: &TorqueValidation) -> String {
         format!("{:.2}", q[1]),
         format!("{:.2}", q[2])
     );
+}
+
+/// What each comparison shares with the prototype, and the result.
+fn comparisons_and_result(s: &mut String, v: &TorqueValidation) {
+    let _ = writeln!(s, "what each comparison shares with the prototype:");
+    for m in &v.models {
+        let c = Comparison::of(m.kind, m.core);
+        let _ = writeln!(
+            s,
+            "  {:<14} {}",
+            m.name,
+            c.shares(m.core, v.vpm_settings.friction)
+        );
+    }
     let _ = writeln!(s);
     let _ = writeln!(
         s,
@@ -187,7 +214,6 @@ pub fn text(v: &TorqueValidation) -> String {
             "a bound is VIOLATED"
         }
     );
-    s
 }
 
 /// Serializable summary (`summary.json`).
@@ -247,6 +273,10 @@ pub struct ModelSummary {
     pub rms_error_n_m: [f64; 3],
     pub bound_n_m: Option<[f64; 3]>,
     pub bounds_hold: Option<bool>,
+    /// What the comparison is (`self_check`, `paper_analogue`, `rigid`) and what the
+    /// model shares with the prototype.
+    pub comparison: Comparison,
+    pub shares: String,
 }
 
 #[derive(Debug, Serialize)]
@@ -314,6 +344,8 @@ pub fn summary(v: &TorqueValidation) -> Summary<'_> {
                 rms_error_n_m: m.rms_error,
                 bound_n_m: m.bound,
                 bounds_hold: m.pass(),
+                comparison: Comparison::of(m.kind, m.core),
+                shares: Comparison::of(m.kind, m.core).shares(m.core, v.vpm_settings.friction),
             })
             .collect(),
         paper: PaperFigures {
