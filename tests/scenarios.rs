@@ -410,6 +410,14 @@ fn out_of_range_values_exit_2_naming_file_key_and_line() {
             "d_min = 1e9",
             "search.d_min",
         ),
+        // the whole-stack comparison at a 10 us output period: 2 x 90 tasks of up to
+        // 2.245 m / 1.5 m/s (269 s), 2.7e7 samples x 4 substeps = 1.1e8 > 1e8 steps
+        (
+            "pick_point_search",
+            "friction = true",
+            "friction = true\noutput_dt = 1e-5\nsubsteps = 4",
+            "search.mean_speed",
+        ),
         (
             "pick_point_search",
             "elevations = 100",

@@ -131,34 +131,7 @@ impl RigidCore {
     }
 }
 
-impl RigidDynamics for RigidCore {
-    type Workspace<T: Scalar> = RneaWorkspace<T>;
-
-    fn n(&self) -> usize {
-        RigidCore::n(self)
-    }
-
-    fn workspace<T: Scalar>(&self) -> RneaWorkspace<T> {
-        RneaWorkspace::new(self.rdm())
-    }
-
-    #[inline]
-    fn inverse_dynamics_into<T: Scalar>(
-        &self,
-        ws: &mut RneaWorkspace<T>,
-        theta: &[T],
-        dtheta: &[T],
-        ddtheta: &[T],
-        gravity_scale: f64,
-        tau: &mut [T],
-    ) {
-        RigidCore::inverse_dynamics_into(self, ws, theta, dtheta, ddtheta, gravity_scale, tau)
-    }
-
-    fn mass_matrix(&self, theta: &[f64]) -> nalgebra::DMatrix<f64> {
-        RigidCore::mass_matrix(self, theta)
-    }
-}
+crate::dynamics::rnea_backed_dynamics!(RigidCore, |m| m.rdm());
 
 /// Rigid-model motor torques with rotor inertia, **motor side**, N·m:
 /// `T_m,k = J_m,k I_k ddtheta_k + tau_k / I_k`, for all n joints, generic over the

@@ -67,3 +67,42 @@ pub trait RigidDynamics {
         self.inverse_dynamics(theta, &z, &z)
     }
 }
+
+/// The [`RigidDynamics`] impl of a model that runs the URDF RNEA: its own inherent `n`,
+/// `inverse_dynamics_into` and `mass_matrix`, with a workspace made from the [`rnea::Rdm`]
+/// that `$rdm` (a closure of the model) returns.
+macro_rules! rnea_backed_dynamics {
+    ($ty:ty, |$m:ident| $rdm:expr) => {
+        impl $crate::dynamics::RigidDynamics for $ty {
+            type Workspace<T: $crate::dynamics::scalar::Scalar> =
+                $crate::dynamics::rnea::RneaWorkspace<T>;
+
+            fn n(&self) -> usize {
+                <$ty>::n(self)
+            }
+
+            fn workspace<T: $crate::dynamics::scalar::Scalar>(&self) -> Self::Workspace<T> {
+                let $m = self;
+                $crate::dynamics::rnea::RneaWorkspace::new($rdm)
+            }
+
+            #[inline]
+            fn inverse_dynamics_into<T: $crate::dynamics::scalar::Scalar>(
+                &self,
+                ws: &mut Self::Workspace<T>,
+                theta: &[T],
+                dtheta: &[T],
+                ddtheta: &[T],
+                gravity_scale: f64,
+                tau: &mut [T],
+            ) {
+                <$ty>::inverse_dynamics_into(self, ws, theta, dtheta, ddtheta, gravity_scale, tau)
+            }
+
+            fn mass_matrix(&self, theta: &[f64]) -> nalgebra::DMatrix<f64> {
+                <$ty>::mass_matrix(self, theta)
+            }
+        }
+    };
+}
+pub(crate) use rnea_backed_dynamics;

@@ -10,7 +10,6 @@
 //! terms between the printed block and joint 4 are taken as zero (exact for the shipped
 //! URDF, whose `M_i4` are constant). Torques are link side, N·m.
 
-use crate::dynamics::RigidDynamics;
 use crate::dynamics::rnea::{DynamicsError, Rdm, RneaWorkspace, christoffel_coriolis};
 use crate::dynamics::scalar::{Scalar, c};
 use nalgebra::DMatrix;
@@ -229,34 +228,7 @@ impl PaperModel {
     }
 }
 
-impl RigidDynamics for PaperModel {
-    type Workspace<T: Scalar> = RneaWorkspace<T>;
-
-    fn n(&self) -> usize {
-        PaperModel::n(self)
-    }
-
-    fn workspace<T: Scalar>(&self) -> RneaWorkspace<T> {
-        RneaWorkspace::new(&self.urdf)
-    }
-
-    #[inline]
-    fn inverse_dynamics_into<T: Scalar>(
-        &self,
-        ws: &mut RneaWorkspace<T>,
-        theta: &[T],
-        dtheta: &[T],
-        ddtheta: &[T],
-        gravity_scale: f64,
-        tau: &mut [T],
-    ) {
-        PaperModel::inverse_dynamics_into(self, ws, theta, dtheta, ddtheta, gravity_scale, tau)
-    }
-
-    fn mass_matrix(&self, theta: &[f64]) -> DMatrix<f64> {
-        PaperModel::mass_matrix(self, theta)
-    }
-}
+crate::dynamics::rnea_backed_dynamics!(PaperModel, |m| &m.urdf);
 
 /// `(dM11/dth2, dM11/dth3, dM23/dth2, dM23/dth3)` of the printed M, generic: nested
 /// dual numbers through [`printed_m`] itself, so C cannot drift from M.

@@ -482,34 +482,7 @@ impl Rdm {
     }
 }
 
-impl RigidDynamics for Rdm {
-    type Workspace<T: Scalar> = RneaWorkspace<T>;
-
-    fn n(&self) -> usize {
-        self.n
-    }
-
-    fn workspace<T: Scalar>(&self) -> RneaWorkspace<T> {
-        RneaWorkspace::new(self)
-    }
-
-    #[inline]
-    fn inverse_dynamics_into<T: Scalar>(
-        &self,
-        ws: &mut RneaWorkspace<T>,
-        theta: &[T],
-        dtheta: &[T],
-        ddtheta: &[T],
-        gravity_scale: f64,
-        tau: &mut [T],
-    ) {
-        Rdm::inverse_dynamics_into(self, ws, theta, dtheta, ddtheta, gravity_scale, tau)
-    }
-
-    fn mass_matrix(&self, theta: &[f64]) -> DMatrix<f64> {
-        Rdm::mass_matrix(self, theta)
-    }
-}
+crate::dynamics::rnea_backed_dynamics!(Rdm, |m| m);
 
 /// Coriolis matrix from the partial derivatives of a mass matrix (Christoffel symbols
 /// of the first kind).

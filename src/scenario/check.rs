@@ -260,6 +260,43 @@ fn motion_work(
     Ok(())
 }
 
+/// The whole-stack comparison plays 2 tasks per box in the prototype, each of at most
+/// `(d_min + the stack's half diagonal + |tool offset|) / mean_speed` plus the settle:
+/// its prototype steps against the limit (when `[compare] prototype` is on).
+fn whole_stack_work(s: &Scenario, c: &pp::Config, boxes: f64) -> Result<(), ScenarioError> {
+    if !c.compare.as_ref().and_then(|x| x.prototype).unwrap_or(true) {
+        return Ok(());
+    }
+    let st = &c.stack;
+    let (size, n) = (st.box_size.get_ref(), st.counts.get_ref());
+    let half_diagonal = (0..3)
+        .map(|a| (n[a] as f64 * size[a] / 2.0).powi(2))
+        .sum::<f64>()
+        .sqrt();
+    let offset = st
+        .tool_offset
+        .as_ref()
+        .map(|v| v.get_ref().iter().map(|x| x * x).sum::<f64>().sqrt())
+        .unwrap_or(0.0);
+    let d = *c.search.d_min.get_ref() + half_diagonal + offset;
+    let v = &c.search.mean_speed;
+    let sim = c.simulation.as_ref();
+    let get = |f: fn(&SimulationSection) -> Option<f64>, d: f64| sim.and_then(f).unwrap_or(d);
+    let settle = get(|x| x.settle.as_ref().map(|v| *v.get_ref()), 0.0);
+    let dt = get(|x| x.output_dt.as_ref().map(|v| *v.get_ref()), 1e-3);
+    let sub = get(|x| x.substeps.as_ref().map(|v| *v.get_ref() as f64), 1.0);
+    let seconds = 2.0 * boxes * (d / *v.get_ref() + settle);
+    let steps = seconds / dt * sub;
+    work(
+        s,
+        "search.mean_speed",
+        v,
+        "prototype steps in the whole-stack comparison",
+        steps,
+        limits::MAX_STEPS,
+    )
+}
+
 fn planning(s: &Scenario, p: Option<&PlanningSection>) -> Result<(), ScenarioError> {
     let Some(p) = p else { return Ok(()) };
     if let Some(v) = &p.jerk_penalty {
@@ -454,6 +491,7 @@ fn pick_point(s: &Scenario, c: &pp::Config) -> Result<(), ScenarioError> {
     if let Some(v) = &se.clearance {
         within(s, "search.clearance", v, 0.0, limits::MAX_LENGTH, false)?;
     }
+    whole_stack_work(s, c, boxes.unwrap_or(0) as f64)?;
     if let Some(v) = c.compare.as_ref().and_then(|c| c.edge_point.as_ref()) {
         point3(s, "compare.edge_point", v)?;
     }
