@@ -6,8 +6,6 @@
 
 mod common;
 use common::*;
-use palletizer_energy::dynamics::core::{CoreKind, RigidCore};
-use palletizer_energy::dynamics::rnea::Rdm;
 use palletizer_energy::energy_optimal::direct::{self, DirectOptions, LIMIT_TOLERANCE};
 use palletizer_energy::energy_optimal::indirect::{self, IndirectOptions};
 use palletizer_energy::energy_optimal::{
@@ -104,10 +102,7 @@ fn lm_out_of_iterations_is_no_convergence_with_the_residual_of_its_last_iterate(
 fn lm_on_the_palletizer_with_two_iterations_does_not_claim_an_optimum() {
     let d = palletizer();
     let dr = drives(&d);
-    let core = RigidCore::new(CoreKind::Urdf, Rdm::new(&d).unwrap())
-        .unwrap()
-        .reduced()
-        .unwrap();
+    let core = planning_core(&d);
     let model = RobotModel::palletizer(&core, &dr, 0.0);
     let p = Problem {
         model: &model,
@@ -142,10 +137,7 @@ fn lm_on_the_palletizer_with_two_iterations_does_not_claim_an_optimum() {
 fn indirect_newton_that_stops_above_its_tolerance_is_no_convergence() {
     let d = palletizer();
     let dr = drives(&d);
-    let core = RigidCore::new(CoreKind::Urdf, Rdm::new(&d).unwrap())
-        .unwrap()
-        .reduced()
-        .unwrap();
+    let core = planning_core(&d);
     let model = RobotModel::palletizer(&core, &dr, 0.0);
     let p = Problem {
         model: &model,

@@ -38,3 +38,13 @@ pub fn random_config(rng: &mut palletizer_energy::rng::SplitMix64, desc: &Descri
         }
     }
 }
+
+/// The planner's core on `desc`: the URDF RNEA in its exact closed form.
+pub fn planning_core(desc: &Description) -> palletizer_energy::dynamics::core::RigidCore {
+    use palletizer_energy::dynamics::core::{CoreKind, RigidCore};
+    use palletizer_energy::dynamics::rnea::Rdm;
+    RigidCore::new(CoreKind::Urdf, Rdm::new(desc).unwrap())
+        .unwrap()
+        .reduced()
+        .unwrap()
+}
