@@ -510,7 +510,11 @@ fn bad_input_is_an_error() {
         .unwrap_err();
         assert!(e.joint == "joint2" && e.key == "reducer_stiffness", "{e}");
     }
-    let short = Drives::new("short", drives.iter().take(3).cloned().collect());
+    let short = Drives::new(
+        "short",
+        drives.iter().take(3).cloned().collect(),
+        drives.bus().clone(),
+    );
     assert!(matches!(
         VirtualPrototype::new(&desc, &short, &VpmSettings::default()),
         Err(VpmError::DriveCount { .. })

@@ -1,22 +1,27 @@
-//! Drive parameters of the active joints (the `*.drives.toml` file): motor rotor inertia
-//! `J_m`, reducer stiffness `K` and damping `B`, reduction ratio `I`, motor torque limit,
-//! and simulation-only motor friction. These are the parameters of the paper's
-//! flexible-joint model, eq. (7).
+//! Drive parameters of the active joints and the cell's DC bus (the `*.drives.toml`
+//! file). Per joint: the paper's flexible-joint parameters of eq. (7) (motor rotor
+//! inertia `J_m`, reducer stiffness `K` and damping `B`, reduction ratio `I`), the motor
+//! torque limit of eq. (11) with its torque-speed curve, the motor's electrics (torque
+//! constant, winding resistance, inverter losses) and the nominal motor friction. For the
+//! cell: the shared DC bus ([`Bus`]: supply efficiency, regeneration policy, standby).
 //!
-//! Sides: `J_m`, the torque limit and the friction act on the **motor** shaft; `K` and
-//! `B` are **link side** (torque at the reducer output per link-side deflection
-//! `D = theta_m / I - theta_l`, eq. (8)). `I` is motor turns per link turn.
+//! Sides: `J_m`, the torque limits, the speeds and the friction act on the **motor**
+//! shaft; `K` and `B` are **link side** (torque at the reducer output per link-side
+//! deflection `D = theta_m / I - theta_l`, eq. (8)). `I` is motor turns per link turn.
+//! The friction is the planner's nominal estimate; the prototype uses it unless a trial
+//! perturbs it.
 //!
-//! Every value is checked once, where a [`Drive`] is made ([`Drive::new`], which the
-//! file reader and every derived drive go through); a `Drive` has private fields, so
-//! whoever holds one holds checked values.
+//! Every value is checked once, where a [`Drive`] (or [`Bus`]) is made ([`Drive::new`],
+//! which the file reader and every derived drive go through); a `Drive` has private
+//! fields, so whoever holds one holds checked values. The power flow of a drive and of
+//! the bus is in `electrics`; reading the file in `file`.
 
-use crate::description::Description;
-use serde::Deserialize;
-use std::collections::BTreeMap;
-use std::path::Path;
+mod electrics;
+mod file;
+
+pub use electrics::{AxisPower, Bus, BusError, BusFlow, Regeneration, smooth_max0};
+
 use thiserror::Error;
-use toml::Spanned;
 
 /// Errors of reading a drive file; each names the file, the key and the line.
 #[derive(Debug, Error)]
@@ -47,20 +52,6 @@ pub enum DrivesError {
     },
 }
 
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RawDrive {
-    rotor_inertia: Spanned<f64>,
-    reducer_stiffness: Spanned<f64>,
-    reducer_damping: Spanned<f64>,
-    reduction_ratio: Spanned<f64>,
-    motor_torque_limit: Spanned<f64>,
-    #[serde(default)]
-    friction_viscous: Option<Spanned<f64>>,
-    #[serde(default)]
-    friction_coulomb: Option<Spanned<f64>>,
-}
-
 /// The parameters of one drive, as given (SI units). [`Drive::new`] checks them; a
 /// [`Drive`] always holds checked values.
 #[derive(Debug, Clone, PartialEq)]
@@ -75,12 +66,27 @@ pub struct DriveSpec {
     pub damping: f64,
     /// Reduction ratio I (motor turns per link turn).
     pub ratio: f64,
-    /// |T_m| <= this, N·m, motor side.
+    /// Peak motor torque, |T_m| <= this up to the corner speed, N·m, motor side.
     pub torque_limit: f64,
-    /// Viscous friction on the motor shaft, N·m·s/rad (simulation only).
+    /// Nominal viscous friction on the motor shaft, N·m·s/rad.
     pub friction_viscous: f64,
-    /// Coulomb friction on the motor shaft, N·m (simulation only).
+    /// Nominal Coulomb friction on the motor shaft, N·m.
     pub friction_coulomb: f64,
+    /// Motor torque constant k_t, N·m per A **RMS** phase current.
+    pub torque_constant: f64,
+    /// Winding resistance per phase (star, phase to neutral), Ω; copper loss
+    /// `P_cu = 3 R (T_m / k_t)^2`.
+    pub winding_resistance: f64,
+    /// Inverter loss `a |i| + b i^2`: a, W/A.
+    pub inverter_loss_linear: f64,
+    /// Inverter loss `a |i| + b i^2`: b, W/A².
+    pub inverter_loss_quadratic: f64,
+    /// Largest motor speed, rad/s (motor shaft).
+    pub speed_limit: f64,
+    /// Speed above which the peak torque falls linearly, rad/s.
+    pub corner_speed: f64,
+    /// Peak torque at the speed limit, N·m (at most `torque_limit`).
+    pub torque_at_speed_limit: f64,
 }
 
 /// A drive parameter out of its range; `key` is the drive file's key.
@@ -90,12 +96,14 @@ pub struct DriveError {
     pub joint: String,
     pub key: &'static str,
     pub value: f64,
-    /// `"> 0"` or `">= 0"`.
+    /// `"> 0"`, `">= 0"`, or the relation to another key.
     pub rule: &'static str,
 }
 
-/// Drive of one active joint, with checked parameters (finite; J_m, K, I and the torque
-/// limit positive; B and the frictions non-negative). SI units.
+/// Drive of one active joint, with checked parameters (finite; J_m, K, I, the torque
+/// limits, k_t, R and the speeds positive; B, the frictions and the inverter
+/// coefficients non-negative; corner speed at most the speed limit, the torque at the
+/// speed limit at most the peak torque). SI units.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Drive {
     spec: DriveSpec,
@@ -113,6 +121,13 @@ impl Drive {
             ("motor_torque_limit", s.torque_limit, false),
             ("friction_viscous", s.friction_viscous, true),
             ("friction_coulomb", s.friction_coulomb, true),
+            ("torque_constant", s.torque_constant, false),
+            ("winding_resistance", s.winding_resistance, false),
+            ("inverter_loss_linear", s.inverter_loss_linear, true),
+            ("inverter_loss_quadratic", s.inverter_loss_quadratic, true),
+            ("motor_speed_limit", s.speed_limit, false),
+            ("corner_speed", s.corner_speed, false),
+            ("torque_at_speed_limit", s.torque_at_speed_limit, false),
         ] {
             if !(value.is_finite() && (value > 0.0 || (allow_zero && value == 0.0))) {
                 return Err(DriveError {
@@ -122,6 +137,24 @@ impl Drive {
                     rule: if allow_zero { ">= 0" } else { "> 0" },
                 });
             }
+        }
+        let relation = |key, value, rule| DriveError {
+            joint: s.joint.clone(),
+            key,
+            value,
+            rule,
+        };
+        if s.corner_speed > s.speed_limit {
+            let rule = "<= motor_speed_limit";
+            return Err(relation("corner_speed", s.corner_speed, rule));
+        }
+        if s.torque_at_speed_limit > s.torque_limit {
+            let rule = "<= motor_torque_limit";
+            return Err(relation(
+                "torque_at_speed_limit",
+                s.torque_at_speed_limit,
+                rule,
+            ));
         }
         Ok(Drive { spec })
     }
@@ -150,17 +183,38 @@ impl Drive {
     pub fn ratio(&self) -> f64 {
         self.spec.ratio
     }
-    /// |T_m| <= this, N·m, motor side.
+    /// Peak motor torque (up to the corner speed), N·m, motor side.
     pub fn torque_limit(&self) -> f64 {
         self.spec.torque_limit
     }
-    /// Viscous friction on the motor shaft, N·m·s/rad (simulation only).
+    /// Nominal viscous friction on the motor shaft, N·m·s/rad.
     pub fn friction_viscous(&self) -> f64 {
         self.spec.friction_viscous
     }
-    /// Coulomb friction on the motor shaft, N·m (simulation only).
+    /// Nominal Coulomb friction on the motor shaft, N·m.
     pub fn friction_coulomb(&self) -> f64 {
         self.spec.friction_coulomb
+    }
+    /// Motor speed limit, rad/s, motor shaft.
+    pub fn speed_limit(&self) -> f64 {
+        self.spec.speed_limit
+    }
+
+    /// The torque-speed curve: the largest |T_m| at motor speed `w` (rad/s), N·m. The
+    /// peak torque up to the corner speed, then falling linearly to
+    /// `torque_at_speed_limit` at the speed limit, and held there beyond it (a speed
+    /// above the limit is reported separately, not modelled as a torque collapse).
+    pub fn available_torque(&self, w: f64) -> f64 {
+        let s = &self.spec;
+        let w = w.abs();
+        if w <= s.corner_speed {
+            return s.torque_limit;
+        }
+        if w >= s.speed_limit || s.speed_limit == s.corner_speed {
+            return s.torque_at_speed_limit;
+        }
+        let f = (w - s.corner_speed) / (s.speed_limit - s.corner_speed);
+        s.torque_limit + f * (s.torque_at_speed_limit - s.torque_limit)
     }
 
     /// Motor torque of the rigid model (link rigidly geared to the rotor), motor side:
@@ -179,6 +233,7 @@ impl Drive {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Drives {
     drives: Vec<Drive>,
+    bus: Bus,
     file: String,
 }
 
@@ -197,96 +252,19 @@ impl<'a> IntoIterator for &'a Drives {
     }
 }
 
-fn line_of(text: &str, offset: usize) -> usize {
-    text[..offset.min(text.len())].matches('\n').count() + 1
-}
-
 impl Drives {
-    /// Read a drive file and match it to the active joints of `desc`.
-    pub fn from_file(path: &Path, desc: &Description) -> Result<Self, DrivesError> {
-        let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| DrivesError::Read {
-            file: file.clone(),
-            source,
-        })?;
-        Self::from_str(&text, &file, desc)
-    }
-
-    /// Parse drive TOML text (`file` names it in errors).
-    pub fn from_str(text: &str, file: &str, desc: &Description) -> Result<Self, DrivesError> {
-        let raw: BTreeMap<Spanned<String>, RawDrive> =
-            toml::from_str(text).map_err(|e| DrivesError::Parse {
-                file: file.to_string(),
-                message: e.to_string(),
-            })?;
-        let names = desc.active_names();
-        for k in raw.keys() {
-            if !names.contains(&k.get_ref().as_str()) {
-                return Err(DrivesError::Unknown {
-                    file: file.to_string(),
-                    line: line_of(text, k.span().start),
-                    joint: k.get_ref().clone(),
-                    urdf: desc.file.clone(),
-                });
-            }
-        }
-        let mut drives = Vec::new();
-        for name in names {
-            let (_, r) = raw
-                .iter()
-                .find(|(k, _)| k.get_ref() == name)
-                .ok_or_else(|| DrivesError::Missing {
-                    file: file.to_string(),
-                    joint: name.to_string(),
-                })?;
-            let spanned = [
-                ("rotor_inertia", Some(&r.rotor_inertia)),
-                ("reducer_stiffness", Some(&r.reducer_stiffness)),
-                ("reducer_damping", Some(&r.reducer_damping)),
-                ("reduction_ratio", Some(&r.reduction_ratio)),
-                ("motor_torque_limit", Some(&r.motor_torque_limit)),
-                ("friction_viscous", r.friction_viscous.as_ref()),
-                ("friction_coulomb", r.friction_coulomb.as_ref()),
-            ];
-            let value = |v: &Option<Spanned<f64>>| v.as_ref().map(|v| *v.get_ref()).unwrap_or(0.0);
-            let spec = DriveSpec {
-                joint: name.to_string(),
-                rotor_inertia: *r.rotor_inertia.get_ref(),
-                stiffness: *r.reducer_stiffness.get_ref(),
-                damping: *r.reducer_damping.get_ref(),
-                ratio: *r.reduction_ratio.get_ref(),
-                torque_limit: *r.motor_torque_limit.get_ref(),
-                friction_viscous: value(&r.friction_viscous),
-                friction_coulomb: value(&r.friction_coulomb),
-            };
-            let drive = Drive::new(spec).map_err(|e| {
-                let at = spanned
-                    .iter()
-                    .find(|(k, _)| *k == e.key)
-                    .and_then(|(_, v)| *v)
-                    .map(|v| v.span().start)
-                    .unwrap_or(0);
-                DrivesError::Value {
-                    file: file.to_string(),
-                    line: line_of(text, at),
-                    key: format!("{name}.{}", e.key),
-                    message: format!("{} must be a finite number {}", e.value, e.rule),
-                }
-            })?;
-            drives.push(drive);
-        }
-        Ok(Drives {
-            drives,
-            file: file.to_string(),
-        })
-    }
-
-    /// Drives from checked drives; `file` names where they come from.
-    pub fn new(file: impl Into<String>, drives: Vec<Drive>) -> Self {
+    /// Drives from checked drives on `bus`; `file` names where they come from.
+    pub fn new(file: impl Into<String>, drives: Vec<Drive>, bus: Bus) -> Self {
         Drives {
             drives,
+            bus,
             file: file.into(),
         }
+    }
+
+    /// The cell's DC bus.
+    pub fn bus(&self) -> &Bus {
+        &self.bus
     }
 
     /// The drive file (or what the drives were derived from).
@@ -308,6 +286,7 @@ impl Drives {
             .collect::<Result<Vec<_>, _>>()?;
         Ok(Drives {
             drives,
+            bus: self.bus.clone(),
             file: self.file.clone(),
         })
     }
