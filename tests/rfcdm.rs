@@ -119,7 +119,7 @@ fn flexible_pendulum_oscillates_at_the_closed_form_frequency() {
     let desc = Description::from_file(repo("tests/data/pendulum.urdf")).unwrap();
     let k_spring = 400.0;
     let toml = format!(
-        "[pivot]\nrotor_inertia = 1e-4\nreducer_stiffness = {k_spring}\nreducer_damping = 0.0\nreduction_ratio = 10.0\nmotor_torque_limit = 10.0\n"
+        "[pivot]\nrotor_inertia = 1e-4\nreducer_stiffness = {k_spring}\nreducer_damping = 0.0\nreduction_ratio = 10.0\nmotor_torque_limit = 10.0\ntorque_constant = 0.5\nwinding_resistance = 1.0\nmotor_speed_limit = 500.0\ncorner_speed = 400.0\ntorque_at_speed_limit = 6.0\n[bus]\nsupply_efficiency = 1.0\nregeneration = \"regenerate\"\nregeneration_efficiency = 1.0\nstandby_power = 0.0\n"
     );
     let dr = Drives::from_str(&toml, "pendulum.drives", &desc).unwrap();
     let core = RigidCore::new(CoreKind::Urdf, Rdm::new(&desc).unwrap()).unwrap();

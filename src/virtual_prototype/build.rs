@@ -70,6 +70,7 @@ impl VirtualPrototype {
             joint_names: desc.joints.iter().map(|j| j.name.clone()).collect(),
             n_joints: desc.joints.len(),
             drives: dparams,
+            drive_train: drives.clone(),
             dofs,
             active_dof,
             body_info,

@@ -151,6 +151,7 @@
 
 mod build;
 mod drive;
+mod energy;
 mod equilibrium;
 mod error;
 mod model;
@@ -161,8 +162,9 @@ mod servo;
 mod settings;
 mod world;
 
+pub use energy::{DriveEnergy, GridEnergy};
 pub use error::{CommandError, CompensationFailure, Divergence, VpmError, VpmWarning};
-pub use record::{VpmRecord, VpmSample, VpmSummary};
+pub use record::{LimitEvent, VpmRecord, VpmSample, VpmSummary};
 pub use regularisation::{COMPENSATION_BOUND, CompensationStatus, Regularisation};
 pub use servo::{ServoCommands, ServoGains};
 pub use settings::{DriveMode, SpringScheme, VpmSettings};

@@ -16,9 +16,10 @@ pub(super) struct DriveParams {
     pub(super) k: f64,
     pub(super) b: f64,
     pub(super) ratio: f64,
-    pub(super) limit: f64,
     pub(super) fv: f64,
     pub(super) fc: f64,
+    /// Motor speed limit, rad/s.
+    pub(super) speed_limit: f64,
 }
 
 impl DriveParams {
@@ -32,9 +33,9 @@ impl DriveParams {
                 k: d.stiffness(),
                 b: d.damping(),
                 ratio: d.ratio(),
-                limit: d.torque_limit(),
                 fv: d.friction_viscous(),
                 fc: d.friction_coulomb(),
+                speed_limit: d.speed_limit(),
             })
             .collect()
     }
@@ -92,6 +93,9 @@ pub(super) struct Model {
     pub(super) n_joints: usize,
     /// One per active joint.
     pub(super) drives: Vec<DriveParams>,
+    /// The drives as given, with their electrics and the bus (the energy accounting and
+    /// the torque-speed curve).
+    pub(super) drive_train: Drives,
     pub(super) dofs: Vec<DofInfo>,
     /// Active coordinate -> index into `dofs`.
     pub(super) active_dof: Vec<usize>,

@@ -3,10 +3,12 @@
 //! gives its centred link rates).
 
 use super::drive::{RunState, StepInputs};
+use super::energy::DriveEnergy;
 use super::error::{Divergence, VpmWarning};
 use super::model::{DriveParams, Vector3};
 use super::regularisation::Regularisation;
 use super::{VirtualPrototype, VpmError};
+use crate::drives::Regeneration;
 use crate::dynamics::rnea::GRAVITY;
 use nalgebra::{DVector, Matrix3};
 
@@ -33,6 +35,18 @@ pub struct VpmSample {
     pub friction_torque: Vec<f64>,
     /// Motor power `T_m dtheta_m`, W.
     pub motor_power: Vec<f64>,
+    /// RMS phase current `T_m / k_t`, A (signed with the torque).
+    pub current: Vec<f64>,
+    /// Copper loss, W.
+    pub copper_loss: Vec<f64>,
+    /// Inverter loss, W.
+    pub inverter_loss: Vec<f64>,
+    /// Electrical power drawn from the DC bus, `motor_power + copper + inverter`, W.
+    pub electrical_power: Vec<f64>,
+    /// DC bus power, the axes' sum, W.
+    pub bus_power: f64,
+    /// Grid power under each regeneration policy ([`Regeneration::ALL`] order), W.
+    pub grid_power: [f64; 2],
     /// `|q_f - multiplier q_leader - offset|` of every coupling, rad
     /// ([`VirtualPrototype::coupling_names`]).
     pub coupling_residual: Vec<f64>,
@@ -65,6 +79,15 @@ pub struct VpmSummary {
     pub energy_positive_per_joint: Vec<f64>,
     /// Exact motor work `sum T_m dtheta_m h` over internal steps, per joint, J.
     pub motor_work: Vec<f64>,
+    /// The drive train's energy and the energy balance ([`DriveEnergy`]); zero when
+    /// passive except the stored energies.
+    pub energy: DriveEnergy,
+    /// Intervals where the servo's demanded torque exceeded the torque-speed curve and
+    /// was clipped to it (peak: the largest demanded |T_m|, N·m; limit: the curve there).
+    pub saturation: Vec<LimitEvent>,
+    /// Intervals where the motor speed exceeded its limit (peak |dtheta_m|, rad/s),
+    /// found at the samples.
+    pub speed_exceeded: Vec<LimitEvent>,
     /// Peak `|T_m|`, N·m, motor side, per joint.
     pub peak_motor_torque: Vec<f64>,
     /// Peak `|T_l|`, N·m, link side, per joint.
@@ -81,6 +104,62 @@ pub struct VpmSummary {
     /// What the run did differently from the model doc but could continue from (empty
     /// normally).
     pub warnings: Vec<VpmWarning>,
+}
+
+/// An interval during which a drive limit was exceeded.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LimitEvent {
+    /// Active joint index.
+    pub joint: usize,
+    /// s
+    pub start: f64,
+    /// s (0 for one sample or one tick)
+    pub duration: f64,
+    /// The largest demanded value over the interval.
+    pub peak: f64,
+    /// The limit at the peak.
+    pub limit: f64,
+}
+
+/// Open intervals per joint: (start, last time, peak, limit).
+pub(super) type OpenEvents = Vec<Option<(f64, f64, f64, f64)>>;
+
+/// `exceeded` at time `t` with `value` against `limit` => the open interval of joint `j`
+/// extended, or closed into `done`.
+pub(super) fn track_event(
+    open: &mut OpenEvents,
+    done: &mut Vec<LimitEvent>,
+    j: usize,
+    t: f64,
+    exceeded: bool,
+    value: f64,
+    limit: f64,
+) {
+    match (&mut open[j], exceeded) {
+        (Some(e), true) => {
+            e.1 = t;
+            if value > e.2 {
+                e.2 = value;
+                e.3 = limit;
+            }
+        }
+        (None, true) => open[j] = Some((t, t, value, limit)),
+        (Some(_), false) => close_event(open, done, j),
+        (None, false) => {}
+    }
+}
+
+/// Close joint `j`'s open interval, if any.
+pub(super) fn close_event(open: &mut OpenEvents, done: &mut Vec<LimitEvent>, j: usize) {
+    if let Some((start, last, peak, limit)) = open[j].take() {
+        done.push(LimitEvent {
+            joint: j,
+            start,
+            duration: last - start,
+            peak,
+            limit,
+        });
+    }
 }
 
 /// The result of [`VirtualPrototype::simulate`].
@@ -128,6 +207,9 @@ impl VpmSummary {
             energy_signed_per_joint: vec![0.0; n],
             energy_positive_per_joint: vec![0.0; n],
             motor_work: vec![0.0; n],
+            energy: DriveEnergy::new(n),
+            saturation: Vec::new(),
+            speed_exceeded: Vec::new(),
             peak_motor_torque: vec![0.0; n],
             peak_spring_torque: vec![0.0; n],
             peak_deflection: vec![0.0; n],
@@ -145,6 +227,7 @@ impl VpmSummary {
         dt: f64,
         passive: bool,
         drives: &[DriveParams],
+        speed_open: &mut OpenEvents,
     ) {
         for (c, r) in s.coupling_residual.iter().enumerate() {
             if *r > self.max_coupling_residual {
@@ -158,6 +241,16 @@ impl VpmSummary {
             if !passive {
                 let d = s.theta_m[j] / drives[j].ratio - s.theta_l[j];
                 self.peak_deflection[j] = self.peak_deflection[j].max(d.abs());
+                let (w, limit) = (s.dtheta_m[j].abs(), drives[j].speed_limit);
+                track_event(
+                    speed_open,
+                    &mut self.speed_exceeded,
+                    j,
+                    s.time,
+                    w > limit,
+                    w,
+                    limit,
+                );
             }
             if !first {
                 let p = s.motor_power[j];
@@ -212,6 +305,12 @@ impl VirtualPrototype {
                 rotor_energy += 0.5 * dp.jm * dtheta_m[j] * dtheta_m[j];
             }
         }
+        let power: Vec<_> = (0..n)
+            .map(|j| self.model.drive_train[j].axis_power(inputs.t_m[j], dtheta_m[j]))
+            .collect();
+        let bus_power: f64 = power.iter().map(|p| p.electrical).sum();
+        let bus = self.model.drive_train.bus();
+        let grid_power = Regeneration::ALL.map(|policy| bus.flow(bus_power, policy).grid);
         let mut potential_energy = 0.0;
         let mut bodies = Vec::with_capacity(self.model.body_info.len());
         for bi in self.model.body_info.iter().skip(1) {
@@ -241,7 +340,13 @@ impl VirtualPrototype {
             spring_torque: inputs.t_l.clone(),
             motor_torque: inputs.t_m.clone(),
             friction_torque: inputs.t_f.clone(),
-            motor_power: (0..n).map(|j| inputs.t_m[j] * dtheta_m[j]).collect(),
+            motor_power: power.iter().map(|p| p.mechanical).collect(),
+            current: power.iter().map(|p| p.current).collect(),
+            copper_loss: power.iter().map(|p| p.copper).collect(),
+            inverter_loss: power.iter().map(|p| p.inverter).collect(),
+            electrical_power: power.iter().map(|p| p.electrical).collect(),
+            bus_power,
+            grid_power,
             coupling_residual: residual.to_vec(),
             joint_positions,
             kinetic_energy: 0.0,

@@ -3,8 +3,9 @@
 //! record, command, damper rates, drive inputs, divergence check, advance, rapier step).
 
 use super::drive::{RunState, StepInputs};
+use super::energy::Stored;
 use super::error::{Divergence, VpmWarning};
-use super::record::{Pending, VpmRecord, VpmSample, VpmSummary};
+use super::record::{OpenEvents, Pending, VpmRecord, VpmSample, VpmSummary, close_event};
 use super::{DriveMode, MAX_SAMPLES, SpringScheme, VirtualPrototype, VpmError, servo};
 use crate::trajectory::Trajectory;
 use std::time::Instant;
@@ -47,6 +48,10 @@ struct Buffers {
     rates: (Vec<f64>, Vec<f64>),
     /// Motor angle at the start of the step.
     before: Vec<f64>,
+    /// Link angles at the start of the previous step (the damping's displacement).
+    theta_l_prev: Vec<f64>,
+    /// Motor displacement of the step.
+    dm: Vec<f64>,
     inputs: StepInputs,
 }
 
@@ -56,6 +61,9 @@ struct Recorder {
     summary: VpmSummary,
     /// The last sample started, waiting for the step after it.
     pending: Option<Pending>,
+    /// Open saturation and speed-limit intervals per joint.
+    saturation_open: OpenEvents,
+    speed_open: OpenEvents,
 }
 
 impl VirtualPrototype {
@@ -100,11 +108,12 @@ impl VirtualPrototype {
             {
                 return Err(VpmError::Cancelled { time: ts });
             }
-            self.command(&run, step, t, &mut rs, &mut buf);
+            self.command(&run, step, t, &mut rs, &mut buf, &mut rec);
             self.damper_rates(&run, &rs, &mut buf);
             let (rates, pddq, inputs) = (&buf.rates, &buf.pddq, &mut buf.inputs);
             let (h, friction, passive) = (run.h, run.friction, run.passive);
             self.step_inputs(mode, &rs, rates, pddq, h, friction, passive, inputs);
+            self.account_damping(&run, step, &rs, &mut buf, &mut rec.summary);
             self.check(t, &buf.inputs, &rs, run.passive, &mut buf.residual)?;
             if step % run.sub == 0 {
                 let (i, r) = (&buf.inputs, &buf.residual);
@@ -212,10 +221,13 @@ impl VirtualPrototype {
 
     // run => an empty record
     fn recorder(&self, run: &RunSpec) -> Recorder {
+        let n = self.model.active_names.len();
         Recorder {
             samples: Vec::with_capacity(run.n_out + 1),
-            summary: VpmSummary::new(self.model.active_names.len(), self.regularisation()),
+            summary: VpmSummary::new(n, self.regularisation()),
             pending: None,
+            saturation_open: vec![None; n],
+            speed_open: vec![None; n],
         }
     }
 
@@ -237,6 +249,8 @@ impl VirtualPrototype {
             w_prev: rs.dtheta_m.clone(),
             rates: (zero(), zero()),
             before: zero(),
+            theta_l_prev: zero(),
+            dm: zero(),
             inputs: StepInputs::new(n),
         }
     }
@@ -249,23 +263,34 @@ impl VirtualPrototype {
         };
         let s = self.finish_sample(p)?;
         let first = rec.samples.is_empty();
+        let open = &mut rec.speed_open;
+        let drives = &self.model.drives;
         rec.summary
-            .absorb(&s, first, run.out_dt, run.passive, &self.model.drives);
+            .absorb(&s, first, run.out_dt, run.passive, drives, open);
         let ts = s.time;
         rec.samples.push(s);
         Ok(Some(ts))
     }
 
-    // plan at t, servo commands => the held servo torque (at a tick) or the prescribed
-    // motor state at t
-    fn command(&self, run: &RunSpec, step: usize, t: f64, rs: &mut RunState, buf: &mut Buffers) {
+    // plan at t, servo commands => the held servo torque (at a tick, saturation
+    // intervals tracked) or the prescribed motor state at t
+    fn command(
+        &self,
+        run: &RunSpec,
+        step: usize,
+        t: f64,
+        rs: &mut RunState,
+        buf: &mut Buffers,
+        rec: &mut Recorder,
+    ) {
         run.plan.eval(t, &mut buf.pq, &mut buf.pdq, &mut buf.pddq);
         // Servo tick (zero-order hold).
         if let DriveMode::Servo { gains, commands } = run.mode
             && step % run.steps_per_tick == 0
         {
             let k = (step / run.steps_per_tick).min(commands.torque_ff.len() - 1);
-            servo::tick(gains, commands, k, &self.model.drives, rs);
+            let events = (&mut rec.saturation_open, &mut rec.summary.saturation);
+            servo::tick(gains, commands, k, &self.model.drive_train, rs, t, events);
         }
         if run.prescribed {
             for j in 0..self.model.active_names.len() {
@@ -325,15 +350,59 @@ impl VirtualPrototype {
         }
         if step < run.n_steps {
             for j in 0..n {
-                summary.motor_work[j] += buf.inputs.t_m[j] * (rs.theta_m[j] - buf.before[j]);
+                buf.dm[j] = rs.theta_m[j] - buf.before[j];
+                summary.motor_work[j] += buf.inputs.t_m[j] * buf.dm[j];
             }
+            let (t_m, t_f) = (&buf.inputs.t_m, &buf.inputs.t_f);
+            let train = &self.model.drive_train;
+            summary.energy.add_step(train, run.h, t_m, t_f, &buf.dm);
         }
         self.apply_drive_torques(&buf.inputs, rs, run.implicit);
     }
 
-    // samples and summary => the record (energy totals, wall time)
+    // step inputs at the start of `step` (link angles), motor angles at the start of
+    // this and the previous step => the reducer damping of the previous step added
+    fn account_damping(
+        &self,
+        run: &RunSpec,
+        step: usize,
+        rs: &RunState,
+        buf: &mut Buffers,
+        s: &mut VpmSummary,
+    ) {
+        if run.passive {
+            return;
+        }
+        for j in 0..self.model.active_names.len() {
+            let theta_l = buf.inputs.theta_l[j];
+            if step >= 1 && step <= run.n_steps {
+                let dp = &self.model.drives[j];
+                // motor angle now: the start of this step (before advance_drive runs)
+                let dm = rs.theta_m[j] - buf.before[j];
+                let rel = dm / dp.ratio - (theta_l - buf.theta_l_prev[j]);
+                s.energy.add_damping(j, dp.b, rel, run.h);
+            }
+            buf.theta_l_prev[j] = theta_l;
+        }
+    }
+
+    // samples and summary => the record (energy totals, balance, open limit intervals
+    // closed, wall time)
     fn finish_record(&self, mut rec: Recorder, wall: Instant) -> VpmRecord {
         rec.summary.total_energies();
+        for j in 0..self.model.active_names.len() {
+            close_event(&mut rec.saturation_open, &mut rec.summary.saturation, j);
+            close_event(&mut rec.speed_open, &mut rec.summary.speed_exceeded, j);
+        }
+        if let (Some(first), Some(last)) = (rec.samples.first(), rec.samples.last()) {
+            let stored = |s: &VpmSample| Stored {
+                potential: s.potential_energy,
+                kinetic: s.kinetic_energy,
+                rotor: s.rotor_energy,
+                spring: s.spring_energy,
+            };
+            rec.summary.energy.close(&stored(first), &stored(last));
+        }
         rec.summary.wall_time = wall.elapsed().as_secs_f64();
         VpmRecord {
             active_names: self.model.active_names.clone(),

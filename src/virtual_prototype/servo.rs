@@ -4,7 +4,7 @@
 use super::VpmError;
 use super::drive::RunState;
 use super::error::CommandError;
-use super::model::DriveParams;
+use super::record::{LimitEvent, OpenEvents, track_event};
 use crate::drives::Drives;
 use crate::dynamics::rnea::Rdm;
 use crate::trajectory::Trajectory;
@@ -16,7 +16,10 @@ pub struct ServoGains {
     pub kp: Vec<f64>,
     /// N·m·s/rad (motor angle)
     pub kd: Vec<f64>,
-    /// Clamp `T_m` to each drive's `torque_limit`.
+    /// Clip `T_m` to each drive's torque-speed curve ([`Drive::available_torque`]) and
+    /// report the clipped intervals ([`super::VpmSummary::saturation`]).
+    ///
+    /// [`Drive::available_torque`]: crate::drives::Drive::available_torque
     pub saturate: bool,
 }
 
@@ -212,21 +215,27 @@ fn check_samples(
     Ok(())
 }
 
-/// One servo tick: command sample `k`, motor state `rs` => held motor torque `rs.t_hold`
-/// (clamped to the drive's limit when the gains say so).
+/// One servo tick at time `t`: command sample `k`, motor state `rs` => held motor torque
+/// `rs.t_hold`, clipped to the drive's torque-speed curve at the rotor's speed when the
+/// gains say so; every clipped interval is tracked in `events` (open, done).
 pub(super) fn tick(
     gains: &ServoGains,
     commands: &ServoCommands,
     k: usize,
-    drives: &[DriveParams],
+    drives: &Drives,
     rs: &mut RunState,
+    t: f64,
+    events: (&mut OpenEvents, &mut Vec<LimitEvent>),
 ) {
+    let (open, done) = events;
     for j in 0..rs.t_hold.len() {
         let mut tm = commands.torque_ff[k][j]
             + gains.kp[j] * (commands.theta_m_ref[k][j] - rs.theta_m[j])
             + gains.kd[j] * (commands.dtheta_m_ref[k][j] - rs.dtheta_m[j]);
         if gains.saturate {
-            let l = drives[j].limit;
+            let l = drives[j].available_torque(rs.dtheta_m[j]);
+            let demand = tm.abs();
+            track_event(open, done, j, t, demand > l, demand, l);
             tm = tm.clamp(-l, l);
         }
         rs.t_hold[j] = tm;
