@@ -31,6 +31,7 @@
 //! Units: torques N·m (motor side), J in N²·m²·s, E in J, angles rad, time s.
 
 pub mod direct;
+pub mod grid;
 pub mod indirect;
 
 use crate::drives::Drives;
@@ -300,6 +301,18 @@ pub enum PlanError {
         joint: usize,
         needed: f64,
         limit: f64,
+    },
+    /// The grid-energy solve (augmented Lagrangian over BFGS) stopped without meeting
+    /// its test: the largest gradient component (J per unit coefficient) and the largest
+    /// scaled constraint violation at the last iterate.
+    #[error(
+        "{method} did not converge in {iterations} iterations (gradient {gradient:.3e} J/rad, constraint violation {violation:.3e})"
+    )]
+    NlpNoConvergence {
+        method: &'static str,
+        iterations: usize,
+        gradient: f64,
+        violation: f64,
     },
     #[error("{method}: the state became non-finite at t = {time:.4} s")]
     Diverged { method: &'static str, time: f64 },

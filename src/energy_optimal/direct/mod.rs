@@ -46,11 +46,16 @@
 
 mod basis;
 mod fit;
+mod grid_fit;
+mod grid_solve;
 mod limits;
+mod nlp;
 mod residuals;
 
 pub use basis::{BasisTrajectory, basis_at, gauss_legendre};
 pub use fit::{Coefficients, LIMIT_TOLERANCE, solve_coefficients};
+pub use grid_fit::JointLimits;
+pub use grid_solve::{GridSolve, solve_grid};
 
 use super::{PlanError, PlanningModel, Problem, Solution, limit_check};
 

@@ -29,14 +29,14 @@ pub(super) struct Fit<'a, M: PlanningModel> {
     pub(super) eps: f64,
     /// Degree of the basis' boundary factor: 2 (position-velocity) or 3 (full).
     pub(super) m: i32,
-    nodes: Vec<f64>,
-    weights: Vec<f64>,
+    pub(super) nodes: Vec<f64>,
+    pub(super) weights: Vec<f64>,
     /// Basis values at the quadrature nodes.
-    qb: Vec<Vec<[f64; 4]>>,
+    pub(super) qb: Vec<Vec<[f64; 4]>>,
     /// Limit check points (normalised time).
     pub(super) lp: Vec<f64>,
     /// Basis values at the check points.
-    lb: Vec<Vec<[f64; 4]>>,
+    pub(super) lb: Vec<Vec<[f64; 4]>>,
     pub(super) limits: Option<Vec<f64>>,
     /// Spacing of the check points, s.
     h_lim: f64,

@@ -1,0 +1,149 @@
+//! [`solve_grid`]: the direct method with the grid-energy objective (`grid_fit`),
+//! solved by the augmented Lagrangian over BFGS (`nlp`), and its checks: the boundary
+//! residual, the limits at 1 ms, J of the result.
+//!
+//! Convergence: the largest gradient component of the augmented Lagrangian at most
+//! `1e-7 |E_0|` per unit coefficient (`E_0` the objective at the start) and the largest
+//! scaled constraint violation at most [`GRID_CONSTRAINT_TOLERANCE`]; otherwise
+//! [`PlanError::NlpNoConvergence`] with both at the last iterate.
+
+use super::DirectOptions;
+use super::basis::BasisTrajectory;
+use super::grid_fit::{GridNlp, JointLimits};
+use super::nlp::{NlpOptions, minimise};
+use super::residuals::{Fit, Scratches};
+use crate::energy_optimal::grid::GridModel;
+use crate::energy_optimal::{
+    PlanError, PlanningModel, Problem, Solution, check_problem, limit_check,
+};
+
+/// Largest accepted scaled violation of a drive limit (1e-4: 0.01 % of a torque or speed
+/// limit).
+pub const GRID_CONSTRAINT_TOLERANCE: f64 = 1e-4;
+
+/// A grid-energy optimum.
+#[derive(Debug, Clone)]
+pub struct GridSolve {
+    pub solution: Solution,
+    /// Coefficients (joint-major, `basis` per joint).
+    pub coeffs: Vec<f64>,
+    /// The smoothed grid energy (the objective without the jerk term), J.
+    pub grid_energy: f64,
+    /// Objective evaluations.
+    pub evaluations: usize,
+    /// Largest scaled constraint violation at the optimum.
+    pub violation: f64,
+}
+
+/// Minimise the model's grid energy under `grid`'s policy, with the drive limits
+/// `limits` (one per planned joint) at the check points. `warm` is an optional start.
+pub fn solve_grid<M: PlanningModel>(
+    p: &Problem<M>,
+    grid: &GridModel,
+    limits: &[JointLimits],
+    opt: &DirectOptions,
+    warm: Option<&[f64]>,
+) -> Result<GridSolve, PlanError> {
+    const METHOD: &str = "direct (grid energy)";
+    check_problem(p)?;
+    if limits.len() != p.model.n() {
+        return Err(PlanError::BadInput(format!(
+            "{} joint limits for {} planned joints",
+            limits.len(),
+            p.model.n()
+        )));
+    }
+    let (fit, poly7) = Fit::new(p, opt)?;
+    let x0: Vec<f64> = match warm {
+        Some(w) if w.len() == fit.np => w.to_vec(),
+        _ => vec![0.0; fit.np],
+    };
+    let model = p.model;
+    let mut nlp = GridNlp {
+        fit: &fit,
+        traj: BasisTrajectory {
+            poly7,
+            coeffs: x0.clone(),
+            nb: fit.nb,
+            m: fit.m,
+        },
+        grid,
+        limits: limits.to_vec(),
+        scr: Scratches {
+            dual: model.scratch::<num_dual::Dual64>(),
+            f: model.scratch::<f64>(),
+        },
+        st: vec![[0.0; 4]; fit.n],
+        jerk: fit.eps,
+        evaluations: 0,
+    };
+    let mut g0 = vec![0.0; fit.np];
+    let e0 = super::nlp::Nlp::objective(&mut nlp, &x0, &mut g0);
+    let nopt = NlpOptions {
+        gradient_tolerance: 1e-7 * e0.abs().max(1.0),
+        constraint_tolerance: GRID_CONSTRAINT_TOLERANCE,
+        max_inner: 40 * opt.max_iterations.max(10),
+        max_outer: 30,
+        max_first_step: 0.05,
+        rho0: 10.0 * e0.abs().max(1.0),
+    };
+    let s = minimise(&mut nlp, &x0, &nopt).map_err(|f| PlanError::NlpNoConvergence {
+        method: METHOD,
+        iterations: f.iterations,
+        gradient: f.gradient,
+        violation: f.violation,
+    })?;
+    nlp.traj.coeffs.copy_from_slice(&s.x);
+    let j = nlp.j();
+    let jerk = p.boundary.jerk_penalty();
+    let traj = nlp.traj.clone();
+    let evaluations = nlp.evaluations;
+    let sampled = traj.sample("grid_optimal_direct", opt.output_dt);
+    let (peak, met, violation) = limit_check(model, &sampled, &p.torque_limits);
+    let n = model.n();
+    let mut st = vec![[0.0; 4]; n];
+    let mut bres: f64 = 0.0;
+    for (t, target) in [(0.0, &p.start), (p.duration, &p.goal)] {
+        traj.state(t, &mut st);
+        for i in 0..n {
+            bres = bres.max((st[i][0] - target[i]).abs()).max(st[i][1].abs());
+            if traj.m == 3 {
+                bres = bres.max(st[i][2].abs());
+            }
+        }
+    }
+    // the objective without the jerk term: the smoothed grid energy
+    let jerk_term = if jerk > 0.0 {
+        s.f - grid_only(&mut nlp, &s.x)
+    } else {
+        0.0
+    };
+    Ok(GridSolve {
+        solution: Solution {
+            method: METHOD,
+            boundary: p.boundary,
+            trajectory: sampled,
+            j,
+            objective: s.f,
+            iterations: s.iterations,
+            boundary_residual: bres,
+            max_abs_tm: peak,
+            limits_met: met,
+            limit_violation: violation,
+            solver_residual: s.gradient,
+        },
+        coeffs: s.x,
+        grid_energy: s.f - jerk_term,
+        evaluations,
+        violation: s.violation,
+    })
+}
+
+// the smoothed grid energy alone at x (the objective with the penalty switched off)
+fn grid_only<M: PlanningModel>(nlp: &mut GridNlp<'_, '_, M>, x: &[f64]) -> f64 {
+    let mut g = vec![0.0; x.len()];
+    let saved = nlp.penalty_off();
+    let e = super::nlp::Nlp::objective(nlp, x, &mut g);
+    nlp.penalty_restore(saved);
+    e
+}

@@ -1,0 +1,208 @@
+//! The grid-energy objective (issue 10): the model's grid energy, its smoothing error,
+//! the grid-optimal plan's optimality against the other trajectories, its limits, and
+//! the closed-form copper energy of the cubic and the quintic.
+
+mod common;
+use common::*;
+use palletizer_energy::drives::{DriveSpec, Drives, Regeneration};
+use palletizer_energy::energy_optimal::direct::{self, DirectOptions, JointLimits};
+use palletizer_energy::energy_optimal::grid::{GridModel, grid_energy_of};
+use palletizer_energy::energy_optimal::{
+    Boundary, ConstantInertia, Problem, RobotModel, energy_metrics,
+};
+use palletizer_energy::kinematics::PalletizerKinematics;
+use palletizer_energy::trajectory::{Poly7, Sampled, Trajectory, Trapezoid};
+
+/// The Fig. 6 task of `scenarios/energy_optimal_vs_poly7.toml`: joints 1-3 at both ends.
+fn task() -> ([f64; 4], [f64; 4]) {
+    let d = palletizer();
+    let l = loops(&d);
+    let kin = PalletizerKinematics::from_description(&d, "tcp", &l.combined_limit).unwrap();
+    (
+        kin.inverse([0.0, 1.6, 1.0], 0.0).unwrap(),
+        kin.inverse([1.85, 0.35, 1.0], 0.0).unwrap(),
+    )
+}
+
+/// Joint limits of the planned joints from the drives and the URDF speeds.
+fn joint_limits(drives: &Drives, urdf_speed: &[f64]) -> Vec<JointLimits> {
+    (0..3)
+        .map(|k| {
+            let s = drives[k].spec();
+            JointLimits {
+                peak: s.torque_limit,
+                corner: s.corner_speed,
+                slope: (s.torque_at_speed_limit - s.torque_limit)
+                    / (s.speed_limit - s.corner_speed),
+                speed: urdf_speed[k].min(s.speed_limit / s.ratio),
+                torque: true,
+            }
+        })
+        .collect()
+}
+
+/// The grid-optimal plan of the Fig. 6 task (basis 12, the comparison's settings) has
+/// the lowest model grid energy of the four trajectories (poly7, trapezoid, J-optimal,
+/// itself), measured exactly (no smoothing) at 1 ms; the smoothing changes the value by
+/// less than 0.5 %; its torques and speeds keep the limits at 1 ms.
+#[test]
+fn grid_optimal_has_the_lowest_model_grid_energy() {
+    let d = palletizer();
+    let dr = drives(&d);
+    let core = planning_core(&d);
+    let model = RobotModel::palletizer(&core, &dr, 0.0);
+    let (a, b) = task();
+    let urdf_speed: Vec<f64> = (0..3).map(|k| d.joints[d.active[k]].velocity).collect();
+    let limits = joint_limits(&dr, &urdf_speed);
+    let problem = Problem {
+        model: &model,
+        start: a[..3].to_vec(),
+        goal: b[..3].to_vec(),
+        duration: 1.0,
+        boundary: Boundary::Full { jerk_penalty: 1e-2 },
+        torque_limits: Some(limits.iter().map(|l| l.peak).collect()),
+    };
+    let opt = DirectOptions {
+        basis: 12,
+        quadrature: 40,
+        ..Default::default()
+    };
+    let grid = GridModel::new(&dr, 3, Regeneration::BrakeResistor);
+    let t0 = std::time::Instant::now();
+    let (jopt, _) = direct::solve(&problem, &opt, None).unwrap();
+    let tj = t0.elapsed().as_secs_f64();
+    let t0 = std::time::Instant::now();
+    let gs = direct::solve_grid(&problem, &grid, &limits, &opt, None).unwrap();
+    let tg = t0.elapsed().as_secs_f64();
+    println!(
+        "J solve {tj:.2} s; grid solve {tg:.2} s, {} iterations, {} evaluations, violation {:.1e}",
+        gs.solution.iterations, gs.evaluations, gs.violation
+    );
+    let p7 = Poly7::new(&a[..3], &b[..3], 1.0).unwrap();
+    let tz = Trapezoid::new(&a[..3], &b[..3], 1.0, 0.25).unwrap();
+    let e = |t: &dyn Trajectory| grid_energy_of(&model, &grid, t, 1e-3);
+    let named: [(&str, &dyn Trajectory); 4] = [
+        ("poly7", &p7),
+        ("trapezoid", &tz),
+        ("energy_optimal", &jopt.trajectory),
+        ("grid_optimal", &gs.solution.trajectory),
+    ];
+    let mut values = vec![];
+    for (name, t) in named {
+        let m = e(t);
+        let (j, _, _) = energy_metrics(&model, t, 1e-3);
+        println!(
+            "{name:>15}: grid {:.1} J (brake resistor) {:.1} J (regenerate), copper {:.1} J, inverter {:.1} J, friction {:.1} J, J {:.0}",
+            m.grid[0], m.grid[1], m.copper, m.inverter, m.friction, j
+        );
+        values.push(m.grid[0]);
+    }
+    let best = values[3];
+    for (k, v) in values[..3].iter().enumerate() {
+        assert!(best <= *v, "{k}: {v} < grid optimum {best}");
+    }
+    // smoothing and quadrature against the exact 1 ms value
+    let rel = (gs.grid_energy - best).abs() / best;
+    println!(
+        "smoothed quadrature {:.2} J vs exact {best:.2} J: {rel:.2e}",
+        gs.grid_energy
+    );
+    assert!(rel < 5e-3, "{rel}");
+    // limits at 1 ms (the solver's tolerance is 1e-4 at its check points)
+    let tr = &gs.solution.trajectory;
+    let mut q = vec![0.0; 3];
+    let mut dq = q.clone();
+    let mut ddq = q.clone();
+    let steps = 1000;
+    for i in 0..=steps {
+        tr.eval(i as f64 * 1e-3, &mut q, &mut dq, &mut ddq);
+        for k in 0..3 {
+            assert!(dq[k].abs() <= limits[k].speed * 1.002, "speed {k} at {i}");
+        }
+    }
+    assert_eq!(gs.solution.limits_met, Some(true));
+}
+
+/// With equal `R_eq / k_t^2` on all joints the model's copper energy is that constant
+/// times J (no friction, so `T_m` is the rigid torque): the J-optimal plan then has the
+/// lowest copper energy of the baselines and itself.
+#[test]
+fn equal_copper_coefficients_make_j_proportional_to_copper() {
+    let d = palletizer();
+    let dr = drives(&d)
+        .map(|x| DriveSpec {
+            torque_constant: 1.5,
+            winding_resistance: 0.2,
+            friction_viscous: 0.0,
+            friction_coulomb: 0.0,
+            ..x.clone()
+        })
+        .unwrap();
+    let core = planning_core(&d);
+    let model = RobotModel::palletizer(&core, &dr, 0.0);
+    let (a, b) = task();
+    let problem = Problem {
+        model: &model,
+        start: a[..3].to_vec(),
+        goal: b[..3].to_vec(),
+        duration: 1.0,
+        boundary: Boundary::Full { jerk_penalty: 1e-2 },
+        torque_limits: None,
+    };
+    let (jopt, _) = direct::solve(&problem, &DirectOptions::default(), None).unwrap();
+    let grid = GridModel::new(&dr, 3, Regeneration::BrakeResistor);
+    let c = 3.0 * 0.2 / (1.5 * 1.5);
+    let p7 = Poly7::new(&a[..3], &b[..3], 1.0).unwrap();
+    let tz = Trapezoid::new(&a[..3], &b[..3], 1.0, 0.25).unwrap();
+    let copper_opt = grid_energy_of(&model, &grid, &jopt.trajectory, 1e-3).copper;
+    for t in [&p7 as &dyn Trajectory, &tz] {
+        let (j, _, _) = energy_metrics(&model, t, 1e-3);
+        let cu = grid_energy_of(&model, &grid, t, 1e-3).copper;
+        // the same trapezoidal rule on both sides
+        assert!((cu - c * j).abs() < 1e-9 * cu, "{cu} vs {}", c * j);
+        assert!(copper_opt < cu);
+    }
+}
+
+/// Closed form: one axis, no gravity, unit motor-side inertia (`T = ddq`), ideal
+/// inverter: the copper energy of the cubic and the quintic unit moves in unit time is
+/// `(R_eq / k_t^2) J` with J = 12 and 280/11 (eq. (10) of `6t^2-... ` profiles). The
+/// references come from the closed forms, not from the code.
+#[test]
+fn copper_energy_of_the_cubic_and_the_poly7_in_closed_form() {
+    let d = palletizer();
+    let dr = drives(&d)
+        .map(|x| DriveSpec {
+            ratio: 1.0,
+            friction_viscous: 0.0,
+            friction_coulomb: 0.0,
+            inverter_loss_linear: 0.0,
+            inverter_loss_quadratic: 0.0,
+            ..x.clone()
+        })
+        .unwrap();
+    let model = ConstantInertia { n: 1, scale: 1.0 };
+    let grid = GridModel::new(&dr, 1, Regeneration::Regenerate);
+    let c = dr[0].copper_coefficient();
+    // cubic 3t^2 - 2t^3: ddq = 6 - 12 t, J = integral (6 - 12t)^2 = 12
+    let n = 100_000;
+    let h = 1.0 / n as f64;
+    let (mut q, mut dq, mut ddq) = (vec![], vec![], vec![]);
+    for i in 0..=n {
+        let t = i as f64 * h;
+        q.push(vec![3.0 * t * t - 2.0 * t * t * t]);
+        dq.push(vec![6.0 * t - 6.0 * t * t]);
+        ddq.push(vec![6.0 - 12.0 * t]);
+    }
+    let cubic = Sampled::new("cubic", h, q, dq, ddq).unwrap();
+    let cu = grid_energy_of(&model, &grid, &cubic, h).copper;
+    assert!(
+        (cu - c * 12.0).abs() < 1e-6 * c * 12.0,
+        "{cu} vs {}",
+        c * 12.0
+    );
+    let p7 = Poly7::new(&[0.0], &[1.0], 1.0).unwrap();
+    let cu = grid_energy_of(&model, &grid, &p7, 1e-5).copper;
+    let want = c * 280.0 / 11.0;
+    assert!((cu - want).abs() < 1e-6 * want, "{cu} vs {want}");
+}
