@@ -49,6 +49,10 @@ impl Table {
         Table { header, rows }
     }
 
+    fn has(&self, name: &str) -> bool {
+        self.header.iter().any(|h| h == name)
+    }
+
     fn col(&self, name: &str) -> Vec<f64> {
         let i = self
             .header
@@ -200,7 +204,15 @@ fn energy_comparison_recording_matches_its_csv() {
     let chunks = chunks_by_entity(&store);
     let json = summary(&out);
     let trajectories = json["trajectories"].as_array().unwrap();
-    assert_eq!(trajectories.len(), 3);
+    let names: Vec<&str> = trajectories
+        .iter()
+        .map(|t| t["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        names,
+        ["poly7", "trapezoid", "energy_optimal", "grid_optimal"]
+    );
+    assert_eq!(json["policy"], "brake_resistor");
     for tr in trajectories {
         let name = tr["name"].as_str().unwrap();
         for k in 1..=3 {
@@ -228,6 +240,35 @@ fn energy_comparison_recording_matches_its_csv() {
             "{name}: {e} vs {positive}"
         );
         assert!(chunks.contains_key(&ep(&format!("world/robot/plan_{name}/tcp"))));
+        // the drive train: bus and grid power as in the CSV, the cumulative grid energy
+        // of the samples within 1 % of the prototype's exact per-step sum
+        series_equals_column(
+            &chunks,
+            &table,
+            &format!("grid_power/{name}"),
+            &format!("power_grid_{name}"),
+        );
+        series_equals_column(
+            &chunks,
+            &table,
+            &format!("bus_power/{name}"),
+            &format!("power_bus_{name}"),
+        );
+        let grid = tr["e_grid"]["brake_resistor"].as_f64().unwrap();
+        let e = last(&chunks, &format!("energy/grid/{name}"));
+        assert!(
+            (e - grid).abs() <= 0.01 * grid.abs(),
+            "{name}: {e} vs {grid}"
+        );
+        for k in 1..=3 {
+            assert!(
+                table.has(&format!("current_{k}_{name}")),
+                "current_{k}_{name}"
+            );
+            assert!(table.has(&format!("power_copper_{k}_{name}")));
+        }
+        assert!(tr["e_balance_residual"].as_f64().unwrap().is_finite());
+        assert!(tr["e_grid"]["regenerate"].as_f64().unwrap() <= grid);
     }
     no_partial_files(&out);
 }

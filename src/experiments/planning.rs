@@ -46,3 +46,32 @@ pub fn basis(p: Option<&PlanningSection>, default: usize) -> usize {
         .map(|v| *v.get_ref() as usize)
         .unwrap_or(default)
 }
+
+/// The drive limits of the planned joints `0..planned` that the grid-energy solve
+/// enforces: the drives' peak torque and torque-speed line (when `torque`), and the
+/// link speed limit `min(URDF velocity, motor speed limit / I)`.
+pub fn joint_limits(
+    desc: &crate::description::Description,
+    drives: &crate::drives::Drives,
+    planned: usize,
+    torque: bool,
+) -> Vec<crate::energy_optimal::direct::JointLimits> {
+    (0..planned)
+        .map(|k| {
+            let s = drives[k].spec();
+            let urdf = desc.joints[desc.active[k]].velocity;
+            let wide = s.speed_limit - s.corner_speed;
+            crate::energy_optimal::direct::JointLimits {
+                peak: s.torque_limit,
+                corner: s.corner_speed,
+                slope: if wide > 0.0 {
+                    (s.torque_at_speed_limit - s.torque_limit) / wide
+                } else {
+                    0.0
+                },
+                speed: urdf.min(s.speed_limit / s.ratio),
+                torque,
+            }
+        })
+        .collect()
+}

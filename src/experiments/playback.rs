@@ -39,7 +39,8 @@ pub fn servo_gains(nominal: &Rdm, nominal_drives: &Drives, theta0: &[f64]) -> Se
 }
 
 /// Play `plan` through the virtual prototype in drive mode (b): the PD + feedforward
-/// position loop on the motors, commands and feedforward from the nominal rigid model
+/// position loop on the motors, its torque clipped to the drives' torque-speed curves
+/// (saturation reported), commands and feedforward from the nominal rigid model
 /// `nominal` / `nominal_drives`, for the plan's duration plus `settle`. `desc` and
 /// `drives` are the simulated (possibly perturbed) robot.
 pub fn play_servo(
@@ -53,7 +54,9 @@ pub fn play_servo(
 ) -> Result<VpmRecord, VpmError> {
     let t_end = plan.duration() + settle;
     let (q0, _, _) = plan.at(0.0);
-    let gains = servo_gains(nominal, nominal_drives, &q0);
+    // the drive saturates at the torque-speed curve, and says so (VpmSummary::saturation)
+    let mut gains = servo_gains(nominal, nominal_drives, &q0);
+    gains.saturate = true;
     let commands =
         ServoCommands::from_plan(plan, nominal_drives, nominal, settings.output_dt, t_end)?;
     let mut vpm = VirtualPrototype::new(desc, drives, settings)?;

@@ -139,6 +139,7 @@ fn tabs(input: &RecordingInput, groups: Groups) -> Vec<ContainerLike> {
                 let what = match kind.as_str() {
                     k if k == Energy::Signed.segment() => "signed".to_string(),
                     k if k == Energy::Positive.segment() => "positive power only".to_string(),
+                    k if k == Energy::Grid.segment() => "grid (drive model)".to_string(),
                     k => k.to_string(),
                 };
                 TimeSeriesView::new(format!("cumulative energy, {what}{unit}"))

@@ -230,6 +230,9 @@ pub enum Energy {
     Signed,
     /// `sum max(P, 0) dt`, positive power only (no recovery), J.
     Positive,
+    /// Net grid energy of the drive model (copper, inverter, bus, supply, standby and
+    /// the regeneration policy), J.
+    Grid,
 }
 
 impl Energy {
@@ -238,6 +241,7 @@ impl Energy {
         match self {
             Energy::Signed => "signed",
             Energy::Positive => "positive",
+            Energy::Grid => "grid",
         }
     }
 }

@@ -44,9 +44,18 @@ pub fn joint(active: usize, quantity: Quantity, source: &str) -> String {
     format!("joints/{}/{}/{source}", active + 1, quantity.segment())
 }
 /// `energy/<kind>/<trajectory>`: `energy/signed/<trajectory>` (eq. (23), negative power
-/// counted) or `energy/positive/<trajectory>` (positive power only).
+/// counted), `energy/positive/<trajectory>` (positive power only) or
+/// `energy/grid/<trajectory>` (net grid energy of the drive model).
 pub fn energy(kind: Energy, trajectory: &str) -> String {
     format!("energy/{}/{trajectory}", kind.segment())
+}
+/// `bus_power/<trajectory>`: the DC bus power, W.
+pub fn bus_power(trajectory: &str) -> String {
+    format!("bus_power/{trajectory}")
+}
+/// `grid_power/<trajectory>`: the grid power under the drive file's policy, W.
+pub fn grid_power(trajectory: &str) -> String {
+    format!("grid_power/{trajectory}")
 }
 
 /// An entity path from `/`-separated segments, taken literally (no escaping).

@@ -8,7 +8,7 @@ pub(super) const LIMIT_COLOR: [u8; 4] = [200, 30, 30, 255];
 const GREY: [u8; 4] = [150, 150, 150, 255];
 pub(super) const DEFAULT_VISUAL: [u8; 4] = [180, 180, 185, 255];
 
-/// Tableau-10 palette; `limit` is always red.
+/// Tableau-10 palette; `limit` is always red, and nothing else is.
 const PALETTE: [[u8; 4]; 10] = [
     [31, 119, 180, 255],
     [255, 127, 14, 255],
@@ -30,6 +30,11 @@ fn known_color(name: &str) -> Option<[u8; 4]> {
         "vpm" | "measured" => PALETTE[2],
         "paper" => PALETTE[3],
         "limit" => LIMIT_COLOR,
+        // the trajectories of an energy comparison: none red, the limits' colour
+        "poly7" => PALETTE[0],
+        "trapezoid" => PALETTE[1],
+        "energy_optimal" => PALETTE[2],
+        "grid_optimal" => PALETTE[3],
         _ => return None,
     })
 }
@@ -43,7 +48,8 @@ pub(super) fn palette_color(name: &str, seen: &mut BTreeMap<String, [u8; 4]>) ->
     if let Some(c) = seen.get(name) {
         return *c;
     }
-    const UNKNOWN: [usize; 7] = [8, 5, 7, 3, 9, 6, 4];
+    // never red (PALETTE[9]): red is the limits'
+    const UNKNOWN: [usize; 6] = [8, 5, 7, 3, 6, 4];
     let c = PALETTE[UNKNOWN[seen.len() % UNKNOWN.len()]];
     seen.insert(name.to_string(), c);
     c

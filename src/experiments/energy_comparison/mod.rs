@@ -13,6 +13,7 @@
 //! `report` and `recording` present the result.
 
 pub mod config;
+pub mod grid_report;
 pub mod plan;
 pub mod recording;
 pub mod report;
@@ -45,6 +46,74 @@ pub struct TrajectoryMetrics {
     pub max_tm_vpm: [f64; 3],
     pub limits: [f64; 3],
     pub within_limits: bool,
+    /// The model's grid energy (drive model with the friction estimate, exact, 1 ms,
+    /// over the plan's duration), J, per policy.
+    pub e_grid_model: PolicyValues,
+    /// The model's copper energy, J.
+    pub copper_model: f64,
+    /// The prototype's grid energy over the run (the plan's duration plus the settle
+    /// time; standby included), J, per policy; the same in Wh per cycle.
+    pub e_grid: PolicyValues,
+    pub e_grid_wh: PolicyValues,
+    /// The prototype's copper and inverter energy, J (all joints).
+    pub copper_vpm: f64,
+    pub inverter_vpm: f64,
+    /// The prototype's energy balance residual (module `virtual_prototype::energy`), J.
+    pub e_balance_residual: f64,
+    /// Total time the servo's torque was clipped to the torque-speed curve, s (summed
+    /// over joints), and the intervals.
+    pub saturation_s: f64,
+    pub saturation: Vec<LimitInterval>,
+    /// Planned link speeds above `min(URDF speed, motor limit / I)`: per joint the peak.
+    pub speed_exceeded: Vec<SpeedExcess>,
+}
+
+/// One value per regeneration policy.
+#[derive(Debug, Clone, Copy, Serialize, Default, PartialEq)]
+pub struct PolicyValues {
+    pub brake_resistor: f64,
+    pub regenerate: f64,
+}
+
+impl PolicyValues {
+    /// From values in [`crate::drives::Regeneration::ALL`] order.
+    pub fn from_all(v: [f64; 2]) -> Self {
+        PolicyValues {
+            brake_resistor: v[0],
+            regenerate: v[1],
+        }
+    }
+    /// Under `p`.
+    pub fn get(&self, p: crate::drives::Regeneration) -> f64 {
+        match p {
+            crate::drives::Regeneration::BrakeResistor => self.brake_resistor,
+            crate::drives::Regeneration::Regenerate => self.regenerate,
+        }
+    }
+}
+
+/// A saturation interval of the prototype's servo.
+#[derive(Debug, Clone, Serialize)]
+pub struct LimitInterval {
+    /// 1-based.
+    pub joint: usize,
+    pub start_s: f64,
+    pub duration_s: f64,
+    /// Largest demanded |T_m| and the curve there, N·m, motor side.
+    pub peak_nm: f64,
+    pub limit_nm: f64,
+}
+
+/// A planned link speed above its limit.
+#[derive(Debug, Clone, Serialize)]
+pub struct SpeedExcess {
+    /// 1-based.
+    pub joint: usize,
+    /// Time of the peak, s.
+    pub time_s: f64,
+    /// |dtheta| at the peak and the limit, rad/s (link side).
+    pub speed: f64,
+    pub limit: f64,
 }
 
 /// One perturbed trial (Table 2 analogue).
@@ -52,6 +121,11 @@ pub struct TrajectoryMetrics {
 pub struct Trial {
     pub payload_mass_kg: f64,
     pub friction_scale: f64,
+    /// Grid energy (the drive file's policy) of the energy-optimal, the polynomial and
+    /// the grid-optimal trajectory in the perturbed prototype, J.
+    pub optimal_e_grid: f64,
+    pub poly7_e_grid: f64,
+    pub grid_optimal_e_grid: f64,
     /// E_a (signed, positive) of the energy-optimal and the polynomial trajectory, J.
     pub optimal_ea_signed: f64,
     pub optimal_ea_positive: f64,
@@ -92,6 +166,9 @@ pub struct EnergyComparison {
     /// Straight-line distance between the tool points, m.
     pub distance: f64,
     pub planner: PlannerReport,
+    pub grid_planner: plan::GridPlanReport,
+    /// The drive file's regeneration policy (the default of the outputs).
+    pub policy: crate::drives::Regeneration,
     pub metrics: Vec<TrajectoryMetrics>,
     /// The trajectories (4 joints) and their nominal prototype records, same order.
     pub trajectories: Vec<Box<dyn TrajectoryClone>>,

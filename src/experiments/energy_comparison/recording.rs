@@ -1,11 +1,13 @@
 //! What an energy comparison puts in its `.rrd`: each trajectory's robot (the
 //! energy-optimal one solid, the others as ghosts), per joint its planned angles and
 //! velocities, the prototype's motor torques and powers, the cumulative positive motor
-//! energy (E_a+, `energy/positive/<trajectory>`), and the motor torque limits.
+//! energy (E_a+, `energy/positive/<trajectory>`), the DC bus and grid power
+//! (`bus_power/<trajectory>`, `grid_power/<trajectory>`, the drive file's policy) with the
+//! cumulative grid energy (`energy/grid/<trajectory>`), and the motor torque limits.
 
 use super::EnergyComparison;
 use crate::description::Description;
-use crate::recording::{Energy, Quantity, RecordingInput, RobotMotion, Series, Times};
+use crate::recording::{Energy, Quantity, RecordingInput, RobotMotion, Series, Times, paths};
 
 /// The recording's input.
 pub fn input<'a>(desc: &'a Description, v: &EnergyComparison, text: &str) -> RecordingInput<'a> {
@@ -84,6 +86,34 @@ pub fn input<'a>(desc: &'a Description, v: &EnergyComparison, text: &str) -> Rec
             Times::Seconds(t.clone()),
             cum,
         ));
+        // bus and grid power (the drive file's policy), cumulative grid energy
+        let policy = crate::drives::Regeneration::ALL
+            .iter()
+            .position(|p| *p == v.policy)
+            .expect("a policy");
+        let grid: Vec<f64> = rec.samples.iter().map(|s| s.grid_power[policy]).collect();
+        let bus: Vec<f64> = rec.samples.iter().map(|s| s.bus_power).collect();
+        let mut acc = 0.0;
+        let cum_grid: Vec<f64> = grid
+            .iter()
+            .enumerate()
+            .map(|(j, p)| {
+                if j > 0 {
+                    acc += p * dt;
+                }
+                acc
+            })
+            .collect();
+        let times = || Times::Seconds(t.clone());
+        input
+            .series
+            .push(Series::new(paths::bus_power(&m.name), "W", times(), bus));
+        input
+            .series
+            .push(Series::new(paths::grid_power(&m.name), "W", times(), grid));
+        input
+            .series
+            .push(Series::energy(Energy::Grid, &m.name, times(), cum_grid));
     }
     let t_end = v.records[0].times().last().copied().unwrap_or(v.duration);
     for k in 0..3 {

@@ -15,6 +15,7 @@ pub fn text(v: &EnergyComparison) -> String {
     let mut s = String::new();
     header(&mut s, v);
     table(&mut s, v);
+    super::grid_report::text(&mut s, v);
     trials(&mut s, v);
     bounds(&mut s, v);
     s
@@ -123,26 +124,32 @@ fn trials(s: &mut String, v: &EnergyComparison) {
         );
         let _ = writeln!(
             s,
-            "{:>5} {:>10} {:>9}   {:>14} {:>14}   {:>14} {:>14}",
+            "{:>5} {:>10} {:>9}   {:>14} {:>14}   {:>14} {:>14}   {:>14} {:>14} {:>14}",
             "trial",
             "payload kg",
             "friction",
             "optimal E_a",
             "optimal E_a+",
             "poly7 E_a",
-            "poly7 E_a+"
+            "poly7 E_a+",
+            "optimal grid",
+            "poly7 grid",
+            "grid_opt grid"
         );
         for (i, t) in v.trials.iter().enumerate() {
             let _ = writeln!(
                 s,
-                "{:>5} {:>10.2} {:>9.3}   {:>14.3} {:>14.3}   {:>14.3} {:>14.3}",
+                "{:>5} {:>10.2} {:>9.3}   {:>14.3} {:>14.3}   {:>14.3} {:>14.3}   {:>14.1} {:>14.1} {:>14.1}",
                 i + 1,
                 t.payload_mass_kg,
                 t.friction_scale,
                 t.optimal_ea_signed,
                 t.optimal_ea_positive,
                 t.poly7_ea_signed,
-                t.poly7_ea_positive
+                t.poly7_ea_positive,
+                t.optimal_e_grid,
+                t.poly7_e_grid,
+                t.grid_optimal_e_grid
             );
         }
         let col = |f: fn(&Trial) -> f64| v.trials.iter().map(f).collect::<Vec<f64>>();
@@ -166,6 +173,16 @@ fn trials(s: &mut String, v: &EnergyComparison) {
             "reduction of the mean: E_a {:.2} %, E_a+ {:.2} % (paper, measured: 15.309 %)",
             reduction(ps, os),
             reduction(pp, op)
+        );
+        let (og, _) = mean_std(&col(|t| t.optimal_e_grid));
+        let (pg, _) = mean_std(&col(|t| t.poly7_e_grid));
+        let (gg, _) = mean_std(&col(|t| t.grid_optimal_e_grid));
+        let _ = writeln!(
+            s,
+            "grid energy ({}) of the mean against poly7: energy_optimal {:.2} %, grid_optimal {:.2} % (paper, measured electrical: 15.309 %)",
+            v.policy.name(),
+            reduction(pg, og),
+            reduction(pg, gg)
         );
     }
 }
@@ -259,6 +276,26 @@ pub fn csv(v: &EnergyComparison) -> Csv {
                 pad(rec.series(|s| &s.motor_power, k)),
             );
         }
+        let policy = crate::drives::Regeneration::ALL
+            .iter()
+            .position(|p| *p == v.policy)
+            .expect("a policy");
+        let grid: Vec<f64> = rec.samples.iter().map(|s| s.grid_power[policy]).collect();
+        csv.push(format!("power_grid_{}", m.name), pad(grid));
+        let bus: Vec<f64> = rec.samples.iter().map(|s| s.bus_power).collect();
+        csv.push(format!("power_bus_{}", m.name), pad(bus));
+        for k in 0..n {
+            csv.push(
+                format!("current_{}_{}", k + 1, m.name),
+                pad(rec.series(|s| &s.current, k)),
+            );
+        }
+        for k in 0..n {
+            csv.push(
+                format!("power_copper_{}_{}", k + 1, m.name),
+                pad(rec.series(|s| &s.copper_loss, k)),
+            );
+        }
     }
     csv
 }
@@ -274,7 +311,13 @@ pub struct Summary<'a> {
     pub duration_s: f64,
     pub distance_m: f64,
     pub planner: &'a PlannerReport,
+    pub grid_planner: &'a super::plan::GridPlanReport,
+    /// The drive file's regeneration policy (the default of `power_grid_*`).
+    pub policy: &'static str,
+    /// Per trajectory: `e_grid` (prototype, J, per policy), `e_grid_model`,
+    /// `e_balance_residual` (J), copper, saturation, speed excesses.
     pub trajectories: &'a [TrajectoryMetrics],
+    pub ranking: super::grid_report::Ranking,
     pub reduction_percent: Vec<(String, f64, f64, f64, f64)>,
     pub trials: &'a [Trial],
     pub trials_payload_tolerance: f64,
@@ -298,7 +341,10 @@ pub fn summary(v: &EnergyComparison) -> Summary<'_> {
         duration_s: v.duration,
         distance_m: v.distance,
         planner: &v.planner,
+        grid_planner: &v.grid_planner,
+        policy: v.policy.name(),
         trajectories: &v.metrics,
+        ranking: super::grid_report::ranking(v),
         reduction_percent: v
             .metrics
             .iter()

@@ -5,7 +5,13 @@
 use super::config::{Config, EnergyBounds, TaskSection};
 use super::plan::{self, Method};
 use super::trials::{self, Bench, TrialSettings};
-use super::{BoundsResult, EnergyComparison, PlannerReport, TrajectoryMetrics, Trial};
+use super::{
+    BoundsResult, EnergyComparison, LimitInterval, PlannerReport, PolicyValues, SpeedExcess,
+    TrajectoryMetrics, Trial,
+};
+use crate::drives::Regeneration;
+use crate::energy_optimal::direct::JointLimits;
+use crate::energy_optimal::grid::{GridModel, grid_energy_of};
 use crate::energy_optimal::{Problem, RobotModel, Solution, energy_metrics};
 use crate::experiments::config::{MethodKind, Robot, value_or};
 use crate::experiments::defaults::{self, MAX_METHOD_DIFFERENCE_PERCENT, TRAPEZOID_ACCEL_FRACTION};
@@ -108,11 +114,18 @@ pub fn run(
         core: core_kind,
     };
     let (sol, planner) = plan::solve(&problem, &how, &limits)?;
-    // solution  =>  the three trajectories (4 joints each)
+    // problem, drive model  =>  grid-energy optimum under the drive file's policy, certified
+    progress.stage("planning: grid energy");
+    if progress.stopped() {
+        return Err(RunError::Interrupted);
+    }
+    let policy = drives.bus().regeneration();
+    let (grid, jl, gsol, grid_planner) = grid_plan(&problem, robot, how.basis, use_limits)?;
+    // solutions  =>  the four trajectories (4 joints each)
     let af = p
         .map(|p| value_or(&p.trapezoid_accel_fraction, TRAPEZOID_ACCEL_FRACTION))
         .unwrap_or(TRAPEZOID_ACCEL_FRACTION);
-    let (p7, opt, trajectories) = trajectories(&tk, &sol, af)?;
+    let (p7, opt, gopt, trajectories) = trajectories(&tk, &sol, &gsol, af)?;
     // trajectories  =>  model metrics and nominal prototype records
     let sim = cfg.simulation.as_ref();
     let settings = vpm_settings(sim, defaults::friction::ENERGY_COMPARISON);
@@ -127,21 +140,24 @@ pub fn run(
     };
     let mut metrics = Vec::new();
     let mut records = Vec::new();
-    for (tr, name) in trajectories
-        .iter()
-        .zip(["poly7", "trapezoid", "energy_optimal"])
-    {
+    for (tr, name) in trajectories.iter().zip(NAMES) {
         progress.stage(&format!("prototype: {name}"));
         if progress.stopped() {
             return Err(RunError::Interrupted);
         }
-        let (m, rec) = measure(name, tr.as_ref(), &model, &bench, &limits)?;
+        let how = Measure {
+            model: &model,
+            grid: &grid,
+            limits: &limits,
+            speed: &jl,
+        };
+        let (m, rec) = measure(name, tr.as_ref(), &how, &bench)?;
         metrics.push(m);
         records.push(rec);
     }
-    // optimum, poly7  =>  Table 2 trials
+    // optima, poly7  =>  Table 2 trials
     let ts = TrialSettings::from_section(cfg.trials.as_ref());
-    let trials = trials::run(&ts, &bench, &opt, &p7, progress)?;
+    let trials = trials::run(&ts, &bench, [&opt, &p7, &gopt], policy, progress)?;
     // metrics, trials  =>  bounds
     let bounds = bounds(
         cfg.bounds.as_ref(),
@@ -159,6 +175,8 @@ pub fn run(
         duration: tk.duration,
         distance: tk.distance,
         planner,
+        grid_planner,
+        policy,
         metrics,
         trajectories,
         records,
@@ -171,40 +189,114 @@ pub fn run(
     })
 }
 
-/// The baselines (poly7, trapezoid with acceleration fraction `af`) and the optimum,
-/// as the 4-joint trajectories the prototype plays (joint 4 held by the optimum).
-fn trajectories(
-    tk: &Task,
-    sol: &Solution,
-    af: f64,
-) -> Result<(Poly7, WithHeld, Vec<Box<dyn TrajectoryClone>>), RunError> {
+/// The grid model of the drive file's policy, the joint limits, and the certified
+/// grid-energy optimum with its report.
+fn grid_plan(
+    problem: &Problem<RobotModel>,
+    robot: &Robot,
+    basis: usize,
+    use_limits: bool,
+) -> Result<(GridModel, Vec<JointLimits>, Solution, plan::GridPlanReport), RunError> {
+    let drives = &robot.drives;
+    let grid = GridModel::new(drives, 3, drives.bus().regeneration());
+    let jl = planning::joint_limits(&robot.desc, drives, 3, use_limits);
+    let (gsol, report) = plan::solve_grid(problem, &grid, &jl, basis)?;
+    Ok((grid, jl, gsol, report))
+}
+
+/// The trajectories of the comparison, in this order.
+pub const NAMES: [&str; 4] = ["poly7", "trapezoid", "energy_optimal", "grid_optimal"];
+
+/// The four trajectories the prototype plays.
+type Four = (Poly7, WithHeld, WithHeld, Vec<Box<dyn TrajectoryClone>>);
+
+/// The baselines (poly7, trapezoid with acceleration fraction `af`) and the J and grid
+/// optima, as the 4-joint trajectories the prototype plays (joint 4 held by the optima).
+fn trajectories(tk: &Task, sol: &Solution, gsol: &Solution, af: f64) -> Result<Four, RunError> {
     let model_err = |e: crate::trajectory::TrajectoryError| RunError::Model(e.to_string());
     let p7 = Poly7::new(&tk.pick, &tk.place, tk.duration).map_err(model_err)?;
     let tz = Trapezoid::new(&tk.pick, &tk.place, tk.duration, af).map_err(model_err)?;
-    let opt = WithHeld {
+    let held = |s: &Solution, name: &str| WithHeld {
         inner: {
-            let mut s = sol.trajectory.clone();
-            s.name = "energy_optimal".into();
+            let mut s = s.trajectory.clone();
+            s.name = name.into();
             s
         },
         held: vec![tk.pick[3]],
     };
-    let all: Vec<Box<dyn TrajectoryClone>> =
-        vec![Box::new(p7.clone()), Box::new(tz), Box::new(opt.clone())];
-    Ok((p7, opt, all))
+    let opt = held(sol, NAMES[2]);
+    let gopt = held(gsol, NAMES[3]);
+    let all: Vec<Box<dyn TrajectoryClone>> = vec![
+        Box::new(p7.clone()),
+        Box::new(tz),
+        Box::new(opt.clone()),
+        Box::new(gopt.clone()),
+    ];
+    Ok((p7, opt, gopt, all))
 }
 
-/// One trajectory's model metrics (J, E, peak motor torque) and its nominal prototype
-/// record (E_a).
+/// What a trajectory is measured with: the planning model, its grid model, the motor
+/// torque limits, the joint limits (speeds).
+struct Measure<'a> {
+    model: &'a RobotModel<'a>,
+    grid: &'a GridModel,
+    limits: &'a [f64; 3],
+    speed: &'a [JointLimits],
+}
+
+/// Per planned joint, the peak planned link speed when it exceeds its limit (1 ms).
+fn speed_excess(tr: &dyn TrajectoryClone, limits: &[JointLimits]) -> Vec<SpeedExcess> {
+    let steps = (tr.duration() / 1e-3).ceil().max(1.0) as usize;
+    let h = tr.duration() / steps as f64;
+    let mut peak = vec![(0.0f64, 0.0f64); limits.len()];
+    for i in 0..=steps {
+        let t = i as f64 * h;
+        let (_, dq, _) = tr.at(t);
+        for (k, p) in peak.iter_mut().enumerate() {
+            if dq[k].abs() > p.0 {
+                *p = (dq[k].abs(), t);
+            }
+        }
+    }
+    peak.iter()
+        .enumerate()
+        .filter(|(k, p)| p.0 > limits[*k].speed)
+        .map(|(k, p)| SpeedExcess {
+            joint: k + 1,
+            time_s: p.1,
+            speed: p.0,
+            limit: limits[k].speed,
+        })
+        .collect()
+}
+
+/// One trajectory's model metrics (J, E, peak motor torque, grid energy) and its
+/// nominal prototype record (E_a, grid energy, balance).
 fn measure(
     name: &str,
     tr: &dyn TrajectoryClone,
-    model: &RobotModel,
+    how: &Measure,
     bench: &Bench,
-    limits: &[f64; 3],
 ) -> Result<(TrajectoryMetrics, VpmRecord), RunError> {
-    let (j, e, peak) = energy_metrics(model, tr, 1e-3);
+    let limits = how.limits;
+    let (j, e, peak) = energy_metrics(how.model, tr, 1e-3);
+    let mg = grid_energy_of(how.model, how.grid, tr, 1e-3);
     let rec = play(tr, bench)?;
+    let en = &rec.summary.energy;
+    let grid = Regeneration::ALL.map(|p| en.under(p).grid);
+    let sum = |v: &Vec<f64>| v.iter().sum::<f64>();
+    let saturation: Vec<LimitInterval> = rec
+        .summary
+        .saturation
+        .iter()
+        .map(|e| LimitInterval {
+            joint: e.joint + 1,
+            start_s: e.start,
+            duration_s: e.duration,
+            peak_nm: e.peak,
+            limit_nm: e.limit,
+        })
+        .collect();
     let max_tm = [peak[0], peak[1], peak[2]];
     let p = &rec.summary.peak_motor_torque;
     let m = TrajectoryMetrics {
@@ -217,6 +309,16 @@ fn measure(
         max_tm_vpm: [p[0], p[1], p[2]],
         limits: *limits,
         within_limits: (0..3).all(|k| max_tm[k] <= limits[k] * (1.0 + 1e-6)),
+        e_grid_model: PolicyValues::from_all(mg.grid),
+        copper_model: mg.copper,
+        e_grid: PolicyValues::from_all(grid),
+        e_grid_wh: PolicyValues::from_all(grid.map(|g| g / 3600.0)),
+        copper_vpm: sum(&en.copper),
+        inverter_vpm: sum(&en.inverter),
+        e_balance_residual: en.under(Regeneration::BrakeResistor).balance_residual,
+        saturation_s: saturation.iter().fold(0.0, |a, s| a + s.duration_s),
+        saturation,
+        speed_exceeded: speed_excess(tr, how.speed),
     };
     Ok((m, rec))
 }

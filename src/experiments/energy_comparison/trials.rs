@@ -1,6 +1,7 @@
-//! The Table 2 analogue: the energy-optimal and the polynomial trajectory played again
-//! in a perturbed prototype (payload mass and friction drawn uniformly, seeded), while
-//! the planner and the servo's feedforward keep the nominal model.
+//! The Table 2 analogue: the energy-optimal, the polynomial and the grid-optimal
+//! trajectory played again in a perturbed prototype (payload mass and friction drawn
+//! uniformly, seeded), while the planner and the servo's feedforward keep the nominal
+//! model (the planner never sees the perturbed friction).
 
 use super::Trial;
 use super::config::TrialsSection;
@@ -46,14 +47,15 @@ pub struct Bench<'a> {
     pub settle: f64,
 }
 
-/// Run the trials of `optimal` and `poly7`.
+/// Run the trials of `[optimal, poly7, grid_optimal]`; grid energy under `policy`.
 pub fn run(
     s: &TrialSettings,
     bench: &Bench,
-    optimal: &dyn Trajectory,
-    poly7: &dyn Trajectory,
+    plans: [&dyn Trajectory; 3],
+    policy: crate::drives::Regeneration,
     progress: &dyn Progress,
 ) -> Result<Vec<Trial>, RunError> {
+    let [optimal, poly7, grid_optimal] = plans;
     let robot = bench.robot;
     let mut rng = SplitMix64::new(s.seed);
     let mut trials = Vec::new();
@@ -91,9 +93,14 @@ pub fn run(
         };
         let ro = play(optimal)?;
         let rp = play(poly7)?;
+        let rg = play(grid_optimal)?;
+        let grid = |r: &crate::virtual_prototype::VpmRecord| r.summary.energy.under(policy).grid;
         trials.push(Trial {
             payload_mass_kg: mass,
             friction_scale: fscale,
+            optimal_e_grid: grid(&ro),
+            poly7_e_grid: grid(&rp),
+            grid_optimal_e_grid: grid(&rg),
             optimal_ea_signed: ro.summary.energy_signed,
             optimal_ea_positive: ro.summary.energy_positive,
             poly7_ea_signed: rp.summary.energy_signed,
