@@ -80,12 +80,13 @@ pub fn solve_grid<M: PlanningModel>(
     let mut g0 = vec![0.0; fit.np];
     let e0 = super::nlp::Nlp::objective(&mut nlp, &x0, &mut g0);
     let nopt = NlpOptions {
-        gradient_tolerance: 1e-7 * e0.abs().max(1.0),
+        gradient_tolerance: 1e-6 * e0.abs().max(1.0),
         constraint_tolerance: GRID_CONSTRAINT_TOLERANCE,
         max_inner: 40 * opt.max_iterations.max(10),
         max_outer: 30,
         max_first_step: 0.05,
         rho0: 10.0 * e0.abs().max(1.0),
+        initial_inverse_hessian: gauss_newton_inverse(&fit, &nlp.traj, model),
     };
     let s = minimise(&mut nlp, &x0, &nopt).map_err(|f| PlanError::NlpNoConvergence {
         method: METHOD,
@@ -137,6 +138,30 @@ pub fn solve_grid<M: PlanningModel>(
         evaluations,
         violation: s.violation,
     })
+}
+
+// The preconditioner: the inverse of the Gauss-Newton matrix `A^T A` of J's torque
+// residuals at `x0` (the grid energy's copper and mechanical parts are quadratic and
+// linear in the torques, so its Hessian is close to a multiple of it), with a ridge of
+// 1e-9 of its mean diagonal. `None` when it cannot be inverted.
+fn gauss_newton_inverse<M: PlanningModel>(
+    fit: &Fit<'_, M>,
+    traj: &BasisTrajectory,
+    model: &M,
+) -> Option<Vec<f64>> {
+    let mut scr = Scratches {
+        dual: model.scratch::<num_dual::Dual64>(),
+        f: model.scratch::<f64>(),
+    };
+    let a = fit.assemble(traj, 0.0, &[], &mut scr, true).jac;
+    let mut ata = a.transpose() * &a;
+    let n = ata.nrows();
+    let ridge = 1e-9 * ata.trace() / n as f64;
+    for i in 0..n {
+        ata[(i, i)] += ridge;
+    }
+    let inv = ata.cholesky()?.inverse();
+    Some(inv.iter().copied().collect())
 }
 
 // the smoothed grid energy alone at x (the objective with the penalty switched off)

@@ -5,7 +5,8 @@
 //! L_A(x; mu, rho) = f(x) + sum_i (rho / 2) max(0, g_i(x) + mu_i / rho)^2 - mu_i^2 / (2 rho)
 //! ```
 //!
-//! * inner: BFGS on `L_A` (dense inverse Hessian, Shanno-Phua initial scaling, the update
+//! * inner: BFGS on `L_A` (dense inverse Hessian, starting from the identity or a given
+//!   preconditioner `H_0`, Shanno-Phua scaling of `H_0` after the first step, the update
 //!   skipped when the curvature `s^T y` is not positive), with a backtracking Armijo
 //!   line search (`c1 = 1e-4`, halving; the first step of a round is capped at
 //!   `max_first_step` in the largest component). It stops when the largest gradient
@@ -50,6 +51,9 @@ pub(crate) struct NlpOptions {
     pub max_first_step: f64,
     /// Initial penalty weight.
     pub rho0: f64,
+    /// Initial inverse Hessian of every round's BFGS (row major, `n x n`; identity when
+    /// `None`), scaled by Shanno-Phua after the first step.
+    pub initial_inverse_hessian: Option<Vec<f64>>,
 }
 
 /// A converged solve.
@@ -128,8 +132,9 @@ pub(crate) fn minimise(
         violation,
         not_finite,
     };
+    let mut hess = Hessian::new(n, opt);
     for _round in 0..opt.max_outer {
-        let inner = bfgs(p, &mut x, &mu, rho, opt, &mut g, &mut w, &mut grad);
+        let inner = bfgs(p, &mut x, &mu, rho, opt, &mut hess, &mut g, &mut w, &mut grad);
         iterations += inner.iterations;
         if inner.not_finite {
             return Err(fail(iterations, f64::NAN, f64::NAN, true));
@@ -159,6 +164,35 @@ pub(crate) fn minimise(
     Err(fail(iterations, inf_norm(&gl), violation(&g), false))
 }
 
+/// The inverse-Hessian approximation, kept from round to round (the penalty term changes
+/// it only where constraints become active).
+struct Hessian {
+    h0: Vec<f64>,
+    h: Vec<f64>,
+    /// No update since `h0`: the next one rescales it first.
+    first: bool,
+}
+
+impl Hessian {
+    fn new(n: usize, opt: &NlpOptions) -> Self {
+        let h0 = match &opt.initial_inverse_hessian {
+            Some(h0) if h0.len() == n * n => h0.clone(),
+            _ => {
+                let mut h = vec![0.0; n * n];
+                for i in 0..n {
+                    h[i * n + i] = 1.0;
+                }
+                h
+            }
+        };
+        Hessian {
+            h: h0.clone(),
+            h0,
+            first: true,
+        }
+    }
+}
+
 struct Inner {
     iterations: usize,
     converged: bool,
@@ -175,16 +209,14 @@ fn bfgs(
     mu: &[f64],
     rho: f64,
     opt: &NlpOptions,
+    hess: &mut Hessian,
     g: &mut [f64],
     w: &mut [f64],
     grad: &mut [f64],
 ) -> Inner {
     let n = x.len();
-    let mut h = vec![0.0; n * n];
-    for i in 0..n {
-        h[i * n + i] = 1.0;
-    }
-    let mut first = true;
+    let Hessian { h0, h, first } = hess;
+    let h0: &[f64] = h0;
     let mut f = lagrangian(p, x, mu, rho, g, w, grad);
     let mut trial = vec![0.0; n];
     let mut gnew = vec![0.0; n];
@@ -216,17 +248,17 @@ fn bfgs(
         }
         let mut slope: f64 = (0..n).map(|i| dir[i] * grad[i]).sum();
         if slope >= 0.0 {
-            // not a descent direction: restart from steepest descent
-            h.iter_mut().for_each(|v| *v = 0.0);
+            // not a descent direction: restart from the preconditioner (positive
+            // definite, so a descent direction)
+            h.copy_from_slice(h0);
             for i in 0..n {
-                h[i * n + i] = 1.0;
-                dir[i] = -grad[i];
+                dir[i] = -(0..n).map(|j| h[i * n + j] * grad[j]).sum::<f64>();
             }
-            first = true;
-            slope = -(0..n).map(|i| grad[i] * grad[i]).sum::<f64>();
+            *first = true;
+            slope = (0..n).map(|i| dir[i] * grad[i]).sum();
         }
         let mut alpha = 1.0;
-        if first {
+        if *first {
             alpha = (opt.max_first_step / inf_norm(&dir)).min(1.0);
         }
         let mut accepted = None;
@@ -261,15 +293,18 @@ fn bfgs(
         let sy: f64 = (0..n).map(|i| s[i] * y[i]).sum();
         let yy: f64 = (0..n).map(|i| y[i] * y[i]).sum();
         if sy > 1e-12 * yy.sqrt() * inf_norm(&s) * (n as f64).sqrt() && sy > 0.0 {
-            if first {
-                let scale = sy / yy;
-                h.iter_mut().for_each(|v| *v = 0.0);
-                for i in 0..n {
-                    h[i * n + i] = scale;
+            if *first {
+                // Shanno-Phua: H_0 scaled so that it matches the curvature seen
+                let yhy: f64 = (0..n)
+                    .map(|i| y[i] * (0..n).map(|j| h0[i * n + j] * y[j]).sum::<f64>())
+                    .sum();
+                let scale = if yhy > 0.0 { sy / yhy } else { sy / yy };
+                for (hv, h0v) in h.iter_mut().zip(h0) {
+                    *hv = scale * h0v;
                 }
-                first = false;
+                *first = false;
             }
-            update_inverse_hessian(&mut h, &s, &y, sy);
+            update_inverse_hessian(h, &s, &y, sy);
         }
         x.copy_from_slice(&trial);
         grad.copy_from_slice(&gnew);
@@ -345,6 +380,7 @@ mod tests {
             max_outer: 30,
             max_first_step: 0.5,
             rho0: 10.0,
+            initial_inverse_hessian: None,
         }
     }
 
