@@ -11,7 +11,30 @@ use std::process::Command;
 
 #[test]
 fn door_velocity_torque_errors_hold_their_bounds_and_rfcdm_beats_rdm() {
-    let scn = Scenario::from_file(&repo("scenarios/door_velocity.toml")).unwrap();
+    let v = torque_errors_hold_their_bounds("scenarios/door_velocity.toml");
+    assert!(!v.position_loop);
+}
+
+/// The variant with the position loop, friction and saturation: the same properties, the
+/// RFCDM driven by the measured motor angles, and the prototype's energy balance closes
+/// within the bound of `tests/energy_balance.rs` (2.6e-3 of the gross motor work).
+#[test]
+fn door_velocity_servo_holds_its_bounds_and_its_balance_closes() {
+    let v = torque_errors_hold_their_bounds("scenarios/door_velocity_servo.toml");
+    assert!(v.position_loop);
+    assert!(v.vpm_settings.friction);
+    let e = &v.vpm.summary.energy;
+    let r = e.under(palletizer_energy::drives::Regeneration::BrakeResistor);
+    assert!(
+        r.balance_residual.abs() < 2.6e-3 * e.gross_motor_work,
+        "{r:?}"
+    );
+}
+
+fn torque_errors_hold_their_bounds(
+    path: &str,
+) -> palletizer_energy::experiments::torque_validation::TorqueValidation {
+    let scn = Scenario::from_file(&repo(path)).unwrap();
     let ExperimentConfig::TorqueValidation(cfg) = &scn.experiment else {
         panic!("a torque validation")
     };
@@ -46,6 +69,7 @@ fn door_velocity_torque_errors_hold_their_bounds_and_rfcdm_beats_rdm() {
         "{}",
         v.vpm.summary.max_coupling_residual
     );
+    v
 }
 
 #[test]

@@ -134,7 +134,9 @@ pub(crate) fn minimise(
     };
     let mut hess = Hessian::new(n, opt);
     for _round in 0..opt.max_outer {
-        let inner = bfgs(p, &mut x, &mu, rho, opt, &mut hess, &mut g, &mut w, &mut grad);
+        let inner = bfgs(
+            p, &mut x, &mu, rho, opt, &mut hess, &mut g, &mut w, &mut grad,
+        );
         iterations += inner.iterations;
         if inner.not_finite {
             return Err(fail(iterations, f64::NAN, f64::NAN, true));

@@ -32,12 +32,26 @@ impl Comparison {
         }
     }
 
-    /// One line for the report: what the model shares with the prototype.
-    pub fn shares(self, core: CoreKind, friction: bool) -> String {
-        let friction = if friction {
+    /// One line for the report: what the model shares with the prototype (`friction`:
+    /// the prototype's motor friction is on; `position_loop`: its motors ran the position
+    /// loop, and the RFCDM followed their measured angles).
+    pub fn shares(self, core: CoreKind, friction: bool, position_loop: bool) -> String {
+        // motor friction acts before the measured motor angles an RFCDM follows in the
+        // position loop, so it does not enter that comparison
+        let follows = position_loop && self != Comparison::Rigid;
+        let friction = if friction && !follows {
             "; the prototype adds the motor friction the model lacks"
         } else {
             ""
+        };
+        let driven = match (position_loop, self) {
+            (false, _) => "",
+            (true, Comparison::Rigid) => {
+                "; evaluated on the plan, while the prototype's position loop (with saturation) tracks it with its own error"
+            }
+            (true, _) => {
+                "; its motors follow the prototype's measured motor angles (position loop)"
+            }
         };
         let text = match (self, core) {
             (Comparison::SelfCheck, _) => {
@@ -53,6 +67,6 @@ impl Comparison {
                 "the paper's RDM analogue: the published rigid model, no reducer compliance"
             }
         };
-        format!("{text}{friction}")
+        format!("{text}{friction}{driven}")
     }
 }

@@ -58,6 +58,9 @@ pub struct TorqueValidation {
     pub plan_ddq: Vec<Vec<f64>>,
     pub vpm: VpmRecord,
     pub vpm_settings: VpmSettings,
+    /// The prototype's motors ran the position loop (else the ideal prescribed servo);
+    /// then the RFCDM followed the prototype's measured motor angles.
+    pub position_loop: bool,
     pub models: Vec<ModelRun>,
     pub payload_mass: f64,
     pub drives: Drives,

@@ -133,6 +133,7 @@ fn table(s: &mut String, v: &TorqueValidation) {
         vs.peak_motor_torque[1],
         vs.peak_motor_torque[2]
     );
+    drive_train(s, v);
     let _ = writeln!(s);
     let _ = writeln!(s, "max |T_model - T_vpm|, link side, N m (RMS in brackets)");
     let _ = writeln!(
@@ -201,7 +202,7 @@ fn comparisons_and_result(s: &mut String, v: &TorqueValidation) {
             s,
             "  {:<14} {}",
             m.name,
-            c.shares(m.core, v.vpm_settings.friction)
+            c.shares(m.core, v.vpm_settings.friction, v.position_loop)
         );
     }
     let _ = writeln!(s);
@@ -345,7 +346,11 @@ pub fn summary(v: &TorqueValidation) -> Summary<'_> {
                 bound_n_m: m.bound,
                 bounds_hold: m.pass(),
                 comparison: Comparison::of(m.kind, m.core),
-                shares: Comparison::of(m.kind, m.core).shares(m.core, v.vpm_settings.friction),
+                shares: Comparison::of(m.kind, m.core).shares(
+                    m.core,
+                    v.vpm_settings.friction,
+                    v.position_loop,
+                ),
             })
             .collect(),
         paper: PaperFigures {
@@ -353,5 +358,46 @@ pub fn summary(v: &TorqueValidation) -> Summary<'_> {
             rfcdm_max_error_n_m: reported::RFCDM_TORQUE_ERROR,
         },
         all_bounds_hold: v.all_pass(),
+    }
+}
+
+// the prototype's drive train: grid energy, balance, saturation and speed-limit intervals
+fn drive_train(s: &mut String, v: &TorqueValidation) {
+    use crate::drives::Regeneration;
+    let e = &v.vpm.summary.energy;
+    let b = e.under(Regeneration::BrakeResistor);
+    let r = e.under(Regeneration::Regenerate);
+    let _ = writeln!(
+        s,
+        "drive train (prototype): grid energy {:.1} J brake_resistor, {:.1} J regenerate; copper {:.1} J, inverter {:.1} J; energy balance residual {:.2} J of {:.1} J gross motor work",
+        b.grid,
+        r.grid,
+        e.copper.iter().sum::<f64>(),
+        e.inverter.iter().sum::<f64>(),
+        b.balance_residual,
+        e.gross_motor_work
+    );
+    if v.position_loop {
+        let sat = &v.vpm.summary.saturation;
+        if sat.is_empty() {
+            let _ = writeln!(
+                s,
+                "position loop: the torque never reached the torque-speed curve (no saturation)"
+            );
+        }
+        for x in sat {
+            let _ = writeln!(
+                s,
+                "saturation: {} from t = {:.3} s for {:.3} s, demanded {:.1} N m against {:.1} N m (motor side)",
+                v.active_names[x.joint], x.start, x.duration, x.peak, x.limit
+            );
+        }
+    }
+    for x in &v.vpm.summary.speed_exceeded {
+        let _ = writeln!(
+            s,
+            "motor speed limit: {} from t = {:.3} s for {:.3} s, peak {:.1} rad/s against {:.1} rad/s",
+            v.active_names[x.joint], x.start, x.duration, x.peak, x.limit
+        );
     }
 }

@@ -16,7 +16,7 @@ use crate::experiments::robot::{endpoint, kinematics, rdm};
 use crate::experiments::{Progress, RunError};
 use crate::kinematics::PalletizerKinematics;
 use crate::rfcdm;
-use crate::trajectory::{Poly7, Trajectory, Trapezoid};
+use crate::trajectory::{Poly7, Sampled, Trajectory, Trapezoid};
 use crate::virtual_prototype::{
     DriveMode, ServoCommands, VirtualPrototype, VpmRecord, VpmSettings,
 };
@@ -98,6 +98,16 @@ pub fn run(
         dq: &plan_dq,
         ddq: &plan_ddq,
     };
+    // position loop: the RFCDM is driven by the prototype's measured motor angles (the
+    // loop's tracking error is the prototype's, not a model's); else by I theta_plan
+    let measured = match cfg.simulation.as_ref().and_then(|s| s.mode) {
+        Some(Mode::PositionLoop) => Some(measured_motor(&rec, &robot.drives)?),
+        _ => None,
+    };
+    let rfcdm_drive: &dyn Trajectory = match &measured {
+        Some(m) => m,
+        None => plan.trajectory.as_ref(),
+    };
     let mut models = Vec::new();
     for entry in &cfg.models {
         if progress.stopped() {
@@ -108,7 +118,7 @@ pub fn run(
             entry,
             &rdm,
             &robot.drives,
-            plan.trajectory.as_ref(),
+            rfcdm_drive,
             &states,
             &vpm_tau,
             rfcdm_step,
@@ -128,11 +138,36 @@ pub fn run(
         plan_ddq,
         vpm: rec,
         vpm_settings: settings,
+        position_loop: measured.is_some(),
         models,
         payload_mass: robot.payload_mass,
         drives: robot.drives.clone(),
         active_names: robot.active_names(),
     })
+}
+
+/// The prototype's measured motor angles, rates and accelerations divided by the ratios:
+/// the "trajectory" `theta_m / I` that drives the RFCDM's motors in position-loop mode.
+fn measured_motor(rec: &VpmRecord, drives: &Drives) -> Result<Sampled, RunError> {
+    let per = |f: fn(&crate::virtual_prototype::VpmSample) -> &Vec<f64>| -> Vec<Vec<f64>> {
+        rec.samples
+            .iter()
+            .map(|s| {
+                f(s).iter()
+                    .zip(drives.iter())
+                    .map(|(x, d)| x / d.ratio())
+                    .collect()
+            })
+            .collect()
+    };
+    Sampled::new(
+        "measured motor angles / I",
+        rec.output_dt,
+        per(|s| &s.theta_m),
+        per(|s| &s.dtheta_m),
+        per(|s| &s.ddtheta_m),
+    )
+    .map_err(|e| RunError::Model(format!("the prototype's motor angles: {e}")))
 }
 
 /// Play the plan through the prototype in the scenario's drive mode, for the plan's
@@ -155,6 +190,8 @@ fn play(
         Mode::PrescribedMotor => DriveMode::PrescribedMotor,
         Mode::PositionLoop => {
             let mut gains = servo_gains(rdm, &robot.drives, &plan.start);
+            // the drive saturates at its torque-speed curve, and the record says when
+            gains.saturate = true;
             if let Some(kp) = sim.and_then(|s| s.kp.as_ref()) {
                 gains.kp = kp.get_ref().clone();
             }
