@@ -521,3 +521,63 @@ fn a_sharded_search_merged_through_the_cli_equals_one_run() {
     assert_eq!(code, 2, "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A drive file with a bad electrical or bus value stops `validate` with exit 2 and a
+/// message naming the drive file, the key and its line (issue 10's list).
+#[test]
+fn bad_drive_electrics_exit_2_naming_file_and_key() {
+    let shipped = std::fs::read_to_string(repo("robots/palletizer.drives.toml")).unwrap();
+    for (name, from, to, key) in [
+        (
+            "kt",
+            "torque_constant = 1.85",
+            "torque_constant = -1.85",
+            "joint1.torque_constant",
+        ),
+        (
+            "r",
+            "winding_resistance = 0.12",
+            "winding_resistance = 0.0",
+            "joint1.winding_resistance",
+        ),
+        (
+            "eff",
+            "supply_efficiency = 0.97",
+            "supply_efficiency = 1.5",
+            "bus.supply_efficiency",
+        ),
+        (
+            "policy",
+            "regeneration = \"brake_resistor\"",
+            "regeneration = \"flywheel\"",
+            "bus.regeneration",
+        ),
+    ] {
+        let dir =
+            std::env::temp_dir().join(format!("pe-test-{}-drives-{name}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        assert!(shipped.contains(from), "{from}");
+        let bad = dir.join("bad.drives.toml");
+        std::fs::write(&bad, shipped.replace(from, to)).unwrap();
+        let line = shipped[..shipped.find(from).unwrap()].matches('\n').count() + 1;
+        let p = write_variant(&format!("drives-{name}"), |t| {
+            t.replace(
+                &format!(
+                    "{}/robots/palletizer.drives.toml",
+                    env!("CARGO_MANIFEST_DIR")
+                ),
+                bad.to_str().unwrap(),
+            )
+        });
+        let (code, _, err) = validate(&[
+            p.to_str().unwrap(),
+            "--out",
+            dir.join("out").to_str().unwrap(),
+        ]);
+        assert_eq!(code, 2, "{name}: {err}");
+        assert!(
+            err.contains(&format!("bad.drives.toml:{line}")) && err.contains(key),
+            "{name}: {err}"
+        );
+    }
+}
