@@ -1,12 +1,15 @@
 //! The whole-stack comparison from the optimal pick point: every box's task planned
 //! energy-optimally against the 7th-degree polynomial of the same duration, J_S and E_S
-//! of eq. (19) from the model, and optionally E_a of eq. (23) summed over the stack in
-//! the virtual prototype (position loop, friction as the scenario says).
+//! of eq. (19) from the model, the model's grid energy (drive file's policy), and
+//! optionally E_a of eq. (23) and the grid energy under both bus policies summed over the
+//! stack in the virtual prototype (position loop, friction as the scenario says).
 
 use super::search::Context;
+use crate::drives::Regeneration;
 use crate::dynamics::rnea::Rdm;
 use crate::energy_optimal::direct::BasisTrajectory;
 use crate::energy_optimal::energy_metrics;
+use crate::energy_optimal::grid::{GridModel, grid_energy_of};
 use crate::experiments::config::Robot;
 use crate::experiments::playback::{WithHeld, play_servo};
 use crate::experiments::{Progress, RunError};
@@ -29,6 +32,15 @@ pub struct StackComparison {
     pub optimal_ea_positive: Option<f64>,
     pub poly7_ea_signed: Option<f64>,
     pub poly7_ea_positive: Option<f64>,
+    /// The model's grid energy over the stack (drive model with the friction estimate,
+    /// the drive file's policy `policy`), J.
+    pub policy: &'static str,
+    pub optimal_e_grid_model: f64,
+    pub poly7_e_grid_model: f64,
+    /// The prototype's grid energy over the stack per policy (brake_resistor,
+    /// regenerate), J; every task's run includes its settle time and standby.
+    pub optimal_e_grid: Option<[f64; 2]>,
+    pub poly7_e_grid: Option<[f64; 2]>,
     /// The energy-optimal task trajectories from the optimum, box by box (joints 1-3;
     /// joint 4 at 0), for playback.
     #[serde(skip)]
@@ -68,8 +80,14 @@ pub fn whole_stack(
         warm = Some(t.traj.coeffs.clone());
         tasks.push(t);
     }
-    // tasks  =>  the polynomials of the same durations, and their J, E
-    let (mut pj, mut pe) = (0.0, 0.0);
+    // tasks  =>  the polynomials of the same durations, and their J, E, model grid energy
+    let policy = ctx.model.drives.bus().regeneration();
+    let grid = GridModel::new(ctx.model.drives, 3, policy);
+    let pol = Regeneration::ALL
+        .iter()
+        .position(|p| *p == policy)
+        .expect("a policy");
+    let (mut pj, mut pe, mut pg, mut og) = (0.0, 0.0, 0.0, 0.0);
     let mut p7s = Vec::new();
     for (b, t) in tasks.iter().enumerate() {
         let goal = ctx.box_theta[b];
@@ -78,6 +96,9 @@ pub fn whole_stack(
         let (j, e, _) = energy_metrics(ctx.model, &p7, 1e-3);
         pj += j;
         pe += e;
+        pg += grid_energy_of(ctx.model, &grid, &p7, 1e-3).grid[pol];
+        let sampled = t.traj.sample("energy_optimal", 1e-3);
+        og += grid_energy_of(ctx.model, &grid, &sampled, 1e-3).grid[pol];
         p7s.push(p7);
     }
     let mut cmp = StackComparison {
@@ -90,11 +111,17 @@ pub fn whole_stack(
         optimal_ea_positive: None,
         poly7_ea_signed: None,
         poly7_ea_positive: None,
+        policy: policy.name(),
+        optimal_e_grid_model: og,
+        poly7_e_grid_model: pg,
+        optimal_e_grid: None,
+        poly7_e_grid: None,
         tasks: tasks.iter().map(|t| t.traj.clone()).collect(),
     };
     // both sets  =>  E_a over the stack in the prototype
     if let Some(bench) = bench {
-        let play = |plan: &dyn Trajectory| -> Result<(f64, f64), RunError> {
+        type Played = (f64, f64, [f64; 2]);
+        let play = |plan: &dyn Trajectory| -> Result<Played, RunError> {
             if progress.stopped() {
                 return Err(RunError::Interrupted);
             }
@@ -108,7 +135,9 @@ pub fn whole_stack(
                 bench.settle,
             )
             .map_err(RunError::vpm)?;
-            Ok((rec.summary.energy_signed, rec.summary.energy_positive))
+            let s = &rec.summary;
+            let grid = Regeneration::ALL.map(|p| s.energy.under(p).grid);
+            Ok((s.energy_signed, s.energy_positive, grid))
         };
         let opt: Vec<WithHeld> = tasks
             .iter()
@@ -117,9 +146,15 @@ pub fn whole_stack(
                 held: vec![0.0],
             })
             .collect();
-        let ro: Result<Vec<(f64, f64)>, RunError> = opt.par_iter().map(|t| play(t)).collect();
-        let rp: Result<Vec<(f64, f64)>, RunError> = p7s.par_iter().map(|t| play(t)).collect();
+        let ro: Result<Vec<Played>, RunError> = opt.par_iter().map(|t| play(t)).collect();
+        let rp: Result<Vec<Played>, RunError> = p7s.par_iter().map(|t| play(t)).collect();
         let (ro, rp) = (ro?, rp?);
+        let sum2 = |r: &[Played]| {
+            r.iter()
+                .fold([0.0; 2], |a, x| [a[0] + x.2[0], a[1] + x.2[1]])
+        };
+        cmp.optimal_e_grid = Some(sum2(&ro));
+        cmp.poly7_e_grid = Some(sum2(&rp));
         cmp.optimal_ea_signed = Some(ro.iter().map(|x| x.0).sum());
         cmp.optimal_ea_positive = Some(ro.iter().map(|x| x.1).sum());
         cmp.poly7_ea_signed = Some(rp.iter().map(|x| x.0).sum());

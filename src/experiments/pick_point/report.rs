@@ -182,6 +182,36 @@ fn whole_stack(s: &mut String, v: &SearchOutcome) {
         }
         let _ = writeln!(
             s,
+            "  grid ({}, model) {:>9.1} vs {:>12.1} J          ({:.2} % less)",
+            c.policy,
+            c.optimal_e_grid_model,
+            c.poly7_e_grid_model,
+            red(c.optimal_e_grid_model, c.poly7_e_grid_model)
+        );
+        if let (Some(a), Some(b)) = (c.optimal_e_grid, c.poly7_e_grid) {
+            // a reduction only of a positive energy (a net return has none)
+            let cut = |x: f64, y: f64| {
+                if y > 0.0 {
+                    format!(" ({:.2} % less)", red(x, y))
+                } else {
+                    String::from(" (net returned to the grid)")
+                }
+            };
+            let _ = writeln!(
+                s,
+                "  grid (prototype): brake_resistor {:.1} vs {:.1} J{}, regenerate {:.1} vs {:.1} J{}; {:.4} vs {:.4} kWh for the stack (brake_resistor)",
+                a[0],
+                b[0],
+                cut(a[0], b[0]),
+                a[1],
+                b[1],
+                cut(a[1], b[1]),
+                a[0] / 3.6e6,
+                b[0] / 3.6e6
+            );
+        }
+        let _ = writeln!(
+            s,
             "  paper (measured): 472.93 vs 582.69 kJ, 18.84 % less (the paper prints 30.21 %, which does not follow from its own numbers)"
         );
     }
