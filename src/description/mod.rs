@@ -119,6 +119,16 @@ pub enum DescriptionError {
     NoSuchJoint { file: String, joint: String },
     #[error("{file}: {message}")]
     Sidecar { file: String, message: String },
+    #[error("{file}: link '{link}', {element}: {what} must be positive and finite, got {value}")]
+    BadGeometry {
+        file: String,
+        link: String,
+        /// `<visual>` or `<collision>` with its index in the link (from 0).
+        element: String,
+        /// The size attribute (`box size`, `cylinder radius`, ...).
+        what: &'static str,
+        value: f64,
+    },
 }
 
 /// Joint type (the URDF types this project supports).

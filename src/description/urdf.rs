@@ -94,26 +94,59 @@ fn convert_link(l: &urdf_rs::Link, file: &str) -> Result<Link, DescriptionError>
     }
     let material_color =
         |m: &Option<urdf_rs::Material>| m.as_ref().and_then(|m| m.color.as_ref()).map(|c| c.rgba.0);
-    let shape = |origin: &urdf_rs::Pose, geometry: &urdf_rs::Geometry, rgba| Shape {
-        origin: pose_to_iso(origin),
-        geometry: convert_geometry(geometry),
-        rgba,
+    let shape = |origin: &urdf_rs::Pose, geometry: &urdf_rs::Geometry, rgba, element: String| {
+        let geometry = convert_geometry(geometry);
+        check_geometry(&geometry).map_err(|(what, value)| DescriptionError::BadGeometry {
+            file: file.to_string(),
+            link: l.name.clone(),
+            element,
+            what,
+            value,
+        })?;
+        Ok(Shape {
+            origin: pose_to_iso(origin),
+            geometry,
+            rgba,
+        })
     };
+    let visuals = (l.visual.iter().enumerate())
+        .map(|(k, v)| {
+            let rgba = material_color(&v.material);
+            shape(&v.origin, &v.geometry, rgba, format!("<visual> {k}"))
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let collisions = (l.collision.iter().enumerate())
+        .map(|(k, c)| shape(&c.origin, &c.geometry, None, format!("<collision> {k}")))
+        .collect::<Result<Vec<_>, _>>()?;
     Ok(Link {
         name: l.name.clone(),
         inertial,
-        visuals: l
-            .visual
-            .iter()
-            .map(|v| shape(&v.origin, &v.geometry, material_color(&v.material)))
-            .collect(),
-        collisions: l
-            .collision
-            .iter()
-            .map(|c| shape(&c.origin, &c.geometry, None))
-            .collect(),
+        visuals,
+        collisions,
         parent_joint: None,
     })
+}
+
+// a primitive's sizes must be positive and finite: Err((attribute, value)) otherwise
+fn check_geometry(g: &Geometry) -> Result<(), (&'static str, f64)> {
+    let sizes: Vec<(&'static str, f64)> = match g {
+        Geometry::Box { size } => size.iter().map(|&s| ("box size", s)).collect(),
+        Geometry::Cylinder { radius, length } => {
+            vec![("cylinder radius", *radius), ("cylinder length", *length)]
+        }
+        Geometry::Sphere { radius } => vec![("sphere radius", *radius)],
+        Geometry::Capsule { radius, length } => {
+            vec![("capsule radius", *radius), ("capsule length", *length)]
+        }
+        Geometry::Mesh { .. } => Vec::new(),
+    };
+    match sizes
+        .into_iter()
+        .find(|(_, s)| !(s.is_finite() && *s > 0.0))
+    {
+        Some(bad) => Err(bad),
+        None => Ok(()),
+    }
 }
 
 // ---------------------------------------------------------------- joints
