@@ -17,6 +17,7 @@
 //! | [`dynamics`] | rigid-body dynamics: URDF RNEA, the published model, the exact closed form, the selectable core, the identification | eq. (1)-(6) |
 //! | [`rfcdm`] | rigid-flexible coupling model, forward and inverse | eq. (7)-(8) |
 //! | [`trajectory`] | poly7, trapezoidal (door-shaped) velocity, sampled | Sec. 2-3 |
+//! | [`cell`] | the cell (floor, pallet, stack, conveyor, obstacles) and the robot's collision shapes with parry3d, the allowed-collision matrix, clearance of poses and trajectories | |
 //! | [`energy_optimal`] | energy-optimal planning: indirect (EL, RK4, shooting) and direct | eq. (9)-(18) |
 //! | [`virtual_prototype`] | the rapier multibody with compliant reducers and rotors (the paper's ADAMS model) | Sec. 2, eq. (7)-(8) |
 //! | [`experiments`] | torque validation, energy comparison, pick-point search: config, run, report, recording | Fig. 4; Fig. 6, Table 2, eq. (23); Sec. 4, eq. (19)-(22) |
@@ -36,6 +37,7 @@
 //! Units are SI throughout; angles follow `../shared/paper/NOTES.md` (see
 //! [`kinematics`]). Every torque says whether it is link side or motor side.
 
+pub mod cell;
 pub mod csv;
 pub mod description;
 pub mod drives;

@@ -2,7 +2,9 @@
 //! palletizer design and the paper's published inertia matrix, eq. (3), and print
 //! the residual per entry over the working range.
 //!
-//! Usage: `cargo run --release --bin identify [-- --out robots --grid 41 --check]`
+//! Usage: `cargo run --release --bin identify [-- --out robots --grid 41 --check]`;
+//! `-- --acm [--check]` instead (re)computes the allowed-collision matrix
+//! `palletizer.acm.toml` from the URDF (src/cell/acm.rs).
 
 use clap::Parser;
 use palletizer_energy::dynamics::identification::identify;
@@ -25,10 +27,45 @@ struct Args {
     /// Do not write; exit 1 if the files in --out differ from what would be written.
     #[arg(long)]
     check: bool,
+    /// Only the allowed-collision matrix: compute it from the URDF in --out by sampling
+    /// the joint space and write (or, with --check, compare) palletizer.acm.toml.
+    #[arg(long)]
+    acm: bool,
+}
+
+/// `--acm`: the allowed-collision matrix of the URDF in `out`.
+fn acm(out: &std::path::Path, check: bool) -> ExitCode {
+    use palletizer_energy::cell::acm::{SHIPPED_SAMPLES, SHIPPED_SEED, default_acm_path, generate};
+    let urdf = out.join("palletizer.urdf");
+    let text = match generate(&urdf, "payload", SHIPPED_SAMPLES, SHIPPED_SEED) {
+        Ok(t) => t,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let path = default_acm_path(&urdf);
+    if check {
+        let old = std::fs::read_to_string(&path).unwrap_or_default();
+        if old != text {
+            eprintln!("{} differs from the sampled matrix", path.display());
+            return ExitCode::from(1);
+        }
+        return ExitCode::SUCCESS;
+    }
+    if let Err(e) = write_atomic(&path, text.as_bytes()) {
+        eprintln!("error: {e}");
+        return ExitCode::from(2);
+    }
+    eprintln!("wrote {}", path.display());
+    ExitCode::SUCCESS
 }
 
 fn main() -> ExitCode {
     let args = Args::parse();
+    if args.acm {
+        return acm(&args.out, args.check);
+    }
     if args.grid < 3 {
         eprintln!("error: --grid must be at least 3");
         return ExitCode::from(2);

@@ -7,10 +7,10 @@
 use super::model::{BodyInfo, DofInfo, Model, Vector3};
 use super::{VirtualPrototype, VpmError};
 use crate::dynamics::rnea::GRAVITY;
-use nalgebra::{DMatrix, DVector, Isometry3, Matrix3, Quaternion, Translation3, UnitQuaternion};
+use nalgebra::{DMatrix, DVector, Isometry3, Matrix3};
 use rapier3d_f64::dynamics::Multibody;
-use rapier3d_f64::glamx::{DMat3, DQuat, DVec3};
-use rapier3d_f64::math::{Pose, Vector};
+use rapier3d_f64::glamx::{DMat3, DVec3};
+use rapier3d_f64::math::Vector;
 use rapier3d_f64::prelude::{
     BroadPhaseBvh, CCDSolver, ColliderSet, ImpulseJointSet, IntegrationParameters, IslandManager,
     MultibodyIndex, MultibodyJointSet, NarrowPhase, PhysicsPipeline, RigidBodySet, SoftBodySet,
@@ -64,23 +64,7 @@ impl World {
     }
 }
 
-pub(super) fn to_pose(iso: &Isometry3<f64>) -> Pose {
-    let t = iso.translation.vector;
-    let q = iso.rotation.quaternion();
-    Pose::from_parts(
-        DVec3::new(t.x, t.y, t.z),
-        DQuat::from_xyzw(q.i, q.j, q.k, q.w).normalize(),
-    )
-}
-
-pub(super) fn to_iso(p: &Pose) -> Isometry3<f64> {
-    let t = p.translation;
-    let r = p.rotation;
-    Isometry3::from_parts(
-        Translation3::new(t.x, t.y, t.z),
-        UnitQuaternion::from_quaternion(Quaternion::new(r.w, r.x, r.y, r.z)),
-    )
-}
+pub(super) use crate::cell::convert::{to_iso, to_pose};
 
 pub(super) fn v3(v: Vector3) -> DVec3 {
     DVec3::new(v.x, v.y, v.z)

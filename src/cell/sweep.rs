@@ -1,0 +1,264 @@
+//! The clearance along a sampled trajectory: every sample (dense), or with conservative
+//! advancement, which queries only the samples whose clearance could be below the
+//! safety distance or below the minimum found.
+//!
+//! The bound: between samples k and j, the robot-cell clearance changes by at most
+//! `D_cell(k, j) = sum over the steps i in between of max_L disp_L(theta_i, theta_i+1)`
+//! and a link-link clearance by at most `D_self(k, j)`, the same sum of the largest
+//! relative displacement over the checked pairs (`disp` from [`super::robot`]: joint
+//! steps times link reach). So `c_j >= min(cell_k - D_cell, self_k - D_self)` for any
+//! queried sample k.
+//!
+//! 1. Forward pass: from a queried sample k, the next sample queried is the first whose
+//!    bound falls below the safety distance s. Every sample with clearance below s is
+//!    therefore queried, so the first time below s, the first time below 0 and every
+//!    crossing of s are those of the dense check.
+//! 2. Minimum: branch and bound on the samples not queried, each bounded by its nearest
+//!    queried neighbours (the nearest give the tightest bound): query the one with the
+//!    lowest bound until every bound is at least the smallest clearance found. The
+//!    minimum is then that of the dense check.
+
+use super::CellError;
+use super::checker::{Checker, PoseClearance};
+use std::cmp::Ordering;
+use std::collections::BinaryHeap;
+
+/// One sample's clearance.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SampleClearance {
+    pub sample: usize,
+    /// s
+    pub time: f64,
+    pub clearance: PoseClearance,
+}
+
+/// The clearance along a trajectory.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrajectoryClearance {
+    /// The sample of smallest clearance.
+    pub min: SampleClearance,
+    /// First sample below the safety distance, and first below zero (a collision).
+    pub below_safety: Option<SampleClearance>,
+    pub below_zero: Option<SampleClearance>,
+    /// Samples where "below the safety distance" changes: (sample, now below).
+    pub crossings: Vec<(usize, bool)>,
+    /// Signed clearance of each sample, m (None: not queried; then it is at least the
+    /// safety distance and at least `min`).
+    pub samples: Vec<Option<f64>>,
+    /// Number of poses queried.
+    pub queried: usize,
+}
+
+/// Check the samples: same lengths, at least one, finite, times increasing.
+fn check_samples(times: &[f64], thetas: &[Vec<f64>], n: usize) -> Result<(), CellError> {
+    let bad = |what: String| Err(CellError::Trajectory { what });
+    if times.is_empty() || times.len() != thetas.len() {
+        return bad(format!(
+            "{} times for {} configurations",
+            times.len(),
+            thetas.len()
+        ));
+    }
+    for (k, (t, th)) in times.iter().zip(thetas).enumerate() {
+        if !t.is_finite() || th.len() != n || th.iter().any(|x| !x.is_finite()) {
+            return bad(format!("sample {k}: not finite or not {n} coordinates"));
+        }
+        if k > 0 && *t <= times[k - 1] {
+            return bad(format!("sample {k}: time {t} s does not increase"));
+        }
+    }
+    Ok(())
+}
+
+impl Checker {
+    /// The clearance at every sample.
+    pub fn sweep_dense(
+        &self,
+        times: &[f64],
+        thetas: &[Vec<f64>],
+    ) -> Result<TrajectoryClearance, CellError> {
+        check_samples(times, thetas, self.robot.desc.n_active())?;
+        let all: Vec<PoseClearance> = thetas.iter().map(|th| self.clearance(th)).collect();
+        let found: Vec<Option<PoseClearance>> = all.into_iter().map(Some).collect();
+        Ok(self.summarise(times, found))
+    }
+
+    /// The clearance with conservative advancement (see the module doc); agrees with
+    /// [`Checker::sweep_dense`] on the minimum and on every safety-distance crossing.
+    pub fn sweep_conservative(
+        &self,
+        times: &[f64],
+        thetas: &[Vec<f64>],
+    ) -> Result<TrajectoryClearance, CellError> {
+        check_samples(times, thetas, self.robot.desc.n_active())?;
+        let (scell, sself) = self.cumulative_bounds(thetas);
+        let s = self.cell.safety_distance;
+        let n = thetas.len();
+        let mut found: Vec<Option<PoseClearance>> = vec![None; n];
+        // 1. forward pass
+        let mut k = 0;
+        while k < n {
+            let c = self.clearance(&thetas[k]);
+            let (cc, cs) = (c.cell, c.self_collision);
+            found[k] = Some(c);
+            let mut j = k + 1;
+            while j < n && (cc - (scell[j] - scell[k])).min(cs - (sself[j] - sself[k])) >= s {
+                j += 1;
+            }
+            k = j;
+        }
+        // 2. branch and bound on the minimum, over the gaps between queried samples
+        let mut best = found
+            .iter()
+            .flatten()
+            .map(|c| c.distance)
+            .fold(f64::INFINITY, f64::min);
+        let queried: Vec<usize> = (0..n).filter(|&k| found[k].is_some()).collect();
+        let mut gaps = BinaryHeap::new();
+        for w in queried.windows(2) {
+            push_gap(&mut gaps, &found, &scell, &sself, w[0], w[1]);
+        }
+        if let Some(&last) = queried.last() {
+            push_gap(&mut gaps, &found, &scell, &sself, last, n);
+        }
+        while let Some(g) = gaps.pop() {
+            if g.bound >= best {
+                break;
+            }
+            let c = self.clearance(&thetas[g.at]);
+            best = best.min(c.distance);
+            found[g.at] = Some(c);
+            push_gap(&mut gaps, &found, &scell, &sself, g.from, g.at);
+            push_gap(&mut gaps, &found, &scell, &sself, g.at, g.to);
+        }
+        Ok(self.summarise(times, found))
+    }
+
+    // cumulative displacement bounds (cell, self) along the samples, m
+    fn cumulative_bounds(&self, thetas: &[Vec<f64>]) -> (Vec<f64>, Vec<f64>) {
+        let links: Vec<usize> = (0..self.robot.links.len())
+            .filter(|&l| self.carrying || !self.robot.links[l].payload)
+            .collect();
+        let mut scell = vec![0.0; thetas.len()];
+        let mut sself = vec![0.0; thetas.len()];
+        let mut disp = vec![0.0; self.robot.links.len()];
+        for i in 1..thetas.len() {
+            for &l in &links {
+                disp[l] = self.robot.displacement(l, &thetas[i - 1], &thetas[i]);
+            }
+            let dc = links.iter().map(|&l| disp[l]).fold(0.0, f64::max);
+            let ds = (self.self_pairs.iter())
+                .filter(|(a, b)| links.contains(a) && links.contains(b))
+                .map(|&(a, b)| (self.robot).relative_displacement(a, b, &thetas[i - 1], &thetas[i]))
+                .fold(0.0, f64::max);
+            scell[i] = scell[i - 1] + dc;
+            sself[i] = sself[i - 1] + ds;
+        }
+        (scell, sself)
+    }
+
+    fn summarise(&self, times: &[f64], found: Vec<Option<PoseClearance>>) -> TrajectoryClearance {
+        let s = self.cell.safety_distance;
+        let at = |k: usize, c: &PoseClearance| SampleClearance {
+            sample: k,
+            time: times[k],
+            clearance: c.clone(),
+        };
+        let mut min: Option<SampleClearance> = None;
+        let mut below_safety = None;
+        let mut below_zero = None;
+        let mut crossings = Vec::new();
+        let mut was_below = false;
+        for (k, c) in found.iter().enumerate() {
+            let below = c.as_ref().is_some_and(|c| c.distance < s);
+            if below != was_below {
+                crossings.push((k, below));
+                was_below = below;
+            }
+            let Some(c) = c else { continue };
+            if min
+                .as_ref()
+                .is_none_or(|m| c.distance < m.clearance.distance)
+            {
+                min = Some(at(k, c));
+            }
+            if below && below_safety.is_none() {
+                below_safety = Some(at(k, c));
+            }
+            if c.distance < 0.0 && below_zero.is_none() {
+                below_zero = Some(at(k, c));
+            }
+        }
+        TrajectoryClearance {
+            min: min.expect("the first sample is always queried"),
+            below_safety,
+            below_zero,
+            crossings,
+            queried: found.iter().flatten().count(),
+            samples: found
+                .iter()
+                .map(|c| c.as_ref().map(|c| c.distance))
+                .collect(),
+        }
+    }
+}
+
+/// The samples strictly between two queried ones (`to` may be one past the end) and
+/// the lowest bound among them.
+struct Gap {
+    from: usize,
+    to: usize,
+    at: usize,
+    bound: f64,
+}
+
+impl PartialEq for Gap {
+    fn eq(&self, o: &Self) -> bool {
+        self.cmp(o) == Ordering::Equal
+    }
+}
+impl Eq for Gap {}
+impl PartialOrd for Gap {
+    fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
+        Some(self.cmp(o))
+    }
+}
+impl Ord for Gap {
+    // the lowest bound first out of the (max-)heap; ties by sample, for determinism
+    fn cmp(&self, o: &Self) -> Ordering {
+        o.bound.total_cmp(&self.bound).then(o.at.cmp(&self.at))
+    }
+}
+
+// the gap between queried samples `from` and `to` (exclusive), bounded from both ends
+fn push_gap(
+    gaps: &mut BinaryHeap<Gap>,
+    found: &[Option<PoseClearance>],
+    scell: &[f64],
+    sself: &[f64],
+    from: usize,
+    to: usize,
+) {
+    let bound = |k: usize, j: usize| {
+        let c = found[k].as_ref().expect("queried");
+        (c.cell - (scell[j] - scell[k]).abs()).min(c.self_collision - (sself[j] - sself[k]).abs())
+    };
+    let mut low: Option<(usize, f64)> = None;
+    for j in from + 1..to {
+        let mut lb = bound(from, j);
+        if to < found.len() {
+            lb = lb.max(bound(to, j));
+        }
+        if low.is_none_or(|(_, b)| lb < b) {
+            low = Some((j, lb));
+        }
+    }
+    if let Some((at, bound)) = low {
+        gaps.push(Gap {
+            from,
+            to,
+            at,
+            bound,
+        });
+    }
+}
