@@ -416,6 +416,20 @@ pub struct LineSet {
     pub radius: f64,
 }
 
+/// One line segment per sample, drawn at `world/lines/<name>` on the time line (e.g.
+/// the closest points between robot and cell, coloured by margin).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TimedSegments {
+    pub name: String,
+    pub times: Times,
+    /// World end points per sample, m.
+    pub segments: Vec<[[f64; 3]; 2]>,
+    /// Colour per sample.
+    pub colors: Vec<[u8; 4]>,
+    /// Line radius, m.
+    pub radius: f64,
+}
+
 /// Everything a recording holds, as plain data.
 #[derive(Debug, Clone)]
 pub struct RecordingInput<'a> {
@@ -430,6 +444,7 @@ pub struct RecordingInput<'a> {
     pub boxes: Vec<BoxSet>,
     pub points: Vec<PointSet>,
     pub lines: Vec<LineSet>,
+    pub timed_lines: Vec<TimedSegments>,
 }
 
 impl<'a> RecordingInput<'a> {
@@ -443,6 +458,7 @@ impl<'a> RecordingInput<'a> {
             boxes: Vec::new(),
             points: Vec::new(),
             lines: Vec::new(),
+            timed_lines: Vec::new(),
         }
     }
 }

@@ -7,7 +7,7 @@ use super::paths::{self, check_name, entity};
 use super::style::{DEFAULT_VISUAL, palette_color, rgba_u8, value_colors};
 use super::{
     BoxSet, Element, InputError, LineSet, PointColors, PointSet, Problem, RecordingError,
-    RecordingInput, RecordingStats, RobotLook, RobotMotion, Series,
+    RecordingInput, RecordingStats, RobotLook, RobotMotion, Series, TimedSegments,
 };
 use crate::description::{Description, Geometry, Shape};
 use crate::kinematics::link_poses;
@@ -45,6 +45,9 @@ pub(super) fn log_all(
     }
     for set in &input.lines {
         log.lines(set)?;
+    }
+    for set in &input.timed_lines {
+        log.timed_lines(set)?;
     }
     let mut series_paths = BTreeSet::new();
     for s in &input.series {
@@ -322,6 +325,33 @@ impl Logger<'_> {
                 .with_colors([set.color])
                 .with_radii([set.radius as f32]),
         )
+    }
+
+    /// One segment per sample, as a column on the sample times.
+    fn timed_lines(&mut self, set: &TimedSegments) -> Result<()> {
+        let invalid = |p| self.invalid(Element::LineSet(set.name.clone()), p);
+        check_name(&set.name).map_err(invalid)?;
+        let n = set.times.len();
+        if set.segments.len() != n || set.colors.len() != n {
+            return Err(invalid(Problem::CoordinateRows {
+                rows: set.segments.len().min(set.colors.len()),
+                times: n,
+            }));
+        }
+        let time = set.times.column().map_err(invalid)?;
+        let strips: Vec<Vec<[f32; 3]>> = (set.segments.iter())
+            .map(|s| s.iter().map(|c| c.map(|x| x as f32)).collect())
+            .collect();
+        let cols = rerun::LineStrips3D::update_fields()
+            .with_strips(strips)
+            .with_colors(set.colors.clone())
+            .with_radii(vec![set.radius as f32; n])
+            .columns_of_unit_batches()
+            .map_err(|e| self.rerun(e))?;
+        let p = entity(&paths::lines(&set.name)).map_err(invalid)?;
+        self.send_columns(p, time, cols)?;
+        self.stats.rows += n;
+        Ok(())
     }
 
     /// A time series: its static legend and colours, then one column of values.

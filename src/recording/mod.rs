@@ -87,7 +87,7 @@ mod style;
 
 pub use input::{
     BoxSet, Energy, LineSet, PointColors, PointSet, Quantity, RecordingInput, RecordingStats,
-    RobotLook, RobotMotion, Series, Times,
+    RobotLook, RobotMotion, Series, TimedSegments, Times,
 };
 pub use style::{value_colors, viridis};
 
