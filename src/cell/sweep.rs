@@ -23,6 +23,10 @@ use super::checker::{Checker, PoseClearance};
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
+/// Penetration (m) below which shapes count as touching, not colliding: a box resting
+/// on its support is at distance 0 up to round-off.
+pub const CONTACT_TOLERANCE: f64 = 1e-6;
+
 /// One sample's clearance.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SampleClearance {
@@ -37,7 +41,8 @@ pub struct SampleClearance {
 pub struct TrajectoryClearance {
     /// The sample of smallest clearance.
     pub min: SampleClearance,
-    /// First sample below the safety distance, and first below zero (a collision).
+    /// First sample below the safety distance, and first below zero (a collision:
+    /// penetration deeper than [`CONTACT_TOLERANCE`]).
     pub below_safety: Option<SampleClearance>,
     pub below_zero: Option<SampleClearance>,
     /// Samples where "below the safety distance" changes: (sample, now below).
@@ -45,6 +50,8 @@ pub struct TrajectoryClearance {
     /// Signed clearance of each sample, m (None: not queried; then it is at least the
     /// safety distance and at least `min`).
     pub samples: Vec<Option<f64>>,
+    /// Closest points (robot, other body) of each queried sample, world, m.
+    pub points: Vec<Option<[[f64; 3]; 2]>>,
     /// Number of poses queried.
     pub queried: usize,
 }
@@ -185,7 +192,7 @@ impl Checker {
             if below && below_safety.is_none() {
                 below_safety = Some(at(k, c));
             }
-            if c.distance < 0.0 && below_zero.is_none() {
+            if c.distance < -CONTACT_TOLERANCE && below_zero.is_none() {
                 below_zero = Some(at(k, c));
             }
         }
@@ -198,6 +205,9 @@ impl Checker {
             samples: found
                 .iter()
                 .map(|c| c.as_ref().map(|c| c.distance))
+                .collect(),
+            points: (found.iter())
+                .map(|c| c.as_ref().map(|c| [c.point1, c.point2]))
                 .collect(),
         }
     }

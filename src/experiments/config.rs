@@ -137,3 +137,60 @@ pub struct PlanningSection {
 pub fn value_or<T: Copy>(v: &Option<Spanned<T>>, default: T) -> T {
     v.as_ref().map(|v| *v.get_ref()).unwrap_or(default)
 }
+
+/// A solid of the `[cell]` section: a box (`size`) or an upright cylinder (`radius`,
+/// `length`), centred at `center` (m) and turned by `yaw` (rad) about the vertical.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CellSolid {
+    /// Name in reports (default: the key, e.g. "pallet", or "obstacle <k>").
+    #[serde(default)]
+    pub name: Option<String>,
+    #[serde(default)]
+    pub size: Option<Spanned<Vec<f64>>>,
+    #[serde(default)]
+    pub radius: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub length: Option<Spanned<f64>>,
+    pub center: Spanned<Vec<f64>>,
+    #[serde(default)]
+    pub yaw: Option<Spanned<f64>>,
+}
+
+/// `[cell.stack]`: the box stack as built, layer by layer (`src/cell/stack.rs`).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CellStack {
+    /// m
+    pub box_size: Spanned<Vec<f64>>,
+    /// Boxes along x, along y, layers.
+    pub counts: Spanned<Vec<i64>>,
+    /// Centre of the whole stack, m.
+    pub center: Spanned<Vec<f64>>,
+    /// Horizontal gap between neighbours, m (default 0.005).
+    #[serde(default)]
+    pub gap: Option<Spanned<f64>>,
+    /// Boxes already placed (default: all).
+    #[serde(default)]
+    pub placed: Option<Spanned<i64>>,
+}
+
+/// `[cell]`: the cell every played trajectory is checked against (the allowed-collision
+/// matrix is the one next to the URDF, `x.urdf` -> `x.acm.toml`).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CellSection {
+    /// Clearance the robot and payload keep from the cell and between links, m.
+    pub safety_distance: Spanned<f64>,
+    /// Floor height, m (default 0); `floor = false` for none.
+    #[serde(default)]
+    pub floor: Option<Spanned<toml::Value>>,
+    #[serde(default)]
+    pub pallet: Option<CellSolid>,
+    #[serde(default)]
+    pub conveyor: Option<CellSolid>,
+    #[serde(default)]
+    pub obstacle: Vec<CellSolid>,
+    #[serde(default)]
+    pub stack: Option<CellStack>,
+}

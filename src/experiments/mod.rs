@@ -11,13 +11,15 @@
 //! report, CSV, `summary.json`) and `recording.rs` (what goes into the `.rrd`). An
 //! experiment's outcome implements [`Experiment`], which is all `validate` needs.
 //! Experiments do not import each other: what they share lives here ([`playback`],
-//! [`robot`], [`planning`], [`defaults`], [`stats`], [`config`]).
+//! [`robot`], [`planning`], [`defaults`], [`stats`], [`config`], [`clearance`]: the
+//! clearance and limit checks of every played trajectory).
 //!
 //! The experiments never import the scenario reader ([`crate::scenario`]): they get
 //! their config and the loaded [`config::Robot`], and report bad input as
 //! [`RunError::Input`] with the key and the byte span of the offending value, which the
 //! reader turns into file and line.
 
+pub mod clearance;
 pub mod config;
 pub mod defaults;
 pub mod energy_comparison;

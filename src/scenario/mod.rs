@@ -10,7 +10,7 @@
 
 use crate::description::{Description, LoopSidecar, default_sidecar_path};
 use crate::drives::Drives;
-use crate::experiments::config::{PlanningSection, Robot, SimulationSection};
+use crate::experiments::config::{CellSection, PlanningSection, Robot, SimulationSection};
 use crate::experiments::energy_comparison::config as ec;
 use crate::experiments::pick_point::config as pp;
 use crate::experiments::torque_validation::config as tv;
@@ -20,6 +20,7 @@ use std::path::{Path, PathBuf};
 use thiserror::Error;
 use toml::Spanned;
 
+mod cell;
 mod check;
 
 /// A scenario error: bad input. Exit status 2 in `validate`.
@@ -108,6 +109,7 @@ scenario_file!(TorqueValidationFile {
     trajectory: Option<tv::TrajectorySection>,
     simulation: Option<SimulationSection>,
     model: Vec<tv::ModelEntry>,
+    cell: Option<CellSection>,
 });
 scenario_file!(EnergyComparisonFile {
     task: Option<ec::TaskSection>,
@@ -115,6 +117,7 @@ scenario_file!(EnergyComparisonFile {
     simulation: Option<SimulationSection>,
     trials: Option<ec::TrialsSection>,
     bounds: Option<ec::EnergyBounds>,
+    cell: Option<CellSection>,
 });
 scenario_file!(PickPointFile {
     stack: Option<pp::StackSection>,
@@ -172,6 +175,7 @@ impl Scenario {
                     })?,
                     simulation: f.simulation,
                     models: f.model,
+                    cell: f.cell,
                 };
                 (
                     head(f.name, f.description, f.robot),
@@ -194,6 +198,7 @@ impl Scenario {
                     simulation: f.simulation,
                     trials: f.trials,
                     bounds: f.bounds,
+                    cell: f.cell,
                 };
                 (
                     head(f.name, f.description, f.robot),
@@ -236,6 +241,14 @@ impl Scenario {
             experiment,
         };
         check::check(&s)?;
+        let cell_section = match &s.experiment {
+            ExperimentConfig::TorqueValidation(c) => c.cell.as_ref(),
+            ExperimentConfig::EnergyComparison(c) => c.cell.as_ref(),
+            ExperimentConfig::PickPointSearch(_) => None,
+        };
+        if let Some(c) = cell_section {
+            cell::check(&s, c)?;
+        }
         Ok(s)
     }
 

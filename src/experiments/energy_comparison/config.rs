@@ -1,7 +1,7 @@
 //! The plain data of an `energy_comparison` scenario (Fig. 6 / Table 2): the task, the
 //! planning and simulation sections, the trials and the regression bounds.
 
-use crate::experiments::config::{EndPoint, PlanningSection, SimulationSection};
+use crate::experiments::config::{CellSection, EndPoint, PlanningSection, SimulationSection};
 use serde::Deserialize;
 use toml::Spanned;
 
@@ -65,4 +65,6 @@ pub struct Config {
     pub simulation: Option<SimulationSection>,
     pub trials: Option<TrialsSection>,
     pub bounds: Option<EnergyBounds>,
+    /// `[cell]`: every played trajectory's clearance is checked when given.
+    pub cell: Option<CellSection>,
 }

@@ -22,6 +22,7 @@ pub mod trials;
 pub use config::Config;
 pub use run::run;
 
+use super::clearance::{CellSolidView, TrajectoryChecks};
 use super::playback::TrajectoryClone;
 use crate::dynamics::core::CoreKind;
 use crate::virtual_prototype::VpmRecord;
@@ -102,6 +103,18 @@ pub struct EnergyComparison {
     pub bounds: BoundsResult,
     pub active_names: Vec<String>,
     pub limits: [f64; 3],
+    /// Clearance against the `[cell]` and joint-limit checks of each played
+    /// trajectory (same order as `metrics`), on the first record's sample times.
+    pub checks: Vec<TrajectoryChecks>,
+    /// The cell's solids, for the recording (empty without a `[cell]`).
+    pub cell: Vec<CellSolidView>,
+}
+
+impl EnergyComparison {
+    /// Whether a played trajectory collides with the cell.
+    pub fn collides(&self) -> bool {
+        self.checks.iter().any(TrajectoryChecks::collides)
+    }
 }
 
 /// Regression bounds and whether they hold.
@@ -117,4 +130,4 @@ pub struct BoundsResult {
     pub all_hold: bool,
 }
 
-super::timeseries_experiment!(EnergyComparison, |v| v.bounds.all_hold);
+super::timeseries_experiment!(EnergyComparison, |v| v.bounds.all_hold && !v.collides());

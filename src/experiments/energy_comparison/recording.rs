@@ -95,5 +95,8 @@ pub fn input<'a>(desc: &'a Description, v: &EnergyComparison, text: &str) -> Rec
             v.limits[k],
         ));
     }
+    input.boxes.extend(v.cell.iter().cloned());
+    let t = v.records[0].times();
+    crate::experiments::clearance::record(&mut input, &t, &v.checks);
     input
 }

@@ -5,6 +5,7 @@
 use super::{BoundsResult, EnergyComparison, PlannerReport, TrajectoryMetrics, Trial};
 use crate::csv::Csv;
 use crate::dynamics::paper::reported;
+use crate::experiments::clearance::TrajectoryChecks;
 use crate::experiments::playback::PrototypeNotes;
 use crate::experiments::stats::{mean_std, reduction};
 use serde::Serialize;
@@ -193,13 +194,19 @@ fn bounds(s: &mut String, v: &EnergyComparison) {
             .map(|m| format!("{m} %"))
             .unwrap_or_else(|| "-".into())
     );
+    crate::experiments::clearance::report(s, &v.checks);
     let _ = writeln!(
         s,
-        "result: {}",
+        "result: {}{}",
         if b.all_hold {
             "all bounds hold"
         } else {
             "a bound is VIOLATED"
+        },
+        if v.collides() {
+            "; a trajectory COLLIDES with the cell (exit 1)"
+        } else {
+            ""
         }
     );
 }
@@ -260,6 +267,12 @@ pub fn csv(v: &EnergyComparison) -> Csv {
             );
         }
     }
+    for c in v.checks.iter().filter(|c| !c.per_sample.is_empty()) {
+        csv.push(
+            format!("clearance_m_{}", c.trajectory),
+            c.per_sample.clone(),
+        );
+    }
     csv
 }
 
@@ -284,6 +297,10 @@ pub struct Summary<'a> {
     pub paper_measured_reduction_percent: f64,
     /// The prototype's regularisation, and the warnings of its nominal runs.
     pub prototype: Option<PrototypeNotes>,
+    /// Per trajectory: clearance against the `[cell]` (min_clearance_m, its pair and
+    /// time) and limit hits.
+    pub checks: &'a [TrajectoryChecks],
+    pub collides: bool,
 }
 
 /// `summary.json` of an energy comparison.
@@ -319,5 +336,7 @@ pub fn summary(v: &EnergyComparison) -> Summary<'_> {
         paper_simulated_reduction_percent: reported::SIMULATED_REDUCTION_PERCENT,
         paper_measured_reduction_percent: reported::MEASURED_REDUCTION_PERCENT,
         prototype: PrototypeNotes::of(&v.records.iter().collect::<Vec<_>>()),
+        checks: &v.checks,
+        collides: v.collides(),
     }
 }

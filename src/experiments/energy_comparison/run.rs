@@ -7,6 +7,7 @@ use super::plan::{self, Method};
 use super::trials::{self, Bench, TrialSettings};
 use super::{BoundsResult, EnergyComparison, PlannerReport, TrajectoryMetrics, Trial};
 use crate::energy_optimal::{Problem, RobotModel, Solution, energy_metrics};
+use crate::experiments::clearance;
 use crate::experiments::config::{MethodKind, Robot, value_or};
 use crate::experiments::defaults::{self, MAX_METHOD_DIFFERENCE_PERCENT, TRAPEZOID_ACCEL_FRACTION};
 use crate::experiments::playback::{TrajectoryClone, WithHeld, play_servo, vpm_settings};
@@ -139,6 +140,16 @@ pub fn run(
         metrics.push(m);
         records.push(rec);
     }
+    // trajectories  =>  clearance against the [cell], joint limits (planned angles)
+    progress.stage("clearance");
+    let checker = clearance::checker(cfg.cell.as_ref(), robot)?;
+    let t = records[0].times();
+    let mut checks = Vec::new();
+    for (tr, m) in trajectories.iter().zip(&metrics) {
+        let q: Vec<Vec<f64>> = t.iter().map(|&ti| tr.at(ti).0).collect();
+        checks.push(clearance::check(&m.name, checker.as_ref(), robot, &t, &q)?);
+    }
+    let cell = checker.as_ref().map(clearance::solids).unwrap_or_default();
     // optimum, poly7  =>  Table 2 trials
     let ts = TrialSettings::from_section(cfg.trials.as_ref());
     let trials = trials::run(&ts, &bench, &opt, &p7, progress)?;
@@ -168,6 +179,8 @@ pub fn run(
         bounds,
         active_names: robot.active_names(),
         limits,
+        checks,
+        cell,
     })
 }
 

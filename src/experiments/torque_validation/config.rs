@@ -2,7 +2,7 @@
 //! `[simulation]` section and the compared models.
 
 use crate::dynamics::core::CoreKind;
-use crate::experiments::config::{EndPoint, SimulationSection};
+use crate::experiments::config::{CellSection, EndPoint, SimulationSection};
 use serde::Deserialize;
 use toml::Spanned;
 
@@ -57,4 +57,6 @@ pub struct Config {
     pub trajectory: TrajectorySection,
     pub simulation: Option<SimulationSection>,
     pub models: Vec<ModelEntry>,
+    /// `[cell]`: the played trajectory's clearance is checked when given.
+    pub cell: Option<CellSection>,
 }

@@ -14,6 +14,7 @@ pub use run::{build_trajectory, run};
 use self::config::{ModelKind, Profile};
 use crate::drives::Drives;
 use crate::dynamics::core::CoreKind;
+use crate::experiments::clearance::{CellSolidView, TrajectoryChecks};
 use crate::virtual_prototype::{VpmRecord, VpmSettings};
 
 /// One compared model's torques along the output samples.
@@ -62,6 +63,10 @@ pub struct TorqueValidation {
     pub payload_mass: f64,
     pub drives: Drives,
     pub active_names: Vec<String>,
+    /// Clearance against the `[cell]` and joint-limit checks of the planned motion.
+    pub checks: TrajectoryChecks,
+    /// The cell's solids, for the recording (empty without a `[cell]`).
+    pub cell: Vec<CellSolidView>,
 }
 
 impl TorqueValidation {
@@ -71,4 +76,4 @@ impl TorqueValidation {
     }
 }
 
-super::timeseries_experiment!(TorqueValidation, |v| v.all_pass());
+super::timeseries_experiment!(TorqueValidation, |v| v.all_pass() && !v.checks.collides());

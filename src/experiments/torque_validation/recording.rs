@@ -120,5 +120,7 @@ pub fn input<'a>(desc: &'a Description, v: &TorqueValidation, text: &str) -> Rec
     input
         .series
         .push(Series::energy(Energy::Signed, "vpm", times(), cumulative));
+    input.boxes.extend(v.cell.iter().cloned());
+    crate::experiments::clearance::record(&mut input, &v.t, std::slice::from_ref(&v.checks));
     input
 }

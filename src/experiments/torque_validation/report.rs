@@ -7,6 +7,7 @@ use super::config::{ModelKind, Profile};
 use crate::csv::Csv;
 use crate::dynamics::core::CoreKind;
 use crate::dynamics::paper::reported;
+use crate::experiments::clearance::TrajectoryChecks;
 use crate::experiments::playback::PrototypeNotes;
 use serde::Serialize;
 use std::fmt::Write as _;
@@ -70,6 +71,9 @@ pub fn csv(v: &TorqueValidation) -> Csv {
             .map(|x| x.coupling_residual.iter().fold(0.0f64, |a, b| a.max(*b)))
             .collect(),
     );
+    if !v.checks.per_sample.is_empty() {
+        csv.push("clearance_m", v.checks.per_sample.clone());
+    }
     csv
 }
 
@@ -205,13 +209,19 @@ fn comparisons_and_result(s: &mut String, v: &TorqueValidation) {
         );
     }
     let _ = writeln!(s);
+    crate::experiments::clearance::report(s, std::slice::from_ref(&v.checks));
     let _ = writeln!(
         s,
-        "result: {}",
+        "result: {}{}",
         if v.all_pass() {
             "all bounds hold"
         } else {
             "a bound is VIOLATED"
+        },
+        if v.checks.collides() {
+            "; the trajectory COLLIDES with the cell (exit 1)"
+        } else {
+            ""
         }
     );
 }
@@ -229,6 +239,8 @@ pub struct Summary<'a> {
     pub models: Vec<ModelSummary>,
     pub paper: PaperFigures,
     pub all_bounds_hold: bool,
+    /// Clearance against the `[cell]` (min_clearance_m, its pair and time) and limit hits.
+    pub checks: &'a TrajectoryChecks,
 }
 
 #[derive(Debug, Serialize)]
@@ -353,5 +365,6 @@ pub fn summary(v: &TorqueValidation) -> Summary<'_> {
             rfcdm_max_error_n_m: reported::RFCDM_TORQUE_ERROR,
         },
         all_bounds_hold: v.all_pass(),
+        checks: &v.checks,
     }
 }

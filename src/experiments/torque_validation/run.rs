@@ -9,6 +9,7 @@ use super::{ModelRun, TorqueValidation};
 use crate::drives::Drives;
 use crate::dynamics::core::RigidCore;
 use crate::dynamics::rnea::Rdm;
+use crate::experiments::clearance;
 use crate::experiments::config::{Mode, Robot, value_or};
 use crate::experiments::defaults::{self, RFCDM_STEP, TRAPEZOID_ACCEL_FRACTION};
 use crate::experiments::playback::{servo_gains, vpm_settings};
@@ -81,6 +82,12 @@ pub fn run(
         plan_dq.push(dq);
         plan_ddq.push(ddq);
     }
+    // planned states  =>  clearance against the [cell], joint limits
+    progress.stage("clearance");
+    let checker = clearance::checker(cfg.cell.as_ref(), robot)?;
+    let name = format!("{:?}", plan.profile).to_lowercase();
+    let checks = clearance::check(&name, checker.as_ref(), robot, &t, &plan_q)?;
+    let cell = checker.as_ref().map(clearance::solids).unwrap_or_default();
     // planned states  =>  each model's torques and their errors against the prototype
     let vpm_tau: Vec<Vec<f64>> = rec
         .samples
@@ -132,6 +139,8 @@ pub fn run(
         payload_mass: robot.payload_mass,
         drives: robot.drives.clone(),
         active_names: robot.active_names(),
+        checks,
+        cell,
     })
 }
 

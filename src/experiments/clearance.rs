@@ -1,0 +1,373 @@
+//! What the experiments check on every played trajectory: its clearance against the
+//! scenario's `[cell]` (dense, every output sample, on the planned joint angles) and
+//! the joint limits (each active joint's URDF limits and the loop sidecar's combined
+//! limits, e.g. the parallelogram's theta3 - theta2). A trajectory whose clearance
+//! falls below zero (a penetration deeper than `cell::sweep::CONTACT_TOLERANCE`)
+//! collides: the run still completes and exits 1. Going below the safety distance, and
+//! a limit hit, are reported without changing the exit status (the place itself brings
+//! the box next to its support and neighbours; lift and approach moves that would tell
+//! those contacts apart are not modelled yet).
+
+use super::RunError;
+use super::config::{CellSection, CellSolid, Robot};
+use crate::cell::acm::default_acm_path;
+use crate::cell::{
+    AllowedCollisions, Cell, CellSpec, Checker, DEFAULT_GAP, PairKind, RobotShapes, Solid,
+    SolidSpec, StackLayout,
+};
+use crate::recording::BoxSet;
+use serde::Serialize;
+use std::fmt::Write as _;
+
+/// How a cell's solid is drawn in a recording.
+pub type CellSolidView = BoxSet;
+
+/// One event of a trajectory's clearance: when, how much, between what.
+#[derive(Debug, Clone, Serialize)]
+pub struct ClearanceEvent {
+    pub time_s: f64,
+    /// Signed distance, m (negative: penetration depth).
+    pub clearance_m: f64,
+    /// Robot link, and the obstacle (stack box) or the other link.
+    pub pair: [String; 2],
+    /// Closest (deepest) points on the two, world, m.
+    pub points: [[f64; 3]; 2],
+}
+
+/// A played trajectory's clearance and limit checks.
+#[derive(Debug, Clone, Serialize)]
+pub struct TrajectoryChecks {
+    pub trajectory: String,
+    /// None without a `[cell]`.
+    pub clearance: Option<ClearanceSummary>,
+    pub limit_hits: Vec<LimitHit>,
+    /// Signed clearance per output sample, m (empty without a `[cell]`).
+    #[serde(skip)]
+    pub per_sample: Vec<f64>,
+    /// Closest points per output sample (robot, other), m.
+    #[serde(skip)]
+    pub points: Vec<[[f64; 3]; 2]>,
+}
+
+/// The clearance part of [`TrajectoryChecks`].
+#[derive(Debug, Clone, Serialize)]
+pub struct ClearanceSummary {
+    pub safety_distance_m: f64,
+    pub min_clearance_m: f64,
+    pub min_clearance_pair: [String; 2],
+    pub min_clearance_time_s: f64,
+    pub minimum: ClearanceEvent,
+    pub first_below_safety: Option<ClearanceEvent>,
+    pub first_collision: Option<ClearanceEvent>,
+    pub collides: bool,
+}
+
+/// A joint (or combined) limit left by the trajectory.
+#[derive(Debug, Clone, Serialize)]
+pub struct LimitHit {
+    /// The joint, or the combined limit's name.
+    pub limit: String,
+    pub first_time_s: f64,
+    /// The value there and the limits, rad.
+    pub value: f64,
+    pub lower: f64,
+    pub upper: f64,
+    pub samples_outside: usize,
+}
+
+impl TrajectoryChecks {
+    pub fn collides(&self) -> bool {
+        self.clearance.as_ref().is_some_and(|c| c.collides)
+    }
+}
+
+/// The cell of a `[cell]` section, with the robot's shapes and the allowed-collision
+/// matrix next to the URDF; None without a section.
+pub fn checker(section: Option<&CellSection>, robot: &Robot) -> Result<Option<Checker>, RunError> {
+    let Some(c) = section else { return Ok(None) };
+    let load = |e: crate::cell::CellError| RunError::Load(e.to_string());
+    let spec = spec(c);
+    let placed = c
+        .stack
+        .as_ref()
+        .and_then(|s| s.placed.as_ref().map(|p| *p.get_ref() as usize))
+        .unwrap_or(usize::MAX);
+    let cell: Cell = spec.build(placed).map_err(load)?;
+    let acm = AllowedCollisions::from_file(&default_acm_path(&robot.urdf_path), &robot.desc)
+        .map_err(load)?;
+    let shapes = RobotShapes::new(&robot.desc, Some(&robot.payload_link)).map_err(load)?;
+    Ok(Some(Checker::new(shapes, &acm, cell, true)))
+}
+
+fn spec(c: &CellSection) -> CellSpec {
+    let floor = match c.floor.as_ref().map(|f| f.get_ref()) {
+        None => Some(0.0),
+        Some(toml::Value::Float(x)) => Some(*x),
+        Some(toml::Value::Integer(x)) => Some(*x as f64),
+        Some(_) => None,
+    };
+    let solid = |name: String, s: &CellSolid| SolidSpec {
+        name: s.name.clone().unwrap_or(name),
+        solid: match (&s.size, &s.radius, &s.length) {
+            (Some(size), ..) => {
+                let v = size.get_ref();
+                Solid::Box {
+                    size: [v[0], v[1], v[2]],
+                }
+            }
+            (None, r, l) => Solid::Cylinder {
+                radius: r.as_ref().map_or(0.0, |r| *r.get_ref()),
+                length: l.as_ref().map_or(0.0, |l| *l.get_ref()),
+            },
+        },
+        center: {
+            let v = s.center.get_ref();
+            [v[0], v[1], v[2]]
+        },
+        yaw: s.yaw.as_ref().map_or(0.0, |y| *y.get_ref()),
+    };
+    let v3 = |v: &[f64]| [v[0], v[1], v[2]];
+    CellSpec {
+        file: "[cell]".into(),
+        floor,
+        pallet: c.pallet.as_ref().map(|p| solid("pallet".into(), p)),
+        conveyor: c.conveyor.as_ref().map(|p| solid("conveyor".into(), p)),
+        obstacles: (c.obstacle.iter().enumerate())
+            .map(|(k, o)| solid(format!("obstacle {k}"), o))
+            .collect(),
+        stack: c.stack.as_ref().map(|s| StackLayout {
+            box_size: v3(s.box_size.get_ref()),
+            counts: {
+                let n = s.counts.get_ref();
+                [n[0] as usize, n[1] as usize, n[2] as usize]
+            },
+            center: v3(s.center.get_ref()),
+            gap: s.gap.as_ref().map_or(DEFAULT_GAP, |g| *g.get_ref()),
+        }),
+        safety_distance: *c.safety_distance.get_ref(),
+    }
+}
+
+/// Check trajectory `name` sampled at `t` (planned angles `q`): its clearance when a
+/// cell is given, its limits always. An obstacle that overlaps the robot at the first
+/// sample is bad input.
+pub fn check(
+    name: &str,
+    checker: Option<&Checker>,
+    robot: &Robot,
+    t: &[f64],
+    q: &[Vec<f64>],
+) -> Result<TrajectoryChecks, RunError> {
+    let limit_hits = limit_hits(robot, t, q);
+    let Some(ch) = checker else {
+        return Ok(TrajectoryChecks {
+            trajectory: name.to_string(),
+            clearance: None,
+            limit_hits,
+            per_sample: Vec::new(),
+            points: Vec::new(),
+        });
+    };
+    let tc = ch
+        .sweep_dense(t, q)
+        .map_err(|e| RunError::Model(format!("clearance of {name}: {e}")))?;
+    let start = ch.clearance(&q[0]);
+    if start.kind == PairKind::Cell && start.distance < -crate::cell::sweep::CONTACT_TOLERANCE {
+        return Err(RunError::Input {
+            key: "cell".into(),
+            span: None,
+            message: format!(
+                "obstacle '{}' overlaps link '{}' at the start pose of {name} by {:.4} m",
+                start.body2, start.body1, -start.distance
+            ),
+        });
+    }
+    let event = |s: &crate::cell::SampleClearance| ClearanceEvent {
+        time_s: s.time,
+        clearance_m: s.clearance.distance,
+        pair: [s.clearance.body1.clone(), s.clearance.body2.clone()],
+        points: [s.clearance.point1, s.clearance.point2],
+    };
+    let minimum = event(&tc.min);
+    Ok(TrajectoryChecks {
+        trajectory: name.to_string(),
+        clearance: Some(ClearanceSummary {
+            safety_distance_m: ch.cell.safety_distance,
+            min_clearance_m: minimum.clearance_m,
+            min_clearance_pair: minimum.pair.clone(),
+            min_clearance_time_s: minimum.time_s,
+            minimum,
+            first_below_safety: tc.below_safety.as_ref().map(event),
+            first_collision: tc.below_zero.as_ref().map(event),
+            collides: tc.below_zero.is_some(),
+        }),
+        limit_hits,
+        per_sample: tc.samples.iter().map(|c| c.unwrap_or(f64::NAN)).collect(),
+        points: tc.points.iter().map(|p| p.unwrap_or_default()).collect(),
+    })
+}
+
+// the active joints' URDF limits and the combined limits, first sample outside each
+fn limit_hits(robot: &Robot, t: &[f64], q: &[Vec<f64>]) -> Vec<LimitHit> {
+    let desc = &robot.desc;
+    let mut limits: Vec<(String, Vec<f64>, f64, f64)> = Vec::new();
+    for (a, &k) in desc.active.iter().enumerate() {
+        let j = &desc.joints[k];
+        let mut w = vec![0.0; desc.n_active()];
+        w[a] = 1.0;
+        limits.push((j.name.clone(), w, j.lower, j.upper));
+    }
+    for cl in &robot.loops.combined_limit {
+        let mut w = vec![0.0; desc.n_active()];
+        for (jn, coef) in cl.joints.iter().zip(&cl.coefficients) {
+            if let Some(d) = desc.joint_index(jn).ok().and_then(|k| desc.joints[k].dof) {
+                w[d.active] += coef * d.coeff;
+            }
+        }
+        limits.push((cl.name.clone(), w, cl.lower, cl.upper));
+    }
+    let mut hits = Vec::new();
+    for (name, w, lo, hi) in limits {
+        let values: Vec<f64> = (q.iter())
+            .map(|th| w.iter().zip(th).map(|(w, x)| w * x).sum())
+            .collect();
+        let outside: Vec<usize> = (0..values.len())
+            .filter(|&i| !(lo..=hi).contains(&values[i]))
+            .collect();
+        if let Some(&i) = outside.first() {
+            hits.push(LimitHit {
+                limit: name,
+                first_time_s: t[i],
+                value: values[i],
+                lower: lo,
+                upper: hi,
+                samples_outside: outside.len(),
+            });
+        }
+    }
+    hits
+}
+
+/// The printed lines of the checks.
+pub fn report(s: &mut String, checks: &[TrajectoryChecks]) {
+    for c in checks {
+        if let Some(cl) = &c.clearance {
+            let m = &cl.minimum;
+            let _ = writeln!(
+                s,
+                "clearance {}: min {:.4} m at t = {:.3} s between {} and {} (safety distance {:.3} m)",
+                c.trajectory, m.clearance_m, m.time_s, m.pair[0], m.pair[1], cl.safety_distance_m
+            );
+            if let Some(e) = &cl.first_below_safety {
+                let _ = writeln!(
+                    s,
+                    "  below the safety distance first at t = {:.3} s: {:.4} m, {} / {}",
+                    e.time_s, e.clearance_m, e.pair[0], e.pair[1]
+                );
+            }
+            if let Some(e) = &cl.first_collision {
+                let p = e.points[0];
+                let _ = writeln!(
+                    s,
+                    "  COLLISION {}: from t = {:.3} s, {} penetrates {} by {:.4} m at ({:.3}, {:.3}, {:.3}) m",
+                    c.trajectory, e.time_s, e.pair[0], e.pair[1], -e.clearance_m, p[0], p[1], p[2]
+                );
+            }
+        }
+        for h in &c.limit_hits {
+            let _ = writeln!(
+                s,
+                "limit {}: '{}' left from t = {:.3} s ({:.4} rad outside [{:.4}, {:.4}] rad, {} samples)",
+                c.trajectory, h.limit, h.first_time_s, h.value, h.lower, h.upper, h.samples_outside
+            );
+        }
+    }
+}
+
+/// The cell's solids as boxes for the recording: the stack's boxes (brown, labelled),
+/// every box obstacle, and a cylinder as its wireframe bounding box; not the floor.
+pub fn solids(checker: &Checker) -> Vec<CellSolidView> {
+    let mut out = Vec::new();
+    for o in &checker.cell.obstacles {
+        let yaw = |r: parry3d_f64::glamx::DQuat| r.to_euler(parry3d_f64::glamx::EulerRot::ZYX).0;
+        if let Some(c) = o.compound() {
+            let mut set = BoxSet::new(o.name.clone(), Vec::new(), [0.0; 3], [181, 140, 90, 200]);
+            set.sizes.clear();
+            for (k, (pose, part)) in c.shapes().iter().enumerate() {
+                let Some(cu) = part.as_cuboid() else { continue };
+                let p = o.pose * pose;
+                set.centers.push(p.translation.into());
+                set.sizes.push((cu.half_extents * 2.0).into());
+                set.yaw.push(yaw(p.rotation));
+                set.labels.push(o.parts.get(k).cloned().unwrap_or_default());
+            }
+            out.push(set);
+        } else if let Some(cu) = o.shape.as_cuboid() {
+            let mut set = BoxSet::new(
+                o.name.clone(),
+                vec![o.pose.translation.into()],
+                (cu.half_extents * 2.0).into(),
+                [120, 120, 130, 200],
+            );
+            set.yaw = vec![yaw(o.pose.rotation)];
+            set.labels = vec![o.name.clone()];
+            out.push(set);
+        } else if o.shape.as_cylinder().is_some() {
+            let bb = o.shape.compute_aabb(&o.pose);
+            let mut set = BoxSet::new(
+                o.name.clone(),
+                vec![bb.center().into()],
+                bb.extents().into(),
+                [120, 120, 130, 255],
+            );
+            set.labels = vec![format!("{} (cylinder, bounding box)", o.name)];
+            set.wireframe = true;
+            out.push(set);
+        }
+    }
+    out
+}
+
+/// Colour of a clearance against the safety distance: red when colliding, orange
+/// below the safety distance, green above it.
+fn margin_color(clearance: f64, safety: f64) -> [u8; 4] {
+    if clearance < -crate::cell::sweep::CONTACT_TOLERANCE {
+        [230, 30, 30, 255]
+    } else if clearance < safety {
+        [245, 150, 20, 255]
+    } else {
+        [40, 180, 80, 255]
+    }
+}
+
+/// Into the recording: per trajectory with a cell, the clearance series
+/// (`clearance/<trajectory>`, m) and the line between the closest points
+/// (`world/lines/closest_<trajectory>`), coloured by margin, on the samples `t`.
+pub fn record(
+    input: &mut crate::recording::RecordingInput,
+    t: &[f64],
+    checks: &[TrajectoryChecks],
+) {
+    use crate::recording::{Series, TimedSegments, Times};
+    for c in checks {
+        let Some(cl) = &c.clearance else { continue };
+        if c.per_sample.len() != t.len() {
+            continue;
+        }
+        input.series.push(Series::new(
+            format!("clearance/{}", c.trajectory),
+            "m",
+            Times::Seconds(t.to_vec()),
+            c.per_sample.clone(),
+        ));
+        input.timed_lines.push(TimedSegments {
+            name: format!("closest_{}", c.trajectory),
+            times: Times::Seconds(t.to_vec()),
+            segments: c.points.clone(),
+            colors: (c.per_sample.iter())
+                .map(|&d| margin_color(d, cl.safety_distance_m))
+                .collect(),
+            radius: 0.008,
+        });
+    }
+}

@@ -1,0 +1,185 @@
+//! The `[cell]` section in runs of `validate`: the shipped door_velocity move is
+//! collision-free and reports its clearance; the energy comparison's energy-optimal
+//! trajectory through the stack collides, the run exits 1 and says so, at the place and
+//! depth an independent collision library measured (issue 11); bad `[cell]` input exits
+//! 2 naming file, key and line.
+
+mod common;
+use common::*;
+use std::process::Command;
+
+fn validate(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_validate"))
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn variant(base: &str, name: &str, edit: impl Fn(String) -> String) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("pe-cell-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let text = std::fs::read_to_string(repo(&format!("scenarios/{base}.toml"))).unwrap();
+    let text = text.replace(
+        "../robots/",
+        &format!("{}/robots/", env!("CARGO_MANIFEST_DIR")),
+    );
+    let p = dir.join("scenario.toml");
+    std::fs::write(&p, edit(text)).unwrap();
+    p
+}
+
+fn summary(out: &std::path::Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap()
+}
+
+/// The shipped move keeps clear of the floor and the four boxes placed before it: its
+/// closest approach is the neighbour (1, 2, 1), 5 mm (the stack's gap) at the end,
+/// where the carried box stands 0.1 m above its place beside it; the gap follows from
+/// the layout (pitch 0.355 m, box 0.35 m), not from the code under test.
+#[test]
+fn door_velocity_is_collision_free_and_reports_its_clearance() {
+    let out = std::env::temp_dir().join(format!("pe-cell-{}-dv", std::process::id()));
+    let (code, stdout, stderr) = validate(&[
+        repo("scenarios/door_velocity.toml").to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--no-rrd",
+    ]);
+    assert_eq!(code, 0, "{stdout}{stderr}");
+    assert!(stdout.contains("clearance trapezoid: min"), "{stdout}");
+    assert!(!stdout.contains("COLLISION"), "{stdout}");
+    let s = summary(&out);
+    let c = &s["checks"]["clearance"];
+    assert_eq!(c["collides"], false);
+    let min = c["min_clearance_m"].as_f64().unwrap();
+    assert!((min - 0.005).abs() < 1e-6, "min clearance {min}");
+    assert_eq!(c["min_clearance_pair"][0], "payload");
+    assert_eq!(c["min_clearance_pair"][1], "stack: box (1, 2, 1)");
+    assert!(s["checks"]["limit_hits"].as_array().unwrap().is_empty());
+    let csv = std::fs::read_to_string(out.join("timeseries.csv")).unwrap();
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let col = header.iter().position(|h| *h == "clearance_m").unwrap();
+    let rows: Vec<f64> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(col).unwrap().parse().unwrap())
+        .collect();
+    let lowest = rows.iter().copied().fold(f64::INFINITY, f64::min);
+    assert_eq!(lowest, min, "the column's minimum is the summary's");
+}
+
+/// energy_optimal_vs_poly7 against layers 1-4 of its stack (36 boxes, no gap): issue 11
+/// measured with an independent collision library that the energy-optimal trajectory's
+/// carried box penetrates the layer-4 box centred at (1.50, 0.35, 0.70) m by about
+/// 6 cm at t = 0.67 s, while poly7 and the trapezoid only touch at the place. Here: the
+/// same box, 5-7 cm deep, at 0.66-0.68 s; the baselines no deeper than 1 um (resting
+/// contact). The run completes, exits 1 and says so.
+#[test]
+fn a_colliding_energy_comparison_exits_1_and_says_so() {
+    let cell = "\n[cell]\nsafety_distance = 0.05\n\n[cell.stack]\nbox_size = [0.35, 0.35, 0.2]\ncounts = [3, 3, 10]\ncenter = [1.5, 0.0, 1.0]\ngap = 0.0\nplaced = 36\n";
+    let p = variant("energy_optimal_vs_poly7", "ec", |t| {
+        t.replace("count = 10", "count = 0") + cell
+    });
+    let out = p.parent().unwrap().join("out");
+    let (code, stdout, stderr) = validate(&[
+        p.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--no-rrd",
+    ]);
+    assert_eq!(code, 1, "{stdout}{stderr}");
+    assert!(stdout.contains("COLLISION energy_optimal"), "{stdout}");
+    assert!(stdout.contains("COLLIDES"), "{stdout}");
+    let s = summary(&out);
+    assert_eq!(s["collides"], true);
+    let checks = s["checks"].as_array().unwrap();
+    let by_name = |n: &str| {
+        checks
+            .iter()
+            .find(|c| c["trajectory"] == n)
+            .unwrap()
+            .clone()
+    };
+    let opt = by_name("energy_optimal");
+    let c = &opt["clearance"];
+    let depth = -c["min_clearance_m"].as_f64().unwrap();
+    let t = c["min_clearance_time_s"].as_f64().unwrap();
+    assert!((0.05..0.07).contains(&depth), "depth {depth}");
+    assert!((0.66..0.68).contains(&t), "time {t}");
+    assert_eq!(c["min_clearance_pair"][1], "stack: box (2, 3, 4)");
+    for n in ["poly7", "trapezoid"] {
+        let b = by_name(n);
+        let m = b["clearance"]["min_clearance_m"].as_f64().unwrap();
+        assert!(m > -1e-6, "{n}: {m}");
+        assert_eq!(b["clearance"]["collides"], false);
+    }
+    let csv = std::fs::read_to_string(out.join("timeseries.csv")).unwrap();
+    let header = csv.lines().next().unwrap();
+    for n in ["poly7", "trapezoid", "energy_optimal"] {
+        assert!(header.contains(&format!("clearance_m_{n}")), "{header}");
+    }
+}
+
+#[test]
+fn bad_cell_input_exits_2_naming_file_key_and_line() {
+    let cases: [(&str, &str, &str); 4] = [
+        (
+            "negative",
+            "\n[cell]\nsafety_distance = -0.01\n",
+            "cell.safety_distance",
+        ),
+        (
+            "zero_size",
+            "\n[cell]\nsafety_distance = 0.05\npallet = { size = [1.2, 0.0, 0.15], center = [1.5, 0.0, 0.075] }\n",
+            "cell.pallet.size",
+        ),
+        (
+            "cylinder",
+            "\n[cell]\nsafety_distance = 0.05\n\n[[cell.obstacle]]\nname = \"column\"\nradius = -0.2\nlength = 2.0\ncenter = [0.0, -1.5, 1.0]\n",
+            "cell.obstacle[0].radius",
+        ),
+        (
+            "counts",
+            "\n[cell]\nsafety_distance = 0.05\n\n[cell.stack]\nbox_size = [0.35, 0.35, 0.2]\ncounts = [3, 0, 10]\ncenter = [1.5, 0.0, 1.0]\n",
+            "cell.stack.counts",
+        ),
+    ];
+    for (name, cell, key) in cases {
+        let p = variant("door_velocity", name, |t| {
+            let base = &t[..t.find("\n[cell]").unwrap()];
+            format!("{base}{cell}")
+        });
+        let (code, stdout, stderr) = validate(&[p.to_str().unwrap(), "--no-rrd", "-q"]);
+        assert_eq!(code, 2, "{name}: {stdout}{stderr}");
+        assert!(stderr.contains(p.to_str().unwrap()), "{name}: {stderr}");
+        assert!(stderr.contains(&format!("key '{key}'")), "{name}: {stderr}");
+        let line = stderr
+            .split(&format!("{}:", p.display()))
+            .nth(1)
+            .and_then(|r| r.split(':').next())
+            .and_then(|l| l.parse::<usize>().ok());
+        assert!(line.is_some(), "{name}: no line in {stderr}");
+    }
+}
+
+/// An obstacle that overlaps the robot at the start pose is bad input: exit 2, naming
+/// the obstacle and the link.
+#[test]
+fn an_obstacle_overlapping_the_start_pose_exits_2() {
+    let cell = "\n[cell]\nsafety_distance = 0.05\n\n[[cell.obstacle]]\nname = \"post\"\nsize = [0.3, 0.3, 0.3]\ncenter = [0.3, 1.5, 0.9]\n";
+    let p = variant("door_velocity", "overlap", |t| {
+        let base = &t[..t.find("\n[cell]").unwrap()];
+        format!("{base}{cell}")
+    });
+    let (code, stdout, stderr) = validate(&[p.to_str().unwrap(), "--no-rrd", "-q"]);
+    assert_eq!(code, 2, "{stdout}{stderr}");
+    assert!(
+        stderr.contains("'post'") && stderr.contains("payload"),
+        "{stderr}"
+    );
+}
