@@ -5,6 +5,7 @@
 //! 2 naming file, key and line.
 
 mod common;
+use common::rrd::*;
 use common::*;
 use std::process::Command;
 
@@ -48,7 +49,6 @@ fn door_velocity_is_collision_free_and_reports_its_clearance() {
         repo("scenarios/door_velocity.toml").to_str().unwrap(),
         "--out",
         out.to_str().unwrap(),
-        "--no-rrd",
     ]);
     assert_eq!(code, 0, "{stdout}{stderr}");
     assert!(stdout.contains("clearance trapezoid: min"), "{stdout}");
@@ -71,6 +71,16 @@ fn door_velocity_is_collision_free_and_reports_its_clearance() {
         .collect();
     let lowest = rows.iter().copied().fold(f64::INFINITY, f64::min);
     assert_eq!(lowest, min, "the column's minimum is the summary's");
+    // the recording: the placed boxes, the closest-points line on every sample, and the
+    // clearance series equal to the column
+    let (store, _) = read_back(&out.join("door_velocity.rrd"));
+    let chunks = chunks_by_entity(&store);
+    for p in ["world/boxes/stack", "world/lines/closest_trapezoid"] {
+        assert!(chunks.contains_key(&ep(p)), "missing {p}");
+    }
+    let series = scalars(&chunks[&ep("clearance/trapezoid")], "sim_time");
+    assert_eq!(series.len(), rows.len());
+    assert!(series.iter().zip(&rows).all(|((_, v), r)| v[0] == *r));
 }
 
 /// energy_optimal_vs_poly7 against layers 1-4 of its stack (36 boxes, no gap): issue 11
@@ -182,4 +192,43 @@ fn an_obstacle_overlapping_the_start_pose_exits_2() {
         stderr.contains("'post'") && stderr.contains("payload"),
         "{stderr}"
     );
+}
+
+/// Joint-limit checks of a played trajectory: a motion built to leave joint 2's upper
+/// limit (130 deg) at a known sample, and the parallelogram's combined limit
+/// theta3 - theta2 >= 45 deg at another, is reported at those samples, with the count
+/// of samples outside.
+#[test]
+fn limit_hits_are_reported_at_the_right_sample() {
+    use palletizer_energy::experiments::clearance::check;
+    use palletizer_energy::scenario::Scenario;
+    let scn = Scenario::from_file(&repo("scenarios/door_velocity.toml")).unwrap();
+    let robot = scn.load_robot().unwrap();
+    let t: Vec<f64> = (0..=100).map(|k| k as f64 * 0.01).collect();
+    // theta2 from 100 to 140 deg (limit 130 deg: crossed after 75 % of the ramp);
+    // theta3 = theta2 + 90 deg - 60 deg * u (theta3 - theta2 = 45 deg at u = 0.75 too,
+    // below it after)
+    let q: Vec<Vec<f64>> = t
+        .iter()
+        .map(|&u| {
+            let th2 = (100.0 + 40.0 * u).to_radians();
+            let th3 = th2 + (90.0 - 60.0 * u).to_radians();
+            vec![0.0, th2, th3, 0.0]
+        })
+        .collect();
+    let first_above = |f: &dyn Fn(&Vec<f64>) -> bool| q.iter().position(|x| f(x)).unwrap();
+    let k2 = first_above(&|x| x[1] > 130f64.to_radians());
+    let kc = first_above(&|x| x[2] - x[1] < 45f64.to_radians());
+    let c = check("test", None, &robot, &t, &q).unwrap();
+    assert!(c.clearance.is_none());
+    let joint2 = c.limit_hits.iter().find(|h| h.limit == "joint2").unwrap();
+    assert_eq!(joint2.first_time_s, t[k2]);
+    assert_eq!(joint2.samples_outside, q.len() - k2);
+    let comb = c
+        .limit_hits
+        .iter()
+        .find(|h| h.limit.starts_with("main parallelogram"))
+        .unwrap();
+    assert_eq!(comb.first_time_s, t[kc]);
+    assert_eq!(c.limit_hits.len(), 2, "{:?}", c.limit_hits);
 }
