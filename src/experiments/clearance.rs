@@ -10,6 +10,7 @@
 
 use super::RunError;
 use super::config::{CellSection, CellSolid, Robot};
+use super::playback::TrajectoryClone;
 use crate::cell::acm::default_acm_path;
 use crate::cell::{
     AllowedCollisions, Cell, CellSpec, Checker, DEFAULT_GAP, PairKind, RobotShapes, Solid,
@@ -205,6 +206,24 @@ pub fn check(
         per_sample: tc.samples.iter().map(|c| c.unwrap_or(f64::NAN)).collect(),
         points: tc.points.iter().map(|p| p.unwrap_or_default()).collect(),
     })
+}
+
+/// [`check`] of every named trajectory on the samples `t`, and the cell's solids for
+/// the recording (none without a `[cell]`).
+pub fn check_all<'a>(
+    section: Option<&CellSection>,
+    robot: &Robot,
+    t: &[f64],
+    played: impl IntoIterator<Item = (&'a str, &'a dyn TrajectoryClone)>,
+) -> Result<(Vec<TrajectoryChecks>, Vec<CellSolidView>), RunError> {
+    let checker = checker(section, robot)?;
+    let mut checks = Vec::new();
+    for (name, tr) in played {
+        let q: Vec<Vec<f64>> = t.iter().map(|&ti| tr.at(ti).0).collect();
+        checks.push(check(name, checker.as_ref(), robot, t, &q)?);
+    }
+    let cell = checker.as_ref().map(solids).unwrap_or_default();
+    Ok((checks, cell))
 }
 
 // the active joints' URDF limits and the combined limits, first sample outside each
