@@ -13,6 +13,7 @@ use crate::drives::Regeneration;
 use crate::energy_optimal::direct::JointLimits;
 use crate::energy_optimal::grid::{GridModel, grid_energy_of};
 use crate::energy_optimal::{Problem, RobotModel, Solution, energy_metrics};
+use crate::experiments::clearance;
 use crate::experiments::config::{MethodKind, Robot, value_or};
 use crate::experiments::defaults::{self, MAX_METHOD_DIFFERENCE_PERCENT, TRAPEZOID_ACCEL_FRACTION};
 use crate::experiments::playback::{TrajectoryClone, WithHeld, play_servo, vpm_settings};
@@ -67,8 +68,24 @@ fn task(t: &TaskSection, kin: &PalletizerKinematics) -> Result<Task, RunError> {
     })
 }
 
-/// Run an energy comparison.
+/// Run an energy comparison, then check every played trajectory against the `[cell]`
+/// and the joint limits (planned angles, on the first record's samples).
 pub fn run(
+    cfg: &Config,
+    robot: &Robot,
+    progress: &dyn Progress,
+) -> Result<EnergyComparison, RunError> {
+    let mut v = compare(cfg, robot, progress)?;
+    progress.stage("clearance");
+    let played =
+        (v.trajectories.iter().zip(&v.metrics)).map(|(tr, m)| (m.name.as_str(), tr.as_ref()));
+    let t = v.records[0].times();
+    (v.checks, v.cell) = clearance::check_all(cfg.cell.as_ref(), robot, &t, played)?;
+    Ok(v)
+}
+
+/// The comparison's stages up to the bounds.
+fn compare(
     cfg: &Config,
     robot: &Robot,
     progress: &dyn Progress,
@@ -96,11 +113,7 @@ pub fn run(
         goal: place[..3].to_vec(),
         duration: tk.duration,
         boundary: planning::boundary(p, defaults::jerk_penalty::ENERGY_COMPARISON),
-        torque_limits: if use_limits {
-            Some(limits.to_vec())
-        } else {
-            None
-        },
+        torque_limits: use_limits.then(|| limits.to_vec()),
     };
     // problem  =>  energy-optimal solution, checked by the other method
     progress.stage("planning");
@@ -186,6 +199,8 @@ pub fn run(
         bounds,
         active_names: robot.active_names(),
         limits,
+        checks: Vec::new(),
+        cell: Vec::new(),
     })
 }
 
