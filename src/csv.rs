@@ -1,5 +1,6 @@
 //! A CSV table built column by column, written with the shortest round-trip formatting
-//! of every f64 (so a value read back is bit-identical).
+//! of every f64 (so a value read back is bit-identical); a NaN is an empty field (no
+//! value, e.g. a measured column outside the measured span).
 
 use std::fmt::Write as _;
 use thiserror::Error;
@@ -53,7 +54,10 @@ impl Csv {
                 if i > 0 {
                     s.push(',');
                 }
-                let _ = write!(s, "{}", c[r]);
+                // NaN: no value (an empty field)
+                if !c[r].is_nan() {
+                    let _ = write!(s, "{}", c[r]);
+                }
             }
             s.push('\n');
         }

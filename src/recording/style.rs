@@ -27,7 +27,9 @@ fn known_color(name: &str) -> Option<[u8; 4]> {
     Some(match name {
         "plan" | "planned" | "rdm" | "reference" => PALETTE[0],
         "rfcdm" => PALETTE[1],
-        "vpm" | "measured" => PALETTE[2],
+        "vpm" => PALETTE[2],
+        // a [measured] file: black, apart from the prototype on the same plots
+        "measured" => [20, 20, 20, 255],
         "paper" => PALETTE[3],
         "limit" => LIMIT_COLOR,
         _ => return None,

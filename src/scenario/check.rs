@@ -314,31 +314,97 @@ fn planning(s: &Scenario, p: Option<&PlanningSection>) -> Result<(), ScenarioErr
     Ok(())
 }
 
-fn torque_validation(s: &Scenario, c: &tv::Config) -> Result<(), ScenarioError> {
-    let t = &c.trajectory;
-    within(
-        s,
-        "trajectory.duration",
-        &t.duration,
-        0.0,
-        limits::MAX_DURATION,
-        true,
-    )?;
+/// A file a key names: it exists and has one of the extensions.
+fn data_file(
+    s: &Scenario,
+    key: &str,
+    v: &Spanned<String>,
+    path: Option<&std::path::PathBuf>,
+    extensions: &[&str],
+) -> Result<(), ScenarioError> {
+    let p = path.cloned().unwrap_or_else(|| s.path(v.get_ref()));
+    let ext = p
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(|e| e.to_ascii_lowercase())
+        .unwrap_or_default();
+    if !extensions.contains(&ext.as_str()) {
+        return Err(s.err(
+            key,
+            v,
+            format!("{}: the format is told by the extension: {extensions:?}", p.display()),
+        ));
+    }
+    if !p.is_file() {
+        return Err(s.err(key, v, format!("{} does not exist", p.display())));
+    }
+    Ok(())
+}
+
+/// `[trajectory]`: a file (`file` only) or a profile (start, goal, duration).
+fn trajectory(s: &Scenario, t: &tv::TrajectorySection) -> Result<(), ScenarioError> {
+    if *t.profile.get_ref() == tv::Profile::File {
+        let Some(f) = &t.file else {
+            return Err(s.err(
+                "trajectory.file",
+                &t.profile,
+                "profile = \"file\" needs file = \"<path>\" (.csv or .json)",
+            ));
+        };
+        data_file(s, "trajectory.file", f, t.file_path.as_ref(), &["csv", "json"])?;
+        let given = [
+            ("trajectory.start", t.start.as_ref().map(|v| v.span())),
+            ("trajectory.goal", t.goal.as_ref().map(|v| v.span())),
+            ("trajectory.duration", t.duration.as_ref().map(|v| v.span())),
+            (
+                "trajectory.accel_fraction",
+                t.accel_fraction.as_ref().map(|v| v.span()),
+            ),
+        ];
+        if let Some((key, span)) = given.into_iter().find(|(_, sp)| sp.is_some()) {
+            return Err(s.err_at(key, span, "the file gives the motion: remove this key"));
+        }
+        return Ok(());
+    }
+    if let Some(f) = &t.file {
+        return Err(s.err(
+            "trajectory.file",
+            f,
+            "a file is played with profile = \"file\"",
+        ));
+    }
+    let need = |key: &str| {
+        s.err_at(
+            key,
+            None,
+            format!("profile {:?} needs start, goal and duration", t.profile.get_ref()),
+        )
+    };
+    let d = t.duration.as_ref().ok_or_else(|| need("trajectory.duration"))?;
+    within(s, "trajectory.duration", d, 0.0, limits::MAX_DURATION, true)?;
     if let Some(a) = &t.accel_fraction {
         fraction_half(s, "trajectory.accel_fraction", a)?;
     }
-    for (key, e) in [("trajectory.start", &t.start), ("trajectory.goal", &t.goal)] {
+    let start = t.start.as_ref().ok_or_else(|| need("trajectory.start"))?;
+    let goal = t.goal.as_ref().ok_or_else(|| need("trajectory.goal"))?;
+    for (key, e) in [("trajectory.start", start), ("trajectory.goal", goal)] {
         endpoint(s, key, e)?;
+    }
+    Ok(())
+}
+
+fn torque_validation(s: &Scenario, c: &tv::Config) -> Result<(), ScenarioError> {
+    let t = &c.trajectory;
+    trajectory(s, t)?;
+    if let Some(m) = &c.measured {
+        data_file(s, "measured.file", &m.file, m.file_path.as_ref(), &["csv"])?;
     }
     simulation(s, c.simulation.as_ref())?;
     let rfcdm = c.models.iter().any(|m| m.kind == tv::ModelKind::Rfcdm);
-    motion_work(
-        s,
-        "trajectory.duration",
-        &t.duration,
-        c.simulation.as_ref(),
-        rfcdm,
-    )?;
+    // a file's length is known once it is read: its run checks it
+    if let Some(d) = &t.duration {
+        motion_work(s, "trajectory.duration", d, c.simulation.as_ref(), rfcdm)?;
+    }
     if c.models.is_empty() {
         return Err(s.err_at(
             "model",

@@ -108,6 +108,7 @@ scenario_file!(TorqueValidationFile {
     trajectory: Option<tv::TrajectorySection>,
     simulation: Option<SimulationSection>,
     model: Vec<tv::ModelEntry>,
+    measured: Option<tv::MeasuredSection>,
 });
 scenario_file!(EnergyComparisonFile {
     task: Option<ec::TaskSection>,
@@ -157,7 +158,7 @@ impl Scenario {
         let head = |name, description: Option<String>, robot| {
             (name, description.unwrap_or_default(), robot)
         };
-        let ((name, description, robot), experiment) = match kind {
+        let ((name, description, robot), mut experiment) = match kind {
             Kind::TorqueValidation => {
                 let f: TorqueValidationFile = toml::from_str(&text).map_err(parse_err)?;
                 let cfg = tv::Config {
@@ -172,6 +173,7 @@ impl Scenario {
                     })?,
                     simulation: f.simulation,
                     models: f.model,
+                    measured: f.measured,
                 };
                 (
                     head(f.name, f.description, f.robot),
@@ -225,6 +227,13 @@ impl Scenario {
             }
         };
         let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+        if let ExperimentConfig::TorqueValidation(c) = &mut experiment {
+            let resolve = |p: &str| resolve(&dir, p);
+            c.trajectory.file_path = c.trajectory.file.as_ref().map(|f| resolve(f.get_ref()));
+            if let Some(m) = c.measured.as_mut() {
+                m.file_path = Some(resolve(m.file.get_ref()));
+            }
+        }
         let s = Scenario {
             file,
             dir,
@@ -264,12 +273,7 @@ impl Scenario {
 
     /// Resolve a path relative to the scenario file.
     pub fn path(&self, p: &str) -> PathBuf {
-        let pb = PathBuf::from(p);
-        if pb.is_absolute() {
-            pb
-        } else {
-            self.dir.join(pb)
-        }
+        resolve(&self.dir, p)
     }
 
     pub fn name(&self) -> &str {
@@ -335,6 +339,12 @@ impl Scenario {
             Err(self.err(key, p, format!("{} does not exist", path.display())))
         }
     }
+}
+
+/// `p` relative to `dir` unless absolute.
+fn resolve(dir: &Path, p: &str) -> PathBuf {
+    let pb = PathBuf::from(p);
+    if pb.is_absolute() { pb } else { dir.join(pb) }
 }
 
 /// An error about a missing section or key (no line to point at).

@@ -4,6 +4,7 @@
 use crate::dynamics::core::CoreKind;
 use crate::experiments::config::{EndPoint, SimulationSection};
 use serde::Deserialize;
+use std::path::PathBuf;
 use toml::Spanned;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, serde::Serialize)]
@@ -13,20 +14,46 @@ pub enum Profile {
     Trapezoid,
     /// 7th-degree polynomial.
     Poly7,
+    /// A trajectory file (`file`, CSV or JSON; see [`crate::trajectory_file`]).
+    File,
 }
 
-/// `[trajectory]`: the played motion.
+/// `[trajectory]`: the played motion: a profile between `start` and `goal` in
+/// `duration`, or (`profile = "file"`) the motion of a trajectory file.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TrajectorySection {
     pub profile: Spanned<Profile>,
-    pub start: Spanned<EndPoint>,
-    pub goal: Spanned<EndPoint>,
+    #[serde(default)]
+    pub start: Option<Spanned<EndPoint>>,
+    #[serde(default)]
+    pub goal: Option<Spanned<EndPoint>>,
     /// s
-    pub duration: Spanned<f64>,
+    #[serde(default)]
+    pub duration: Option<Spanned<f64>>,
     /// Trapezoid: fraction of the duration spent accelerating (and decelerating).
     #[serde(default)]
     pub accel_fraction: Option<Spanned<f64>>,
+    /// `profile = "file"`: the file, relative to the scenario file.
+    #[serde(default)]
+    pub file: Option<Spanned<String>>,
+    /// The file's path as the scenario reader resolved it.
+    #[serde(skip)]
+    pub file_path: Option<PathBuf>,
+}
+
+/// `[measured]`: measurements to put the models and the prototype against.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MeasuredSection {
+    /// CSV file (see [`crate::measured`]), relative to the scenario file.
+    pub file: Spanned<String>,
+    /// Shift the measurement by the estimated lag before comparing (default false).
+    #[serde(default)]
+    pub align: Option<bool>,
+    /// The file's path as the scenario reader resolved it.
+    #[serde(skip)]
+    pub file_path: Option<PathBuf>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, serde::Serialize)]
@@ -57,4 +84,5 @@ pub struct Config {
     pub trajectory: TrajectorySection,
     pub simulation: Option<SimulationSection>,
     pub models: Vec<ModelEntry>,
+    pub measured: Option<MeasuredSection>,
 }

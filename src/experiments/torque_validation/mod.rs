@@ -4,16 +4,22 @@
 
 pub mod comparison;
 pub mod config;
+pub mod motion_report;
+pub mod plan;
 pub mod recording;
 pub mod report;
 pub mod run;
 
 pub use config::Config;
-pub use run::{build_trajectory, run};
+pub use plan::build_trajectory;
+pub use run::run;
 
 use self::config::{ModelKind, Profile};
 use crate::drives::Drives;
 use crate::dynamics::core::CoreKind;
+use crate::experiments::playback::TrajectoryClone;
+use crate::measured::compare::Comparison;
+use crate::trajectory_file::limits::Exceedance;
 use crate::virtual_prototype::{VpmRecord, VpmSettings};
 
 /// One compared model's torques along the output samples.
@@ -62,6 +68,16 @@ pub struct TorqueValidation {
     pub payload_mass: f64,
     pub drives: Drives,
     pub active_names: Vec<String>,
+    /// The played trajectory (exported by `validate --export-trajectory`).
+    pub plan: Box<dyn TrajectoryClone>,
+    /// What the played file was (`profile = "file"`).
+    pub file: Option<plan::FileFacts>,
+    /// Joint, speed and combined limits the plan exceeds (reported, not refused).
+    pub exceeded: Vec<Exceedance>,
+    /// J and E of the plan (rigid model).
+    pub energy: plan::PlanEnergy,
+    /// The `[measured]` comparison.
+    pub measured: Option<Comparison>,
 }
 
 impl TorqueValidation {

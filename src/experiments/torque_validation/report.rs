@@ -1,8 +1,11 @@
 //! What a torque validation reports: the printed table next to the paper's figures,
 //! `timeseries.csv` (units in README.md) and `summary.json`.
 
-use super::TorqueValidation;
 use super::comparison::Comparison;
+use super::plan::{FileFacts, PlanEnergy};
+use super::{TorqueValidation, motion_report};
+use crate::measured::compare::Comparison as Measured;
+use crate::trajectory_file::limits::Exceedance;
 use super::config::{ModelKind, Profile};
 use crate::csv::Csv;
 use crate::dynamics::core::CoreKind;
@@ -70,6 +73,7 @@ pub fn csv(v: &TorqueValidation) -> Csv {
             .map(|x| x.coupling_residual.iter().fold(0.0f64, |a, b| a.max(*b)))
             .collect(),
     );
+    motion_report::csv_columns(&mut csv, v);
     csv
 }
 
@@ -78,6 +82,7 @@ pub fn text(v: &TorqueValidation) -> String {
     let mut s = String::new();
     table(&mut s, v);
     paper_rows(&mut s);
+    motion_report::measured(&mut s, v);
     comparisons_and_result(&mut s, v);
     s
 }
@@ -101,6 +106,7 @@ fn table(s: &mut String, v: &TorqueValidation) {
         v.goal.map(|x| (x * 1e4).round() / 1e4),
         v.payload_mass
     );
+    motion_report::motion(s, v);
     let vs = &v.vpm.summary;
     let t_end = *v.t.last().unwrap_or(&0.0);
     let _ = writeln!(
@@ -228,6 +234,8 @@ pub struct Summary<'a> {
     pub vpm: VpmSummaryJson,
     pub models: Vec<ModelSummary>,
     pub paper: PaperFigures,
+    /// The `[measured]` comparison.
+    pub measured: Option<&'a Measured>,
     pub all_bounds_hold: bool,
 }
 
@@ -237,6 +245,12 @@ pub struct TrajectorySummary {
     pub duration_s: f64,
     pub start_rad: [f64; 4],
     pub goal_rad: [f64; 4],
+    /// `profile = "file"`: what the file was.
+    pub file: Option<FileFacts>,
+    /// Limits the plan exceeds (reported, not refused).
+    pub limits_exceeded: Vec<Exceedance>,
+    /// J (N²·m²·s) and E (J) of the plan, rigid model, joints 1-3.
+    pub energy: PlanEnergy,
 }
 
 #[derive(Debug, Serialize)]
@@ -298,6 +312,9 @@ pub fn summary(v: &TorqueValidation) -> Summary<'_> {
             duration_s: v.duration,
             start_rad: v.start,
             goal_rad: v.goal,
+            file: v.file.clone(),
+            limits_exceeded: v.exceeded.clone(),
+            energy: v.energy,
         },
         payload_mass_kg: v.payload_mass,
         drives: v
@@ -352,6 +369,7 @@ pub fn summary(v: &TorqueValidation) -> Summary<'_> {
             rdm_max_error_n_m: reported::RDM_TORQUE_ERROR,
             rfcdm_max_error_n_m: reported::RFCDM_TORQUE_ERROR,
         },
+        measured: v.measured.as_ref(),
         all_bounds_hold: v.all_pass(),
     }
 }

@@ -4,59 +4,24 @@
 //! same motor angles `theta_m(t) = I theta_plan(t)`, each on the URDF-derived or the
 //! paper's rigid core.
 
-use super::config::{Config, ModelEntry, ModelKind, Profile, TrajectorySection};
+use super::config::{Config, ModelEntry, ModelKind};
+use super::plan::{Plan, build_trajectory, plan_energy};
 use super::{ModelRun, TorqueValidation};
 use crate::drives::Drives;
 use crate::dynamics::core::RigidCore;
 use crate::dynamics::rnea::Rdm;
 use crate::experiments::config::{Mode, Robot, value_or};
-use crate::experiments::defaults::{self, RFCDM_STEP, TRAPEZOID_ACCEL_FRACTION};
+use crate::experiments::defaults::{self, RFCDM_STEP};
 use crate::experiments::playback::{servo_gains, vpm_settings};
-use crate::experiments::robot::{endpoint, kinematics, rdm};
+use crate::experiments::robot::rdm;
 use crate::experiments::{Progress, RunError};
-use crate::kinematics::PalletizerKinematics;
+use crate::measured::{self, Measured, compare};
 use crate::rfcdm;
-use crate::trajectory::{Poly7, Trajectory, Trapezoid};
+use crate::trajectory::Trajectory;
+use crate::trajectory_file::limits::{Limits, exceeded};
 use crate::virtual_prototype::{
     DriveMode, ServoCommands, VirtualPrototype, VpmRecord, VpmSettings,
 };
-
-/// The scenario's trajectory and its resolved ends.
-pub struct Plan {
-    pub trajectory: Box<dyn Trajectory>,
-    pub start: [f64; 4],
-    pub goal: [f64; 4],
-    pub duration: f64,
-    pub profile: Profile,
-}
-
-/// Build the scenario's trajectory (ends through the IK when given as points).
-pub fn build_trajectory(
-    t: &TrajectorySection,
-    kin: &PalletizerKinematics,
-) -> Result<Plan, RunError> {
-    let a = endpoint("trajectory.start", &t.start, kin)?;
-    let b = endpoint("trajectory.goal", &t.goal, kin)?;
-    let dur = *t.duration.get_ref();
-    let profile = *t.profile.get_ref();
-    let bad = |e: crate::trajectory::TrajectoryError| {
-        RunError::input("trajectory", &t.duration, e.to_string())
-    };
-    let tr: Box<dyn Trajectory> = match profile {
-        Profile::Poly7 => Box::new(Poly7::new(&a, &b, dur).map_err(bad)?),
-        Profile::Trapezoid => {
-            let af = value_or(&t.accel_fraction, TRAPEZOID_ACCEL_FRACTION);
-            Box::new(Trapezoid::new(&a, &b, dur, af).map_err(bad)?)
-        }
-    };
-    Ok(Plan {
-        trajectory: tr,
-        start: a,
-        goal: b,
-        duration: dur,
-        profile,
-    })
-}
 
 /// Run a torque validation.
 pub fn run(
@@ -64,9 +29,11 @@ pub fn run(
     robot: &Robot,
     progress: &dyn Progress,
 ) -> Result<TorqueValidation, RunError> {
-    // robot, [trajectory]  =>  trajectory, rigid model
-    let plan = build_trajectory(&cfg.trajectory, &kinematics(robot)?)?;
+    // robot, [trajectory], [measured]  =>  trajectory (a file read and checked), rigid
+    // model, measurement (read and checked)
+    let plan = build_trajectory(&cfg.trajectory, robot)?;
     let rdm = rdm(robot)?;
+    let measurement = read_measured(cfg, robot, &plan)?;
     // trajectory  =>  prototype record
     progress.stage("virtual prototype");
     let (rec, settings) = play(cfg, robot, &rdm, &plan, progress)?;
@@ -115,6 +82,24 @@ pub fn run(
             settings.output_dt,
         )?);
     }
+    // plan, record, models  =>  limits exceeded, energies, the measurement's comparison
+    let exceeded = exceeded(
+        &Limits::of(&robot.desc, &robot.loops),
+        &t,
+        &plan_q,
+        &plan_dq,
+    );
+    let energy = plan_energy(
+        &rdm,
+        &robot.drives,
+        &t,
+        (&plan_q, &plan_dq, &plan_ddq),
+        plan.duration,
+    );
+    let measured = measurement.map(|(m, align)| {
+        let ratio: Vec<f64> = robot.drives.iter().map(|d| d.ratio()).collect();
+        compare_measured(&m, align, &models, &rec, &t, &plan_dq, &ratio)
+    });
     Ok(TorqueValidation {
         scenario: cfg.name.clone(),
         description: cfg.description.clone(),
@@ -132,7 +117,77 @@ pub fn run(
         payload_mass: robot.payload_mass,
         drives: robot.drives.clone(),
         active_names: robot.active_names(),
+        plan: plan.trajectory,
+        file: plan.file,
+        exceeded,
+        energy,
+        measured,
     })
+}
+
+/// Simulated time after the motion, s.
+fn settle(cfg: &Config) -> f64 {
+    cfg.simulation
+        .as_ref()
+        .map(|s| value_or(&s.settle, defaults::settle::TORQUE_VALIDATION))
+        .unwrap_or(defaults::settle::TORQUE_VALIDATION)
+}
+
+/// The `[measured]` file read, checked, in the run's time base (shifted by a played
+/// file's first time), overlapping the run; with its `align` flag.
+fn read_measured(
+    cfg: &Config,
+    robot: &Robot,
+    plan: &Plan,
+) -> Result<Option<(Measured, bool)>, RunError> {
+    let Some(sec) = &cfg.measured else {
+        return Ok(None);
+    };
+    let path = sec
+        .file_path
+        .clone()
+        .ok_or_else(|| RunError::Load("measured.file: no path".into()))?;
+    let load = |e: crate::trajectory_file::FileError| RunError::Load(e.to_string());
+    let mut m = measured::read(&path, robot.desc.n_active()).map_err(load)?;
+    m.shift(plan.file.as_ref().map(|f| f.t0).unwrap_or(0.0));
+    m.check_overlap(plan.duration + settle(cfg)).map_err(load)?;
+    Ok(Some((m, sec.align.unwrap_or(false))))
+}
+
+/// The measurement against every model and the prototype (the lag's reference).
+fn compare_measured(
+    m: &Measured,
+    align: bool,
+    models: &[ModelRun],
+    rec: &VpmRecord,
+    t: &[f64],
+    plan_dq: &[Vec<f64>],
+    ratio: &[f64],
+) -> compare::Comparison {
+    let vpm_tau: Vec<Vec<f64>> = rec.samples.iter().map(|s| s.spring_torque.clone()).collect();
+    let vpm_tm: Vec<Vec<f64>> = rec.samples.iter().map(|s| s.motor_torque.clone()).collect();
+    let mut sources: Vec<compare::Source> = models
+        .iter()
+        .map(|r| compare::Source {
+            name: &r.name,
+            tau: &r.tau,
+            tm: &r.t_m,
+        })
+        .collect();
+    sources.push(compare::Source {
+        name: "vpm",
+        tau: &vpm_tau,
+        tm: &vpm_tm,
+    });
+    let run = compare::Run {
+        t,
+        dt: rec.output_dt,
+        dq: plan_dq,
+        ratio,
+        reference: sources.len() - 1,
+        sources,
+    };
+    compare::compare(m, &run, align)
 }
 
 /// Play the plan through the prototype in the scenario's drive mode, for the plan's
@@ -145,10 +200,7 @@ fn play(
     progress: &dyn Progress,
 ) -> Result<(VpmRecord, VpmSettings), RunError> {
     let sim = cfg.simulation.as_ref();
-    let settle = sim
-        .map(|s| value_or(&s.settle, defaults::settle::TORQUE_VALIDATION))
-        .unwrap_or(defaults::settle::TORQUE_VALIDATION);
-    let t_end = plan.duration + settle;
+    let t_end = plan.duration + settle(cfg);
     let settings = vpm_settings(sim, defaults::friction::TORQUE_VALIDATION);
     let dt = settings.output_dt;
     let drive_mode = match sim.and_then(|s| s.mode).unwrap_or(Mode::PrescribedMotor) {
