@@ -54,6 +54,11 @@ struct Args {
     /// of searching, then refine and compare as a single run would.
     #[arg(long, value_name = "DIR", num_args = 1..)]
     merge: Vec<PathBuf>,
+    /// Write every planned trajectory of the run (poly7, trapezoid, energy-optimal, a
+    /// played file) into DIR as `<name>.csv` and `<name>.json` (trajectory-file formats,
+    /// samples at the output period with velocities and accelerations; scenarios/README.md).
+    #[arg(long, value_name = "DIR")]
+    export_trajectory: Option<PathBuf>,
 }
 
 fn parse_shard(s: &str) -> Result<(usize, usize), String> {
@@ -286,6 +291,9 @@ fn finish<E: Experiment>(
         write_recording(ctx, &mut set, &v, &text, run_time)?;
     }
     set.commit(&stale_names(v.scenario())).map_err(fail)?;
+    if let Some(dir) = &ctx.args.export_trajectory {
+        export_plans(dir, &v, &ctx.robot.active_names())?;
+    }
     if ctx.args.json {
         println!("{json}");
     } else {
@@ -303,6 +311,32 @@ fn finish<E: Experiment>(
             ExitCode::from(130)
         }
     })
+}
+
+/// `--export-trajectory DIR`: every plan of the run as `<name>.csv` and `<name>.json`,
+/// written atomically as one set.
+fn export_plans<E: Experiment>(dir: &Path, v: &E, names: &[String]) -> Result<(), ExitCode> {
+    use palletizer_energy::trajectory_file::write;
+    let plans = v.plans();
+    if plans.is_empty() {
+        eprintln!("--export-trajectory: this kind of run has no plan to export; nothing written");
+        return Ok(());
+    }
+    let mut set = OutputSet::new(dir).map_err(fail)?;
+    let mut written = Vec::new();
+    for p in &plans {
+        for (ext, text) in [
+            ("csv", write::csv(p.trajectory, p.dt)),
+            ("json", write::json(p.trajectory, p.dt, names)),
+        ] {
+            let name = format!("{}.{ext}", p.name);
+            set.write(&name, text.as_bytes()).map_err(fail)?;
+            written.push(name);
+        }
+    }
+    set.commit(&written).map_err(fail)?;
+    eprintln!("exported {} to {}", written.join(", "), dir.display());
+    Ok(())
 }
 
 /// `name.ext` -> `name.partial.ext`: the name of a stopped run's file.
@@ -347,10 +381,14 @@ fn write_recording<E: Experiment>(
     set.add(&name);
     let path = ctx.out.join(&name);
     let dt = t0.elapsed().as_secs_f64();
+    let size = std::fs::metadata(set.path(&name))
+        .map(|m| m.len())
+        .unwrap_or(0);
     eprintln!(
-        "recording {} written in {dt:.2} s ({:.0} % of the {run_time:.2} s run)",
+        "recording {} written in {dt:.2} s ({:.0} % of the {run_time:.2} s run), {:.2} MB",
         path.display(),
         100.0 * dt / run_time.max(1e-9),
+        size as f64 / 1e6,
     );
     Ok(())
 }

@@ -138,6 +138,14 @@ impl OutputFile {
     }
 }
 
+/// A planned trajectory of a run, for `validate --export-trajectory`: its name, the
+/// trajectory, and the period to sample it at (the run's output period), s.
+pub struct PlanRef<'a> {
+    pub name: String,
+    pub trajectory: &'a dyn crate::trajectory::Trajectory,
+    pub dt: f64,
+}
+
 /// A finished experiment, as `validate` handles it: report, files, recording, verdict.
 pub trait Experiment {
     /// The scenario's name (output directory and recording name).
@@ -155,11 +163,15 @@ pub trait Experiment {
         report: &str,
     ) -> Result<Option<RecordingInput<'d>>, RunError>;
     fn verdict(&self) -> Verdict;
+    /// The planned trajectories of the run (none by default).
+    fn plans(&self) -> Vec<PlanRef<'_>> {
+        Vec::new()
+    }
 }
 
 /// The [`Experiment`] impl of an experiment folder whose `report` module has `text`,
 /// `summary` and `csv` (one `timeseries.csv`) and whose `recording` module has
-/// `input`; `$pass` says whether its bounds hold.
+/// `input`, and whose type has `plans`; `$pass` says whether its bounds hold.
 macro_rules! timeseries_experiment {
     ($ty:ty, $pass:expr) => {
         impl $crate::experiments::Experiment for $ty {
@@ -188,6 +200,9 @@ macro_rules! timeseries_experiment {
             fn verdict(&self) -> $crate::experiments::Verdict {
                 let pass: fn(&$ty) -> bool = $pass;
                 $crate::experiments::Verdict::of_bounds(pass(self))
+            }
+            fn plans(&self) -> Vec<$crate::experiments::PlanRef<'_>> {
+                <$ty>::plans(self)
             }
         }
     };

@@ -117,4 +117,19 @@ pub struct BoundsResult {
     pub all_hold: bool,
 }
 
+impl EnergyComparison {
+    /// poly7, trapezoid and the energy-optimal trajectory, at the output period.
+    pub fn plans(&self) -> Vec<super::PlanRef<'_>> {
+        let dt = self.records.first().map(|r| r.output_dt).unwrap_or(1e-3);
+        self.trajectories
+            .iter()
+            .map(|t| super::PlanRef {
+                name: t.name().to_string(),
+                trajectory: t.as_ref(),
+                dt,
+            })
+            .collect()
+    }
+}
+
 super::timeseries_experiment!(EnergyComparison, |v| v.bounds.all_hold);

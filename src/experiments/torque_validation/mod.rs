@@ -85,6 +85,15 @@ impl TorqueValidation {
     pub fn all_pass(&self) -> bool {
         self.models.iter().all(|m| m.pass() != Some(false))
     }
+
+    /// The played trajectory, at the output period.
+    pub fn plans(&self) -> Vec<super::PlanRef<'_>> {
+        vec![super::PlanRef {
+            name: self.plan.name().to_string(),
+            trajectory: self.plan.as_ref(),
+            dt: self.vpm.output_dt,
+        }]
+    }
 }
 
 super::timeseries_experiment!(TorqueValidation, |v| v.all_pass());
