@@ -146,7 +146,11 @@ fn series(src: &Source, kind: Kind, joint: Option<usize>) -> Option<Vec<f64>> {
         Kind::Tm => src.tm,
         _ => return None,
     };
-    Some(rows.iter().map(|r| r.get(j).copied().unwrap_or(f64::NAN)).collect())
+    Some(
+        rows.iter()
+            .map(|r| r.get(j).copied().unwrap_or(f64::NAN))
+            .collect(),
+    )
 }
 
 /// The lag maximising the summed correlation, and that sum.
@@ -188,7 +192,11 @@ pub fn compare(measured: &Measured, run: &Run, align: bool) -> Comparison {
             (0..n)
                 .map(|i| {
                     let k = i + shift;
-                    if (0..n).contains(&k) { m[k as usize] } else { f64::NAN }
+                    if (0..n).contains(&k) {
+                        m[k as usize]
+                    } else {
+                        f64::NAN
+                    }
                 })
                 .collect()
         })
@@ -228,7 +236,11 @@ fn channel(name: String, kind: Kind, joint: Option<usize>, m: &[f64], run: &Run)
     };
     let speed = |i: usize| {
         let w = run.dq[i].get(j).copied().unwrap_or(0.0);
-        if kind == Kind::Tm { w * run.ratio[j] } else { w }
+        if kind == Kind::Tm {
+            w * run.ratio[j]
+        } else {
+            w
+        }
     };
     let mut samples = 0;
     let errors = run

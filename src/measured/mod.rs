@@ -78,7 +78,9 @@ pub fn channel_of(name: &str, n: usize) -> Option<(Kind, Option<usize>)> {
         ("current", Kind::Current),
         ("power", Kind::Power),
     ] {
-        if let Some(k) = name.strip_prefix(prefix).and_then(|r| r.parse::<usize>().ok())
+        if let Some(k) = name
+            .strip_prefix(prefix)
+            .and_then(|r| r.parse::<usize>().ok())
             && (1..=n).contains(&k)
             && !name[prefix.len()..].starts_with('0')
         {
@@ -162,7 +164,10 @@ pub fn read(path: &Path, n: usize) -> Result<Measured, FileError> {
     if out.t.len() < MIN_SAMPLES {
         return Err(FileError::whole(
             &file,
-            format!("{} rows: a measured file needs at least {MIN_SAMPLES}", out.t.len()),
+            format!(
+                "{} rows: a measured file needs at least {MIN_SAMPLES}",
+                out.t.len()
+            ),
         ));
     }
     Ok(out)

@@ -332,7 +332,10 @@ fn data_file(
         return Err(s.err(
             key,
             v,
-            format!("{}: the format is told by the extension: {extensions:?}", p.display()),
+            format!(
+                "{}: the format is told by the extension: {extensions:?}",
+                p.display()
+            ),
         ));
     }
     if !p.is_file() {
@@ -351,7 +354,13 @@ fn trajectory(s: &Scenario, t: &tv::TrajectorySection) -> Result<(), ScenarioErr
                 "profile = \"file\" needs file = \"<path>\" (.csv or .json)",
             ));
         };
-        data_file(s, "trajectory.file", f, t.file_path.as_ref(), &["csv", "json"])?;
+        data_file(
+            s,
+            "trajectory.file",
+            f,
+            t.file_path.as_ref(),
+            &["csv", "json"],
+        )?;
         let given = [
             ("trajectory.start", t.start.as_ref().map(|v| v.span())),
             ("trajectory.goal", t.goal.as_ref().map(|v| v.span())),
@@ -377,10 +386,16 @@ fn trajectory(s: &Scenario, t: &tv::TrajectorySection) -> Result<(), ScenarioErr
         s.err_at(
             key,
             None,
-            format!("profile {:?} needs start, goal and duration", t.profile.get_ref()),
+            format!(
+                "profile {:?} needs start, goal and duration",
+                t.profile.get_ref()
+            ),
         )
     };
-    let d = t.duration.as_ref().ok_or_else(|| need("trajectory.duration"))?;
+    let d = t
+        .duration
+        .as_ref()
+        .ok_or_else(|| need("trajectory.duration"))?;
     within(s, "trajectory.duration", d, 0.0, limits::MAX_DURATION, true)?;
     if let Some(a) = &t.accel_fraction {
         fraction_half(s, "trajectory.accel_fraction", a)?;

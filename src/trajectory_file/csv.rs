@@ -26,7 +26,10 @@ fn fields(line: &str, out: &mut Vec<(std::ops::Range<usize>, usize)>) {
     out.clear();
     let mut start = 0;
     let ascii = line.is_ascii();
-    for (i, c) in line.char_indices().chain(std::iter::once((line.len(), ','))) {
+    for (i, c) in line
+        .char_indices()
+        .chain(std::iter::once((line.len(), ',')))
+    {
         if c == ',' {
             let raw = &line[start..i];
             let a = start + (raw.len() - raw.trim_start().len());
@@ -81,7 +84,10 @@ pub fn read_table(
         fields(line, &mut split);
         let Some(names) = &names else {
             let h = Header {
-                names: split.iter().map(|(r, _)| line[r.clone()].to_string()).collect(),
+                names: split
+                    .iter()
+                    .map(|(r, _)| line[r.clone()].to_string())
+                    .collect(),
                 columns: split.iter().map(|(_, c)| *c).collect(),
                 line: line_no,
             };

@@ -119,7 +119,10 @@ fn points(
 ) -> Result<Samples, FileError> {
     let m = jt.points.len();
     if m > MAX_SAMPLES {
-        return Err(FileError::whole(file, format!("more than {MAX_SAMPLES} points")));
+        return Err(FileError::whole(
+            file,
+            format!("more than {MAX_SAMPLES} points"),
+        ));
     }
     let origin = occurrences(text, "time_from_start");
     let pos_at = occurrences(text, "positions");
@@ -130,7 +133,10 @@ fn points(
         ));
     }
     let has_v = jt.points.first().is_some_and(|p| !p.velocities.is_empty());
-    let has_a = jt.points.first().is_some_and(|p| !p.accelerations.is_empty());
+    let has_a = jt
+        .points
+        .first()
+        .is_some_and(|p| !p.accelerations.is_empty());
     let mut out = Samples {
         file: file.to_string(),
         n,

@@ -108,10 +108,16 @@ impl FileTrajectory {
                 + b[3] * hh * a1
                 + b[4] * h * v1
                 + b[5] * p1;
-            dq[j] = (d[0] * (p0 - p1) + d[1] * h * v0 + d[2] * hh * a0 + d[3] * hh * a1
+            dq[j] = (d[0] * (p0 - p1)
+                + d[1] * h * v0
+                + d[2] * hh * a0
+                + d[3] * hh * a1
                 + d[4] * h * v1)
                 / h;
-            ddq[j] = (e[0] * (p0 - p1) + e[1] * h * v0 + e[2] * hh * a0 + e[3] * hh * a1
+            ddq[j] = (e[0] * (p0 - p1)
+                + e[1] * h * v0
+                + e[2] * hh * a0
+                + e[3] * hh * a1
                 + e[4] * h * v1)
                 / hh;
         }
@@ -151,14 +157,8 @@ impl Trajectory for FileTrajectory {
             Interpolation::NotAKnotCubic => {
                 for j in 0..n {
                     let (i0, i1) = (k * n + j, (k + 1) * n + j);
-                    let (a, b, c) = spline::eval(
-                        h,
-                        s,
-                        self.q[i0],
-                        self.q[i1],
-                        self.ddq[i0],
-                        self.ddq[i1],
-                    );
+                    let (a, b, c) =
+                        spline::eval(h, s, self.q[i0], self.q[i1], self.ddq[i0], self.ddq[i1]);
                     (q[j], dq[j], ddq[j]) = (a, b, c);
                 }
             }

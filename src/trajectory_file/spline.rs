@@ -73,7 +73,8 @@ pub fn eval(h: f64, s: f64, y0: f64, y1: f64, m0: f64, m1: f64) -> (f64, f64, f6
     // s = (t - t0) / h; A = 1 - s, B = s
     let (a, b) = (1.0 - s, s);
     let q = a * y0 + b * y1 + ((a * a * a - a) * m0 + (b * b * b - b) * m1) * h * h / 6.0;
-    let dq = (y1 - y0) / h - (3.0 * a * a - 1.0) / 6.0 * h * m0 + (3.0 * b * b - 1.0) / 6.0 * h * m1;
+    let dq =
+        (y1 - y0) / h - (3.0 * a * a - 1.0) / 6.0 * h * m0 + (3.0 * b * b - 1.0) / 6.0 * h * m1;
     let ddq = a * m0 + b * m1;
     (q, dq, ddq)
 }

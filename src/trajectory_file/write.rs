@@ -64,7 +64,11 @@ pub fn json(tr: &dyn Trajectory, dt: f64, names: &[String]) -> String {
         .iter()
         .map(|s| serde_json::to_string(s).unwrap_or_else(|_| "\"?\"".into()))
         .collect();
-    let _ = write!(out, "{{\"joint_names\":[{}],\"points\":[\n", quoted.join(","));
+    let _ = write!(
+        out,
+        "{{\"joint_names\":[{}],\"points\":[\n",
+        quoted.join(",")
+    );
     for (i, (t, (q, dq, ddq))) in times.iter().zip(samples(tr, &times)).enumerate() {
         let ns = (t * 1e9).round() as i64;
         out.push_str(if i == 0 { " " } else { ",\n " });

@@ -25,7 +25,10 @@ pub fn motion(s: &mut String, v: &TorqueValidation) {
         }
     }
     if v.exceeded.is_empty() {
-        let _ = writeln!(s, "limits: the plan stays within every joint, speed and combined limit");
+        let _ = writeln!(
+            s,
+            "limits: the plan stays within every joint, speed and combined limit"
+        );
     } else {
         let _ = writeln!(s, "limits exceeded by the plan (reported, not refused):");
         for e in &v.exceeded {

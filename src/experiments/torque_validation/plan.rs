@@ -61,13 +61,20 @@ pub fn build_trajectory(t: &TrajectorySection, robot: &Robot) -> Result<Plan, Ru
         message: "missing".into(),
     };
     let (start, goal) = (t.start.as_ref(), t.goal.as_ref());
-    let a = endpoint("trajectory.start", start.ok_or_else(|| missing("start"))?, &kin)?;
-    let b = endpoint("trajectory.goal", goal.ok_or_else(|| missing("goal"))?, &kin)?;
+    let a = endpoint(
+        "trajectory.start",
+        start.ok_or_else(|| missing("start"))?,
+        &kin,
+    )?;
+    let b = endpoint(
+        "trajectory.goal",
+        goal.ok_or_else(|| missing("goal"))?,
+        &kin,
+    )?;
     let dv = t.duration.as_ref().ok_or_else(|| missing("duration"))?;
     let dur = *dv.get_ref();
-    let bad = |e: crate::trajectory::TrajectoryError| {
-        RunError::input("trajectory", dv, e.to_string())
-    };
+    let bad =
+        |e: crate::trajectory::TrajectoryError| RunError::input("trajectory", dv, e.to_string());
     let tr: Box<dyn TrajectoryClone> = match profile {
         Profile::Poly7 => Box::new(Poly7::new(&a, &b, dur).map_err(bad)?),
         Profile::Trapezoid => {
@@ -98,8 +105,8 @@ fn file_plan(t: &TrajectorySection, robot: &Robot) -> Result<Plan, RunError> {
         .iter()
         .map(|&j| robot.desc.joints[j].velocity)
         .collect();
-    let samples = trajectory_file::load(&path, &names, &v_max)
-        .map_err(|e| RunError::Load(e.to_string()))?;
+    let samples =
+        trajectory_file::load(&path, &names, &v_max).map_err(|e| RunError::Load(e.to_string()))?;
     if samples.n != 4 {
         return Err(RunError::Load(format!(
             "{}: the robot has {} active joints, the torque validation plays 4",

@@ -31,20 +31,22 @@ pub fn robot_stride(samples: usize, dt: f64) -> usize {
 fn measured_series(input: &mut RecordingInput, v: &TorqueValidation) {
     let Some(c) = &v.measured else { return };
     for (_, kind, joint, values) in &c.on_run {
-        let (Some(k), Some(q)) = (joint, match kind {
-            Kind::Tau => Some(Quantity::Torque),
-            Kind::Tm => Some(Quantity::MotorTorque),
-            _ => None,
-        }) else {
+        let (Some(k), Some(q)) = (
+            joint,
+            match kind {
+                Kind::Tau => Some(Quantity::Torque),
+                Kind::Tm => Some(Quantity::MotorTorque),
+                _ => None,
+            },
+        ) else {
             continue;
         };
-        let (t, x): (Vec<f64>, Vec<f64>) = v
-            .t
-            .iter()
-            .zip(values)
-            .filter(|(_, x)| x.is_finite())
-            .map(|(t, x)| (*t, *x))
-            .unzip();
+        let (t, x): (Vec<f64>, Vec<f64>) =
+            v.t.iter()
+                .zip(values)
+                .filter(|(_, x)| x.is_finite())
+                .map(|(t, x)| (*t, *x))
+                .unzip();
         if !t.is_empty() {
             input
                 .series
@@ -70,9 +72,11 @@ pub fn input<'a>(desc: &'a Description, v: &TorqueValidation, text: &str) -> Rec
         .push(RobotMotion::new("plan", pt, pq).with_tool_path("tcp"));
     let measured: Vec<Vec<f64>> = v.vpm.samples.iter().map(|s| s.theta_l.clone()).collect();
     let (mt, mq) = thin(measured);
-    input
-        .robots
-        .push(RobotMotion::new("vpm", mt, mq).ghost().with_tool_path("tcp"));
+    input.robots.push(
+        RobotMotion::new("vpm", mt, mq)
+            .ghost()
+            .with_tool_path("tcp"),
+    );
     let n = v.active_names.len().min(4);
     let t_end = *v.t.last().unwrap_or(&0.0);
     for k in 0..n {

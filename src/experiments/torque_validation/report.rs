@@ -2,15 +2,15 @@
 //! `timeseries.csv` (units in README.md) and `summary.json`.
 
 use super::comparison::Comparison;
+use super::config::{ModelKind, Profile};
 use super::plan::{FileFacts, PlanEnergy};
 use super::{TorqueValidation, motion_report};
-use crate::measured::compare::Comparison as Measured;
-use crate::trajectory_file::limits::Exceedance;
-use super::config::{ModelKind, Profile};
 use crate::csv::Csv;
 use crate::dynamics::core::CoreKind;
 use crate::dynamics::paper::reported;
 use crate::experiments::playback::PrototypeNotes;
+use crate::measured::compare::Comparison as Measured;
+use crate::trajectory_file::limits::Exceedance;
 use serde::Serialize;
 use std::fmt::Write as _;
 

@@ -164,7 +164,11 @@ fn compare_measured(
     plan_dq: &[Vec<f64>],
     ratio: &[f64],
 ) -> compare::Comparison {
-    let vpm_tau: Vec<Vec<f64>> = rec.samples.iter().map(|s| s.spring_torque.clone()).collect();
+    let vpm_tau: Vec<Vec<f64>> = rec
+        .samples
+        .iter()
+        .map(|s| s.spring_torque.clone())
+        .collect();
     let vpm_tm: Vec<Vec<f64>> = rec.samples.iter().map(|s| s.motor_torque.clone()).collect();
     let mut sources: Vec<compare::Source> = models
         .iter()
