@@ -352,10 +352,12 @@ fn spline_errors(h: f64) -> (f64, f64) {
 }
 
 /// The derivative error of the not-a-knot spline on a known curve, `sin(2 pi t)`
-/// (|q''''| = (2 pi)^4): velocity O(h^3), acceleration O(h^2). Measured at h = 10 ms
-/// and 5 ms; the orders must come out within 0.3 of 3 and 2, and the errors at 1 ms
-/// (a controller's period) below bounds 2x the measured values: 6.0e-7 rad/s on a
-/// 6.28 rad/s peak and 1.2e-3 rad/s² on a 39.5 rad/s² peak (relative 1e-7 and 3e-5).
+/// (|q''''| = (2 pi)^4): velocity O(h^3), acceleration O(h^2). Measured at h = 5 ms
+/// and 2.5 ms (at 10 ms and above the not-a-knot ends still dominate and the velocity
+/// order comes out 3.4-4); the orders must come out within 0.3 of 3 and 2 (measured
+/// 3.00, 2.00). At 1 ms (a controller's period) the errors were 1.25e-8 rad/s on a
+/// 6.28 rad/s peak and 1.30e-4 rad/s² on a 39.5 rad/s² peak (relative 2e-9 and 3.3e-6);
+/// the bounds are twice those.
 #[test]
 fn the_spline_derivative_error_on_a_known_curve() {
     let (v1, a1) = spline_errors(0.005);
@@ -368,7 +370,7 @@ fn the_spline_derivative_error_on_a_known_curve() {
     assert!((pa - 2.0).abs() < 0.3, "acceleration order {pa}");
     let (v, a) = spline_errors(0.001);
     println!("h = 1 ms: |dv| {v:.3e} rad/s, |da| {a:.3e} rad/s^2");
-    assert!(v < 6.0e-7 && a < 1.2e-3, "{v:e} {a:e}");
+    assert!(v < 2.5e-8 && a < 2.6e-4, "{v:e} {a:e}");
 }
 
 #[test]
