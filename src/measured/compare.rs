@@ -77,6 +77,8 @@ pub struct ChannelResult {
 #[derive(Debug, Clone, Serialize)]
 pub struct Comparison {
     pub file: String,
+    /// The file says it is synthetic (not a measurement).
+    pub synthetic: bool,
     /// Estimated lag, output samples and s, and the summed correlation there.
     pub lag_samples: i64,
     pub lag_s: f64,
@@ -209,6 +211,7 @@ pub fn compare(measured: &Measured, run: &Run, align: bool) -> Comparison {
         .collect();
     Comparison {
         file: measured.file.clone(),
+        synthetic: measured.synthetic,
         lag_samples: lag,
         lag_s: lag as f64 * run.dt,
         correlation: if corr.is_finite() { corr } else { 0.0 },

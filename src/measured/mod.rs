@@ -65,6 +65,9 @@ pub struct Measured {
     pub channels: Vec<Channel>,
     /// Line and column of each row's time.
     pub origin: Vec<Origin>,
+    /// Whether the file's first line says it is synthetic (`# SYNTHETIC ...`, as
+    /// [`synthetic`] writes it); the report repeats it.
+    pub synthetic: bool,
 }
 
 /// A column name => its kind and joint, for `n` active joints.
@@ -98,6 +101,7 @@ pub fn read(path: &Path, n: usize) -> Result<Measured, FileError> {
         t: Vec::new(),
         channels: Vec::new(),
         origin: Vec::new(),
+        synthetic: false,
     };
     let mut time_col = usize::MAX;
     let mut slot: Vec<Option<usize>> = Vec::new();
@@ -161,6 +165,7 @@ pub fn read(path: &Path, n: usize) -> Result<Measured, FileError> {
         }
     };
     read_table(path, &mut on)?;
+    out.synthetic = first_line_says_synthetic(path);
     if out.t.len() < MIN_SAMPLES {
         return Err(FileError::whole(
             &file,
@@ -171,6 +176,16 @@ pub fn read(path: &Path, n: usize) -> Result<Measured, FileError> {
         ));
     }
     Ok(out)
+}
+
+fn first_line_says_synthetic(path: &Path) -> bool {
+    use std::io::{BufRead, Read};
+    let Ok(f) = std::fs::File::open(path) else {
+        return false;
+    };
+    let mut line = String::new();
+    let _ = std::io::BufReader::new(f).take(4096).read_line(&mut line);
+    line.trim_start().starts_with("# SYNTHETIC")
 }
 
 impl Measured {

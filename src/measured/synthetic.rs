@@ -53,3 +53,42 @@ pub fn csv(t: &[f64], channels: &[(String, Vec<f64>)], r: &Recipe) -> String {
     }
     out
 }
+
+/// The shipped example's recipe: delay, output samples (7 ms at 1 ms).
+pub const LAG: usize = 7;
+/// The shipped example's noise, link side (`tau<k>`) and motor side (`tm<k>`), N·m.
+pub const SIGMA_TAU: f64 = 20.0;
+pub const SIGMA_TM: f64 = 0.2;
+/// The shipped example's seed.
+pub const SEED: u64 = 12;
+
+/// The shipped example's SYNTHETIC file: the prototype's reducer torques `tau1..3` and
+/// motor torques `tm1..3` of a run (`t` its sample times) delayed by [`LAG`] samples,
+/// with noise [`SIGMA_TAU`] / [`SIGMA_TM`] (seed [`SEED`]).
+pub fn of_prototype(
+    t: &[f64],
+    rec: &crate::virtual_prototype::VpmRecord,
+    scenario: &str,
+) -> String {
+    let s = &rec.samples;
+    let mut channels = Vec::new();
+    for k in 0..3 {
+        let v = s.iter().map(|x| x.spring_torque[k]).collect();
+        channels.push((format!("tau{}", k + 1), v));
+    }
+    for k in 0..3 {
+        let v = s.iter().map(|x| x.motor_torque[k]).collect();
+        channels.push((format!("tm{}", k + 1), v));
+    }
+    let recipe = Recipe {
+        lag: LAG,
+        sigma: vec![
+            SIGMA_TAU, SIGMA_TAU, SIGMA_TAU, SIGMA_TM, SIGMA_TM, SIGMA_TM,
+        ],
+        seed: SEED,
+        provenance: format!(
+            "the virtual prototype's reducer torques tau1..3 (link side, N m) and motor torques tm1..3 (motor side, N m) of scenario {scenario}"
+        ),
+    };
+    csv(t, &channels, &recipe)
+}

@@ -53,8 +53,13 @@ pub fn measured(s: &mut String, v: &TorqueValidation) {
     let _ = writeln!(s);
     let _ = writeln!(
         s,
-        "measured: {} - lag estimate {} samples ({:+.4} s, summed correlation {:.4}, searched +-{} samples), {}",
+        "measured: {}{} - lag estimate {} samples ({:+.4} s, summed correlation {:.4}, searched +-{} samples), {}",
         c.file,
+        if c.synthetic {
+            " (SYNTHETIC, not a measurement: the file says so)"
+        } else {
+            ""
+        },
         c.lag_samples,
         c.lag_s,
         c.correlation,
