@@ -497,3 +497,259 @@ fn a_sharded_search_merged_through_the_cli_equals_one_run() {
     assert_eq!(code, 2, "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A scenario in a fresh directory (paths to the shipped robot made absolute).
+fn scenario_in(name: &str, text: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("pe-test-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let text = text.replace(
+        "../robots/",
+        &format!("{}/robots/", env!("CARGO_MANIFEST_DIR")),
+    );
+    let p = dir.join("scenario.toml");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+/// Column `name` of a CSV text.
+fn column(csv: &str, name: &str) -> Vec<f64> {
+    let mut lines = csv.lines();
+    let head: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let k = head
+        .iter()
+        .position(|h| *h == name)
+        .unwrap_or_else(|| panic!("{name}"));
+    lines
+        .map(|l| l.split(',').nth(k).unwrap().parse().unwrap())
+        .collect()
+}
+
+const FILE_TV: &str = r#"name = "played"
+kind = "torque_validation"
+[robot]
+urdf = "../robots/palletizer.urdf"
+drives = "../robots/palletizer.drives.toml"
+[trajectory]
+profile = "file"
+file = "FILE"
+[simulation]
+output_dt = 0.001
+settle = 0.2
+friction = true
+mode = "position_loop"
+[[model]]
+name = "rdm"
+kind = "rdm"
+core = "urdf"
+"#;
+
+/// The round trip of the issue: the energy comparison's energy-optimal plan, exported
+/// by `--export-trajectory` (CSV and JSON), played back as a file through the same
+/// prototype and drive mode (position loop, friction on, 0.2 s settle): the prototype's
+/// motor torques equal the original run's within 0.5 % of their peak per joint
+/// (measured: about 1e-10 %, as the export samples the optimum's own quintic Hermite
+/// at 1 ms with exact velocities and accelerations). J and E of the played file
+/// (rigid RNEA, trapezoidal rule) equal the energy comparison's (the planning model's
+/// `energy_metrics`) within 1e-6 relative.
+#[test]
+fn an_exported_energy_optimal_plan_plays_back_with_the_same_torques() {
+    let ec = write_variant_of("energy_optimal_vs_poly7", "rt-ec", |t| {
+        t.replace("count = 10", "count = 0")
+            .replace("min_reduction_trials = 35.0", "")
+    });
+    let dir = ec.parent().unwrap();
+    let exp = dir.join("export");
+    let out = dir.join("out");
+    let (code, _, err) = validate(&[
+        ec.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--export-trajectory",
+        exp.to_str().unwrap(),
+        "--no-rrd",
+        "-q",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    for n in ["poly7", "trapezoid", "energy_optimal"] {
+        for ext in ["csv", "json"] {
+            assert!(exp.join(format!("{n}.{ext}")).is_file(), "{n}.{ext}: {err}");
+        }
+    }
+    let original = std::fs::read_to_string(out.join("timeseries.csv")).unwrap();
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let opt = &summary["trajectories"][2];
+    assert_eq!(opt["name"], "energy_optimal");
+    for ext in ["csv", "json"] {
+        let file = exp.join(format!("energy_optimal.{ext}"));
+        let tv = scenario_in(
+            &format!("rt-tv-{ext}"),
+            &FILE_TV.replace("FILE", file.to_str().unwrap()),
+        );
+        let tv_out = tv.parent().unwrap().join("out");
+        let (code, _, err) = validate(&[
+            tv.to_str().unwrap(),
+            "--out",
+            tv_out.to_str().unwrap(),
+            "--no-rrd",
+            "-q",
+        ]);
+        assert_eq!(code, 0, "{err}");
+        let played = std::fs::read_to_string(tv_out.join("timeseries.csv")).unwrap();
+        for k in 1..=3 {
+            let a = column(&original, &format!("tm_vpm_{k}_energy_optimal"));
+            let b = column(&played, &format!("tm_vpm_{k}"));
+            assert_eq!(a.len(), b.len());
+            let peak = a.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+            let d = a
+                .iter()
+                .zip(&b)
+                .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+            assert!(d <= 0.005 * peak, "{ext} joint {k}: {d} of peak {peak}");
+        }
+        let s: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(tv_out.join("summary.json")).unwrap())
+                .unwrap();
+        let e = &s["trajectory"]["energy"];
+        for (key, theirs) in [("j", &opt["j"]), ("e", &opt["e"])] {
+            let (x, y) = (e[key].as_f64().unwrap(), theirs.as_f64().unwrap());
+            assert!((x - y).abs() <= 1e-6 * y, "{key}: {x} vs {y}");
+        }
+        assert_eq!(s["trajectory"]["file"]["interpolation"], "quintic_hermite");
+    }
+}
+
+/// A log that starts moving is refused with a message saying why (the prototype starts
+/// at rest); the poly7 export of door_velocity's ends, which exceeds no limit, and a
+/// file whose speed exceeds a limit both play, the latter with the excess reported.
+#[test]
+fn files_that_start_moving_are_refused_and_limits_are_reported_not_refused() {
+    let dir = std::env::temp_dir().join(format!("pe-test-{}-moving", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    // joint 1 moves at 0.5 rad/s from the first sample
+    let mut moving = String::from("t,theta1,theta2,theta3,theta4\n");
+    let mut fast = moving.clone();
+    for i in 0..=100 {
+        let t = i as f64 * 0.01;
+        moving.push_str(&format!("{t},{},1.2,2.9,0\n", 0.5 * t));
+        // at rest at both ends, 1 - cos: peak speed pi * 2.6 / 2 = 4.1 rad/s on joint 1
+        let s = 0.5 * (1.0 - (std::f64::consts::PI * t).cos());
+        fast.push_str(&format!("{t},{},1.2,2.9,0\n", -1.3 + 2.6 * s));
+    }
+    for (name, text) in [("moving.csv", &moving), ("fast.csv", &fast)] {
+        std::fs::write(dir.join(name), text).unwrap();
+    }
+    let play = |name: &str| {
+        let p = scenario_in(
+            &format!("play-{name}"),
+            &FILE_TV.replace("FILE", dir.join(name).to_str().unwrap()),
+        );
+        let out = p.parent().unwrap().join("out");
+        let r = validate(&[
+            p.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--no-rrd",
+            "-q",
+        ]);
+        (r, out)
+    };
+    let ((code, _, err), _) = play("moving.csv");
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("moving.csv") && err.contains("first sample moves") && err.contains("joint1"),
+        "{err}"
+    );
+    let ((code, text, err), out) = play("fast.csv");
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        text.contains("limits exceeded") && text.contains("speed joint1"),
+        "{text}"
+    );
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let ex = s["trajectory"]["limits_exceeded"].as_array().unwrap();
+    let e = ex
+        .iter()
+        .find(|e| e["kind"] == "speed" && e["joint"] == "joint1")
+        .unwrap();
+    assert!((e["time"].as_f64().unwrap() - 0.5).abs() < 0.011, "{e}");
+    assert!(e["value"].as_f64().unwrap() > 4.0, "{e}");
+}
+
+/// The keys of a played file and of `[measured]` are checked where they are read:
+/// exit 2 naming the file, key and line (or the data file's line and column).
+#[test]
+fn file_and_measured_keys_exit_2_naming_file_key_and_line() {
+    let measured = repo("scenarios/data/door_velocity_measured_SYNTHETIC.csv");
+    let cases: Vec<(&str, Box<dyn Fn(String) -> String>, Vec<&str>)> = vec![
+        (
+            "nofile",
+            Box::new(|t: String| t.replace("profile = \"trapezoid\"", "profile = \"file\"")),
+            vec!["trajectory.file", "scenario.toml:", "needs file"],
+        ),
+        (
+            "withstart",
+            Box::new(|t: String| {
+                t.replace(
+                    "profile = \"trapezoid\"",
+                    "profile = \"file\"\nfile = \"../Cargo.toml\"",
+                )
+            }),
+            vec!["trajectory.file", ".csv"],
+        ),
+        (
+            "stray",
+            Box::new(|t: String| {
+                t.replace(
+                    "accel_fraction = 0.25",
+                    "accel_fraction = 0.25\nfile = \"x.csv\"",
+                )
+            }),
+            vec!["trajectory.file", "profile = \"file\""],
+        ),
+        (
+            "missingdata",
+            Box::new(|t: String| format!("{t}\n[measured]\nfile = \"nope.csv\"\n")),
+            vec!["measured.file", "does not exist", "scenario.toml:"],
+        ),
+        (
+            "noduration",
+            Box::new(|t: String| t.replace("duration = 1.5", "")),
+            vec!["trajectory.duration", "needs start, goal and duration"],
+        ),
+    ];
+    for (name, edit, words) in cases {
+        let p = write_variant(name, edit);
+        let (code, _, err) = validate(&[p.to_str().unwrap(), "--no-rrd", "-q"]);
+        assert_eq!(code, 2, "{name}: {err}");
+        for w in words {
+            assert!(err.contains(w), "{name}: '{w}' not in {err}");
+        }
+    }
+    // a file profile with start given too: the start's key and line
+    let p = write_variant("both", |t| {
+        t.replace(
+            "profile = \"trapezoid\"",
+            &format!("profile = \"file\"\nfile = \"{}\"", measured.display()),
+        )
+    });
+    let (code, _, err) = validate(&[p.to_str().unwrap(), "--no-rrd", "-q"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("trajectory.start") && err.contains("remove this key"),
+        "{err}"
+    );
+    // a measured file that does not overlap the run: its file, line and column
+    let late = std::env::temp_dir().join(format!("pe-test-{}-late.csv", std::process::id()));
+    std::fs::write(&late, "t,tau1\n10,1\n11,1\n").unwrap();
+    let p = write_variant("late", |t| {
+        format!("{t}\n[measured]\nfile = \"{}\"\n", late.display())
+    });
+    let (code, _, err) = validate(&[p.to_str().unwrap(), "--no-rrd", "-q"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("late.csv:2:1:") && err.contains("do not overlap"),
+        "{err}"
+    );
+}

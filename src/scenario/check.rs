@@ -333,8 +333,13 @@ fn data_file(
             key,
             v,
             format!(
-                "{}: the format is told by the extension: {extensions:?}",
-                p.display()
+                "{}: unknown format: the extension must be {}",
+                p.display(),
+                extensions
+                    .iter()
+                    .map(|e| format!(".{e}"))
+                    .collect::<Vec<_>>()
+                    .join(" or ")
             ),
         ));
     }
