@@ -619,11 +619,10 @@ fn an_exported_energy_optimal_plan_plays_back_with_the_same_torques() {
     }
 }
 
-/// A log that starts moving is refused with a message saying why (the prototype starts
-/// at rest); the poly7 export of door_velocity's ends, which exceeds no limit, and a
-/// file whose speed exceeds a limit both play, the latter with the excess reported.
+/// A log that starts moving plays, and the report says it started in motion; a file
+/// whose speed exceeds a limit plays, with the excess reported (joint, time, value).
 #[test]
-fn files_that_start_moving_are_refused_and_limits_are_reported_not_refused() {
+fn files_that_start_moving_play_and_limits_are_reported_not_refused() {
     let dir = std::env::temp_dir().join(format!("pe-test-{}-moving", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     // joint 1 moves at 0.5 rad/s from the first sample
@@ -654,12 +653,15 @@ fn files_that_start_moving_are_refused_and_limits_are_reported_not_refused() {
         ]);
         (r, out)
     };
-    let ((code, _, err), _) = play("moving.csv");
-    assert_eq!(code, 2, "{err}");
+    let ((code, text, err), out) = play("moving.csv");
+    assert_eq!(code, 0, "{err}");
     assert!(
-        err.contains("moving.csv") && err.contains("first sample moves") && err.contains("joint1"),
-        "{err}"
+        text.contains("starts in motion (joint1 at 0.5000 rad/s)"),
+        "{text}"
     );
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["trajectory"]["file"]["starts_moving"], true);
     let ((code, text, err), out) = play("fast.csv");
     assert_eq!(code, 0, "{err}");
     assert!(

@@ -1,14 +1,31 @@
 //! The start of a driven run: the static equilibrium of links and motors (Newton, `G`
-//! from the rapier model), and the start at rest with the couplings preloaded.
+//! from the rapier model), and the start at rest with the couplings preloaded; or,
+//! when the plan starts moving (a log that begins mid-motion), the start in motion:
+//! links at the plan's rates with the reducers deflected to carry the dynamic load
+//! `M(theta) ddtheta + c(theta, dtheta) + G(theta)` of the rapier model.
 
 use super::drive::{RunState, StepInputs};
 use super::error::VpmWarning;
 use super::servo::{ServoCommands, ServoGains};
-use super::{VirtualPrototype, VpmError};
+use super::{DriveMode, VirtualPrototype, VpmError};
+use crate::trajectory::Trajectory;
 use nalgebra::{DMatrix, DVector};
 
 /// Trial steps that preload the couplings with their steady drift before a driven run.
 const PRELOAD_PASSES: usize = 4;
+
+/// A plan whose start has a joint faster than this (rad/s) starts in motion
+/// ([`VirtualPrototype::start_moving`]); slower, at rest in static equilibrium.
+pub const MOVING_START_SPEED: f64 = 1e-6;
+
+/// Convergence of the start in motion: the largest change of a link angle, rad.
+const MOVING_START_TOLERANCE: f64 = 1e-12;
+
+/// Time step of the load's rate along the plan at a start in motion, s.
+const LOAD_RATE_STEP: f64 = 1e-4;
+
+/// Step of the central differences of the mass matrix (Christoffel symbols), rad.
+const CHRISTOFFEL_STEP: f64 = 1e-6;
 
 impl VirtualPrototype {
     /// Start at rest at `theta_l` with the couplings already carrying the small drift
@@ -209,6 +226,124 @@ impl VirtualPrototype {
             .map(|j| commands.theta_m_ref[0][j] / self.model.drives[j].ratio)
             .collect();
         self.solve_equilibrium(&guess, &motor)
+    }
+}
+
+impl VirtualPrototype {
+    /// The load the reducers carry when the links follow `(theta, dtheta, ddtheta)`:
+    /// `M(theta) ddtheta + c(theta, dtheta) + G(theta)`, link side, N·m, from the rapier
+    /// model (M and G on a copy of the multibody; the velocity terms from the
+    /// Christoffel symbols of M, `c_i = sum_jk (dM_ij/dq_k - 1/2 dM_jk/dq_i) dq_j dq_k`,
+    /// by central differences of [`CHRISTOFFEL_STEP`]). The simulation state is not
+    /// changed.
+    pub fn dynamic_load(
+        &mut self,
+        theta: &[f64],
+        dtheta: &[f64],
+        ddtheta: &[f64],
+    ) -> Result<Vec<f64>, VpmError> {
+        let n = theta.len();
+        let m = self.mass_matrix(theta)?;
+        let mut load = self.gravity(theta)?;
+        let mut dm = Vec::with_capacity(n);
+        for k in 0..n {
+            let (mut a, mut b) = (theta.to_vec(), theta.to_vec());
+            a[k] += CHRISTOFFEL_STEP;
+            b[k] -= CHRISTOFFEL_STEP;
+            dm.push((self.mass_matrix(&a)? - self.mass_matrix(&b)?) / (2.0 * CHRISTOFFEL_STEP));
+        }
+        for i in 0..n {
+            for j in 0..n {
+                load[i] += m[(i, j)] * ddtheta[j];
+                for k in 0..n {
+                    let g = dm[k][(i, j)] - 0.5 * dm[i][(j, k)];
+                    load[i] += g * dtheta[j] * dtheta[k];
+                }
+            }
+        }
+        Ok(load)
+    }
+
+    /// The start of a plan that starts moving: the motor state from the plan (prescribed
+    /// motor: `I plan(0)`, `I dplan(0)`) or the servo's first command, then
+    /// [`Self::start_moving`].
+    pub(super) fn start_in_motion(
+        &mut self,
+        mode: &DriveMode,
+        plan: &dyn Trajectory,
+        rs: &mut RunState,
+    ) -> Result<(), VpmError> {
+        let (p0, dp0, ddp0) = plan.at(0.0);
+        if let DriveMode::Servo { commands, .. } = mode {
+            rs.theta_m.copy_from_slice(&commands.theta_m_ref[0]);
+            rs.dtheta_m.copy_from_slice(&commands.dtheta_m_ref[0]);
+        } else {
+            for (j, d) in self.model.drives.iter().enumerate() {
+                rs.theta_m[j] = d.ratio * p0[j];
+                rs.dtheta_m[j] = d.ratio * dp0[j];
+            }
+        }
+        // the load's rate along the plan (one-sided, second order)
+        let mut l = Vec::with_capacity(3);
+        for i in 0..3 {
+            let (q, dq, ddq) = plan.at(i as f64 * LOAD_RATE_STEP);
+            l.push(self.dynamic_load(&q, &dq, &ddq)?);
+        }
+        let rate: Vec<f64> = (0..p0.len())
+            .map(|j| (-3.0 * l[0][j] + 4.0 * l[1][j] - l[2][j]) / (2.0 * LOAD_RATE_STEP))
+            .collect();
+        let (tm, dtm) = (rs.theta_m.clone(), rs.dtheta_m.clone());
+        self.start_moving(&tm, &dtm, &ddp0, &rate)
+    }
+
+    /// Start in motion: the motor at `(theta_m, dtheta_m)`; the reducers carry the
+    /// dynamic load of the start and follow its rate `dload` (N·m/s), as they do in a
+    /// motion under way: with the deflection `D = theta_m / I - theta_l`, `K D' = dload`
+    /// (the quasi-static rate; `B D''` neglected) and `K D + B D' = load(theta_l,
+    /// dtheta_l, ddplan0)`, solved by the fixed point `theta_l <- theta_m / I - (load -
+    /// B D') / K` (a contraction: the load's stiffness is far below K); the links move
+    /// at `dtheta_m / I - D'`. Couplings start exact (no preload at speed).
+    pub(super) fn start_moving(
+        &mut self,
+        theta_m: &[f64],
+        dtheta_m: &[f64],
+        ddplan0: &[f64],
+        dload: &[f64],
+    ) -> Result<(), VpmError> {
+        let n = theta_m.len();
+        let d: Vec<(f64, f64, f64)> = self
+            .model
+            .drives
+            .iter()
+            .map(|d| (d.ratio, d.k, d.b))
+            .collect();
+        let dd: Vec<f64> = (0..n).map(|j| dload[j] / d[j].1).collect();
+        let rate: Vec<f64> = (0..n).map(|j| dtheta_m[j] / d[j].0 - dd[j]).collect();
+        let mut th: Vec<f64> = (0..n).map(|j| theta_m[j] / d[j].0).collect();
+        let mut change = f64::INFINITY;
+        for _ in 0..30 {
+            let load = self.dynamic_load(&th, &rate, ddplan0)?;
+            change = 0.0f64;
+            for j in 0..n {
+                let (ratio, k, b) = d[j];
+                let next = theta_m[j] / ratio - (load[j] - b * dd[j]) / k;
+                change = change.max((next - th[j]).abs());
+                th[j] = next;
+            }
+            if !change.is_finite() {
+                break;
+            }
+            // 1e-12 rad: below 1e-5 N·m of spring torque at the shipped stiffness, above
+            // the rounding of the differenced mass matrix (about 5e-14 rad)
+            if change <= MOVING_START_TOLERANCE {
+                self.write_state(&th, &rate);
+                return Ok(());
+            }
+        }
+        Err(VpmError::MovingStart {
+            change,
+            iterations: 30,
+        })
     }
 }
 

@@ -81,6 +81,11 @@ pub enum VpmError {
         "no static equilibrium found for the start (residual {residual:.3e} N·m after {iterations} Newton iterations)"
     )]
     Equilibrium { residual: f64, iterations: usize },
+    /// The start in motion (reducers deflected for the dynamic load) did not converge.
+    #[error(
+        "no start in motion found (reducer deflection carrying the dynamic load): change {change:.3e} rad after {iterations} iterations"
+    )]
+    MovingStart { change: f64, iterations: usize },
     /// The run blew up: non-finite state, or a coupling residual or reducer deflection
     /// beyond [`super::VpmSettings::max_coupling_residual`] / [`super::VpmSettings::max_deflection`].
     #[error("simulation diverged at t = {time:.6} s, joint '{joint}': {cause}")]

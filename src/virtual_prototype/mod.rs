@@ -95,7 +95,11 @@
 //! Driven runs start at rest in static equilibrium: link angles solving
 //! `K (theta_m / I - theta_l) = G(theta_l)` (Newton, `G` from the rapier model itself),
 //! the motor at `I theta_plan(0)` (servo: where the loop with the first command holds the
-//! rotor still).
+//! rotor still). A plan that starts moving (a joint faster than [`MOVING_START_SPEED`],
+//! e.g. a log that begins mid-motion) starts in motion instead: the motor at the plan's
+//! (or the first command's) angle and rate, the links at the plan's rates and deflected
+//! so that the reducers carry the dynamic load `M ddtheta + c + G` of the rapier model
+//! ([`VirtualPrototype::dynamic_load`]), the couplings exact.
 //!
 //! # Record
 //!
@@ -161,6 +165,7 @@ mod servo;
 mod settings;
 mod world;
 
+pub use equilibrium::MOVING_START_SPEED;
 pub use error::{CommandError, CompensationFailure, Divergence, VpmError, VpmWarning};
 pub use record::{VpmRecord, VpmSample, VpmSummary};
 pub use regularisation::{COMPENSATION_BOUND, CompensationStatus, Regularisation};

@@ -3,6 +3,7 @@
 //! record, command, damper rates, drive inputs, divergence check, advance, rapier step).
 
 use super::drive::{RunState, StepInputs};
+use super::equilibrium::MOVING_START_SPEED;
 use super::error::{Divergence, VpmWarning};
 use super::record::{Pending, VpmRecord, VpmSample, VpmSummary};
 use super::{DriveMode, MAX_SAMPLES, SpringScheme, VirtualPrototype, VpmError, servo};
@@ -189,6 +190,11 @@ impl VirtualPrototype {
             });
         }
         let mut rs = RunState::new(n);
+        let moving = dp0.iter().any(|v| v.abs() > MOVING_START_SPEED);
+        if moving && !run.passive {
+            self.start_in_motion(run.mode, run.plan, &mut rs)?;
+            return Ok((rs, None));
+        }
         let warning = match run.mode {
             DriveMode::Passive => {
                 self.write_state(&p0, &dp0);

@@ -6,6 +6,7 @@
 use super::TorqueValidation;
 use crate::csv::Csv;
 use crate::measured::Kind;
+use crate::virtual_prototype::MOVING_START_SPEED;
 use std::fmt::Write as _;
 
 /// The played file, the limits exceeded and the energies.
@@ -16,7 +17,14 @@ pub fn motion(s: &mut String, v: &TorqueValidation) {
             "file: {} ({} samples, {:?}, first time {} s is the run's t = 0, span {:.6} s)",
             f.path, f.samples, f.interpolation, f.t0, f.span
         );
-        if f.end_speed > crate::experiments::torque_validation::plan::REST_SPEED {
+        if f.starts_moving {
+            let _ = writeln!(
+                s,
+                "  starts in motion ({} at {:.4} rad/s): the prototype starts at the first sample's rates with the reducers deflected for the dynamic load",
+                f.start_speed_joint, f.start_speed
+            );
+        }
+        if f.end_speed > MOVING_START_SPEED {
             let _ = writeln!(
                 s,
                 "  note: the file ends moving ({} at {:.4} rad/s); the prototype then holds its last position",

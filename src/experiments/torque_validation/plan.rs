@@ -13,13 +13,8 @@ use crate::experiments::robot::{endpoint, kinematics};
 use crate::trajectory::{Poly7, Trajectory, Trapezoid};
 use crate::trajectory_file::resample::Interpolation;
 use crate::trajectory_file::{self, FileTrajectory};
+use crate::virtual_prototype::MOVING_START_SPEED;
 use serde::Serialize;
-
-/// Largest joint speed at a file's first sample that counts as at rest, rad/s. The
-/// prototype starts at rest in static equilibrium; a file that starts faster is
-/// refused (starting mid-motion, with the reducers deflected for the dynamic load, is
-/// not implemented).
-pub const REST_SPEED: f64 = 1e-3;
 
 /// The scenario's trajectory and its resolved ends.
 pub struct Plan {
@@ -41,6 +36,12 @@ pub struct FileFacts {
     pub t0: f64,
     /// Its time span, s.
     pub span: f64,
+    /// Largest |speed| at the first sample, rad/s, and its joint: above
+    /// [`MOVING_START_SPEED`] the prototype starts in motion (links at the sample's rates,
+    /// reducers deflected for the dynamic load).
+    pub start_speed: f64,
+    pub start_speed_joint: String,
+    pub starts_moving: bool,
     /// Largest |speed| at the last sample, rad/s, and its joint: after the file the
     /// prototype holds the last position, so a file ending in motion stops at once.
     pub end_speed: f64,
@@ -118,25 +119,24 @@ fn file_plan(t: &TrajectorySection, robot: &Robot) -> Result<Plan, RunError> {
     let tr = FileTrajectory::new("file", samples);
     let at = |t: f64| tr.at(t);
     let (q0, dq0, _) = at(0.0);
-    if let Some(j) = (0..4).find(|&j| !(dq0[j].abs() <= REST_SPEED)) {
-        return Err(RunError::Load(format!(
-            "{}: the first sample moves: {} at {:.6} rad/s (at rest means at most {REST_SPEED} rad/s). The prototype starts at rest in static equilibrium, and starting it mid-motion (reducers deflected for the dynamic load) is not implemented: trim the file to begin at rest",
-            path.display(),
-            names[j],
-            dq0[j]
-        )));
-    }
     let span = tr.duration();
     let (q1, dq1, _) = at(span);
-    let (jmax, vmax) = (0..4)
-        .map(|j| (j, dq1[j].abs()))
-        .fold((0, 0.0), |a, b| if b.1 > a.1 { b } else { a });
+    let fastest = |v: &[f64]| {
+        (0..4)
+            .map(|j| (j, v[j].abs()))
+            .fold((0, 0.0), |a, b| if b.1 > a.1 { b } else { a })
+    };
+    let (j0, v0) = fastest(&dq0);
+    let (jmax, vmax) = fastest(&dq1);
     let facts = FileFacts {
         path: path.display().to_string(),
         samples: count,
         interpolation: tr.interpolation,
         t0: tr.t0,
         span,
+        start_speed: v0,
+        start_speed_joint: names[j0].clone(),
+        starts_moving: v0 > MOVING_START_SPEED,
         end_speed: vmax,
         end_speed_joint: names[jmax].clone(),
     };
