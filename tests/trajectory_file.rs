@@ -453,3 +453,15 @@ fn exceeded_limits_are_reported_with_joint_time_and_value() {
     );
     assert!(!e.iter().any(|x| x.joint == "joint4"), "{e:?}");
 }
+
+#[test]
+fn long_runs_log_their_3d_robots_at_100_hz() {
+    use palletizer_energy::experiments::torque_validation::recording::{
+        DECIMATE_ABOVE, ROBOT_RATE_HZ, robot_stride,
+    };
+    assert_eq!((DECIMATE_ABOVE, ROBOT_RATE_HZ), (60_000, 100.0));
+    assert_eq!(robot_stride(60_000, 1e-3), 1);
+    assert_eq!(robot_stride(600_001, 1e-3), 10);
+    assert_eq!(robot_stride(600_001, 2e-3), 5);
+    assert_eq!(robot_stride(600_001, 0.05), 1);
+}

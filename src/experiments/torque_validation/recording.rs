@@ -55,12 +55,9 @@ fn measured_series(input: &mut RecordingInput, v: &TorqueValidation) {
     }
 }
 
-/// The recording's input.
-pub fn input<'a>(desc: &'a Description, v: &TorqueValidation, text: &str) -> RecordingInput<'a> {
-    let mut input = RecordingInput::new(desc, v.scenario.clone());
-    input.summary = text.to_string();
-    let times = || Times::Seconds(v.t.clone());
-    // the 3D robots of a long run are decimated (the plots keep every sample)
+/// The planned and the prototype's robot in 3D; a long run's decimated (the plots keep
+/// every sample).
+fn robots(input: &mut RecordingInput, v: &TorqueValidation) {
     let every = robot_stride(v.t.len(), v.vpm.output_dt);
     let thin = |rows: Vec<Vec<f64>>| -> (Times, Vec<Vec<f64>>) {
         let t = v.t.iter().step_by(every).copied().collect();
@@ -77,6 +74,14 @@ pub fn input<'a>(desc: &'a Description, v: &TorqueValidation, text: &str) -> Rec
             .ghost()
             .with_tool_path("tcp"),
     );
+}
+
+/// The recording's input.
+pub fn input<'a>(desc: &'a Description, v: &TorqueValidation, text: &str) -> RecordingInput<'a> {
+    let mut input = RecordingInput::new(desc, v.scenario.clone());
+    input.summary = text.to_string();
+    let times = || Times::Seconds(v.t.clone());
+    robots(&mut input, v);
     let n = v.active_names.len().min(4);
     let t_end = *v.t.last().unwrap_or(&0.0);
     for k in 0..n {
