@@ -7,7 +7,7 @@
 mod common;
 use common::repo;
 use palletizer_energy::experiments::{Silent, torque_validation};
-use palletizer_energy::measured::compare::{self, NEEDS_DRIVE_MODEL, Run, Source};
+use palletizer_energy::measured::compare::{self, NO_SOURCE, Run, Source};
 use palletizer_energy::measured::synthetic::{self, SIGMA_TAU, SIGMA_TM};
 use palletizer_energy::measured::{self, Kind};
 use palletizer_energy::scenario::{ExperimentConfig, Scenario};
@@ -96,8 +96,8 @@ fn the_synthetic_example_gives_back_its_lag_and_noise() {
     assert!(text.contains("SYNTHETIC"), "{text}");
 }
 
-/// A known signal and a delayed copy: the lag is found with its sign; channels that
-/// need the drive model are not compared, and say so.
+/// A known signal and a delayed copy: the lag is found with its sign; channels that no
+/// source has are not compared, and say so.
 #[test]
 fn the_lag_of_a_known_signal_and_the_channels_not_compared() {
     let dt = 1e-3;
@@ -154,10 +154,14 @@ fn the_lag_of_a_known_signal_and_the_channels_not_compared() {
             dt,
             dq: &dq,
             ratio: &[100.0, 100.0],
+            k_t: &[1.0, 1.0],
             sources: vec![Source {
                 name: "vpm",
                 tau: &tau,
                 tm: &tm,
+                current: None,
+                power: None,
+                bus: None,
             }],
             reference: 0,
         };
@@ -168,7 +172,7 @@ fn the_lag_of_a_known_signal_and_the_channels_not_compared() {
         assert!(e.rms_error < 1e-12, "lag {lag}: {}", e.rms_error);
         assert_eq!(c.channels[0].samples, t.len() - lag.unsigned_abs() as usize);
         for ch in &c.channels[2..] {
-            assert_eq!(ch.note.as_deref(), Some(NEEDS_DRIVE_MODEL));
+            assert_eq!(ch.note.as_deref(), Some(NO_SOURCE));
             assert!(ch.errors.is_empty() && ch.samples == 0);
         }
     }
@@ -238,4 +242,80 @@ fn bad_measured_files_name_the_file_line_and_column() {
     let before = measured::read(&tmp("before.csv", "t,tau1\n-3,1\n-2,1\n"), 4).unwrap();
     assert_eq!(line_col(&before.check_overlap(1.8).unwrap_err()), (3, 1));
     assert!(measured::read(&tmp("one.csv", "t,tau1\n0,1\n"), 4).is_err());
+}
+
+/// Currents, axis powers and the bus power go through the drive model: a SYNTHETIC
+/// file of the prototype's own `current1`, `power2` and `power_bus` (delayed 7 samples,
+/// with noise) is compared with the prototype within its noise (RMS / sigma within
+/// 5 %, as above) once aligned, and the models' values (from their motor torques at
+/// the planned speeds through k_t and the losses) are compared too.
+#[test]
+fn currents_and_powers_are_compared_through_the_drive_model() {
+    let (scn, cfg) = example();
+    let robot = scn.load_robot().unwrap();
+    let v = torque_validation::run(&cfg, &robot, &Silent).unwrap();
+    let s = &v.vpm.samples;
+    let channels = vec![
+        (
+            "current1".to_string(),
+            s.iter().map(|x| x.current[0]).collect(),
+        ),
+        (
+            "power2".to_string(),
+            s.iter().map(|x| x.electrical_power[1]).collect(),
+        ),
+        (
+            "power_bus".to_string(),
+            s.iter().map(|x| x.bus_power).collect(),
+        ),
+        (
+            "tau2".to_string(),
+            s.iter().map(|x| x.spring_torque[1]).collect(),
+        ),
+    ];
+    let sigma = [0.05, 20.0, 50.0, SIGMA_TAU];
+    let recipe = synthetic::Recipe {
+        lag: 7,
+        sigma: sigma.to_vec(),
+        seed: 3,
+        provenance: "the prototype's current1, power2, power_bus and tau2 (test)".into(),
+    };
+    let path = tmp("electric.csv", &synthetic::csv(&v.t, &channels, &recipe));
+    let mut cfg2 = cfg.clone();
+    cfg2.measured.as_mut().unwrap().file_path = Some(path);
+    let w = torque_validation::run(&cfg2, &robot, &Silent).unwrap();
+    let c = w.measured.as_ref().unwrap();
+    assert_eq!(c.lag_samples, 7);
+    for (ch, sg) in c.channels.iter().zip(sigma) {
+        assert_eq!(ch.note, None, "{}", ch.channel);
+        assert_eq!(ch.errors.len(), 3, "{}: rdm, rfcdm, vpm", ch.channel);
+        let vpm = ch.errors.iter().find(|e| e.source == "vpm").unwrap();
+        let r = vpm.rms_error / sg;
+        assert!(
+            (r - 1.0).abs() < 0.05,
+            "{}: RMS {} for sigma {sg}",
+            ch.channel,
+            vpm.rms_error
+        );
+    }
+    // the rigid model's current is its motor torque over k_t: its error against the
+    // prototype's current is the torque error over k_t (to the noise)
+    let kt = robot.drives[0].torque_constant();
+    let cur = &c.channels[0];
+    let rdm = cur.errors.iter().find(|e| e.source == "rdm").unwrap();
+    let tm1 = w.models.iter().find(|m| m.name == "rdm").unwrap();
+    let rms_tm: f64 = (tm1
+        .t_m
+        .iter()
+        .zip(s)
+        .map(|(a, b)| (a[0] - b.motor_torque[0]).powi(2))
+        .sum::<f64>()
+        / s.len() as f64)
+        .sqrt();
+    assert!(
+        (rdm.rms_error - rms_tm / kt).abs() < 0.1 * rms_tm / kt + 3.0 * sigma[0],
+        "{} vs {}",
+        rdm.rms_error,
+        rms_tm / kt
+    );
 }

@@ -14,9 +14,12 @@
 //!   minus the measured torque's along the planned motion, `sum tau dtheta dt` (link
 //!   side, `tau<k>`) or `sum T_m I dtheta dt` (motor side, `tm<k>`), signed, over the
 //!   compared samples (J).
-//! * `current<k>`, `power<k>` and `power_bus` need the drive model (motor constant k_t,
-//!   electrical losses) of issue 10, which this build does not have: they are read,
-//!   checked and reported as not compared.
+//! * `current<k>` (A), `power<k>` (W, electrical power of the axis) and `power_bus` (W)
+//!   against the sources that have them through the drive model (`crate::drives`:
+//!   `i = T_m / k_t`, `P = T_m w + copper + inverter`, the bus the axes' sum): the
+//!   prototype records them, a model's follow from its motor torque at the planned
+//!   motor speed. Their energy error is that of `k_t i` along the planned motor speed
+//!   (current) or of the power itself, `sum P dt` (powers).
 
 use super::{Kind, Measured};
 use serde::Serialize;
@@ -25,14 +28,18 @@ use serde::Serialize;
 pub const MAX_LAG: usize = 250;
 
 /// Why a channel is not compared.
-pub const NEEDS_DRIVE_MODEL: &str = "not compared: needs the drive model (issue 10)";
+pub const NO_SOURCE: &str = "not compared: no source has this quantity";
 
-/// One source of torques on the run's samples: per sample and joint, link side (`tau`)
-/// and motor side (`tm`), N·m.
+/// One source on the run's samples: per sample and joint, torques link side (`tau`)
+/// and motor side (`tm`), N·m; with the drive model, currents (A, RMS, signed),
+/// electrical axis powers (W) and the bus power (W, per sample).
 pub struct Source<'a> {
     pub name: &'a str,
     pub tau: &'a [Vec<f64>],
     pub tm: &'a [Vec<f64>],
+    pub current: Option<&'a [Vec<f64>]>,
+    pub power: Option<&'a [Vec<f64>]>,
+    pub bus: Option<&'a [f64]>,
 }
 
 /// The run a measurement is put against.
@@ -42,8 +49,9 @@ pub struct Run<'a> {
     pub dt: f64,
     /// Planned link rates per sample and joint, rad/s.
     pub dq: &'a [Vec<f64>],
-    /// Reduction ratio per joint.
+    /// Reduction ratio and torque constant k_t (N·m/A) per joint.
     pub ratio: &'a [f64],
+    pub k_t: &'a [f64],
     /// The sources; `reference` (the prototype) is the one the lag is estimated on.
     pub sources: Vec<Source<'a>>,
     pub reference: usize,
@@ -142,11 +150,16 @@ fn correlation(a: &[f64], b: &[f64], lag: i64) -> Option<f64> {
 
 /// The source's series of a channel (None: the channel has no model counterpart).
 fn series(src: &Source, kind: Kind, joint: Option<usize>) -> Option<Vec<f64>> {
+    if kind == Kind::PowerBus {
+        return src.bus.map(|b| b.to_vec());
+    }
     let j = joint?;
     let rows = match kind {
         Kind::Tau => src.tau,
         Kind::Tm => src.tm,
-        _ => return None,
+        Kind::Current => src.current?,
+        Kind::Power => src.power?,
+        Kind::PowerBus => return None,
     };
     Some(
         rows.iter()
@@ -182,6 +195,7 @@ pub fn compare(measured: &Measured, run: &Run, align: bool) -> Comparison {
         .channels
         .iter()
         .zip(&on)
+        .filter(|(c, _)| matches!(c.kind, Kind::Tau | Kind::Tm))
         .filter_map(|(c, m)| Some((m.clone(), series(reference, c.kind, c.joint)?)))
         .collect();
     let max_lag = MAX_LAG.min(run.t.len() / 4);
@@ -228,25 +242,19 @@ pub fn compare(measured: &Measured, run: &Run, align: bool) -> Comparison {
 }
 
 fn channel(name: String, kind: Kind, joint: Option<usize>, m: &[f64], run: &Run) -> ChannelResult {
-    let Some(j) = joint.filter(|_| matches!(kind, Kind::Tau | Kind::Tm)) else {
-        return ChannelResult {
-            channel: name,
-            kind,
-            samples: 0,
-            note: Some(NEEDS_DRIVE_MODEL.into()),
-            errors: Vec::new(),
-        };
-    };
+    // the factor that turns the channel into power along the plan, W per unit
     let speed = |i: usize| {
+        let Some(j) = joint else { return 1.0 };
         let w = run.dq[i].get(j).copied().unwrap_or(0.0);
-        if kind == Kind::Tm {
-            w * run.ratio[j]
-        } else {
-            w
+        match kind {
+            Kind::Tau => w,
+            Kind::Tm => w * run.ratio[j],
+            Kind::Current => w * run.ratio[j] * run.k_t[j],
+            Kind::Power | Kind::PowerBus => 1.0,
         }
     };
     let mut samples = 0;
-    let errors = run
+    let errors: Vec<SourceError> = run
         .sources
         .iter()
         .filter_map(|src| {
@@ -278,7 +286,11 @@ fn channel(name: String, kind: Kind, joint: Option<usize>, m: &[f64], run: &Run)
         channel: name,
         kind,
         samples,
-        note: (samples == 0).then(|| "no sample of the run inside the measured span".into()),
+        note: if errors.is_empty() {
+            Some(NO_SOURCE.into())
+        } else {
+            (samples == 0).then(|| "no sample of the run inside the measured span".into())
+        },
         errors,
     }
 }

@@ -48,10 +48,20 @@ pub fn motion(s: &mut String, v: &TorqueValidation) {
         }
     }
     let vs = &v.vpm.summary;
+    let grid: Vec<String> = vs
+        .energy
+        .grid
+        .iter()
+        .map(|g| format!("{:.2} J ({})", g.grid, g.policy.name()))
+        .collect();
     let _ = writeln!(
         s,
-        "energies: J = {:.4e} N^2 m^2 s (eq. (10)), E = {:.2} J (eq. (9)), rigid model, joints 1-3, over the motion; prototype E_a = {:.2} J signed, {:.2} J positive-only (eq. (23), all joints, motion and settle); grid energy: needs the drive model (issue 10)",
-        v.energy.j, v.energy.e, vs.energy_signed, vs.energy_positive
+        "energies: J = {:.4e} N^2 m^2 s (eq. (10)), E = {:.2} J (eq. (9)), rigid model, joints 1-3, over the motion; prototype E_a = {:.2} J signed, {:.2} J positive-only (eq. (23), all joints, motion and settle), grid energy {}",
+        v.energy.j,
+        v.energy.e,
+        vs.energy_signed,
+        vs.energy_positive,
+        grid.join(", ")
     );
 }
 

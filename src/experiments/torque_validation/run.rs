@@ -96,10 +96,8 @@ pub fn run(
         (&plan_q, &plan_dq, &plan_ddq),
         plan.duration,
     );
-    let measured = measurement.map(|(m, align)| {
-        let ratio: Vec<f64> = robot.drives.iter().map(|d| d.ratio()).collect();
-        compare_measured(&m, align, &models, &rec, &t, &plan_dq, &ratio)
-    });
+    let measured = measurement
+        .map(|(m, align)| compare_measured(&m, align, &models, &rec, &t, &plan_dq, &robot.drives));
     Ok(TorqueValidation {
         scenario: cfg.name.clone(),
         description: cfg.description.clone(),
@@ -154,6 +152,23 @@ fn read_measured(
     Ok(Some((m, sec.align.unwrap_or(false))))
 }
 
+/// A model's currents, electrical axis powers and bus power through the drive model,
+/// from its motor torques at the planned motor speeds.
+type Electrics = (Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<f64>);
+
+fn electrics(drives: &Drives, t_m: &[Vec<f64>], plan_dq: &[Vec<f64>]) -> Electrics {
+    let (mut cur, mut pow, mut bus) = (Vec::new(), Vec::new(), Vec::new());
+    for (tm, dq) in t_m.iter().zip(plan_dq) {
+        let p: Vec<_> = (0..tm.len().min(drives.len()))
+            .map(|k| drives[k].axis_power(tm[k], drives[k].ratio() * dq[k]))
+            .collect();
+        cur.push(p.iter().map(|x| x.current).collect());
+        pow.push(p.iter().map(|x| x.electrical).collect::<Vec<f64>>());
+        bus.push(p.iter().map(|x| x.electrical).sum());
+    }
+    (cur, pow, bus)
+}
+
 /// The measurement against every model and the prototype (the lag's reference).
 fn compare_measured(
     m: &Measured,
@@ -162,32 +177,46 @@ fn compare_measured(
     rec: &VpmRecord,
     t: &[f64],
     plan_dq: &[Vec<f64>],
-    ratio: &[f64],
+    drives: &Drives,
 ) -> compare::Comparison {
-    let vpm_tau: Vec<Vec<f64>> = rec
-        .samples
+    let rows = |f: fn(&crate::virtual_prototype::VpmSample) -> &Vec<f64>| -> Vec<Vec<f64>> {
+        rec.samples.iter().map(|s| f(s).clone()).collect()
+    };
+    let (vpm_tau, vpm_tm) = (rows(|s| &s.spring_torque), rows(|s| &s.motor_torque));
+    let (vpm_i, vpm_p) = (rows(|s| &s.current), rows(|s| &s.electrical_power));
+    let vpm_bus: Vec<f64> = rec.samples.iter().map(|s| s.bus_power).collect();
+    let el: Vec<Electrics> = models
         .iter()
-        .map(|s| s.spring_torque.clone())
+        .map(|r| electrics(drives, &r.t_m, plan_dq))
         .collect();
-    let vpm_tm: Vec<Vec<f64>> = rec.samples.iter().map(|s| s.motor_torque.clone()).collect();
     let mut sources: Vec<compare::Source> = models
         .iter()
-        .map(|r| compare::Source {
+        .zip(&el)
+        .map(|(r, e)| compare::Source {
             name: &r.name,
             tau: &r.tau,
             tm: &r.t_m,
+            current: Some(&e.0),
+            power: Some(&e.1),
+            bus: Some(&e.2),
         })
         .collect();
     sources.push(compare::Source {
         name: "vpm",
         tau: &vpm_tau,
         tm: &vpm_tm,
+        current: Some(&vpm_i),
+        power: Some(&vpm_p),
+        bus: Some(&vpm_bus),
     });
+    let ratio: Vec<f64> = drives.iter().map(|d| d.ratio()).collect();
+    let k_t: Vec<f64> = drives.iter().map(|d| d.torque_constant()).collect();
     let run = compare::Run {
         t,
         dt: rec.output_dt,
         dq: plan_dq,
-        ratio,
+        ratio: &ratio,
+        k_t: &k_t,
         reference: sources.len() - 1,
         sources,
     };
