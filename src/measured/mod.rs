@@ -12,7 +12,7 @@
 //! |---|---|---|
 //! | `tau<k>` | N·m, link side | joint torque (reducer output) |
 //! | `tm<k>` | N·m, motor side | motor torque |
-//! | `current<k>` | A | motor current (converted through k_t once the drive model exists) |
+//! | `current<k>` | A | motor current, RMS, signed with the torque (compared through k_t of the drive model) |
 //! | `power<k>` | W | electrical power of axis k, as a drive reports it |
 //! | `power_bus` | W | DC bus power |
 //!
