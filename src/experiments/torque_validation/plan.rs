@@ -1,6 +1,10 @@
 //! The played motion of a torque validation: a profile between two ends (poly7,
 //! trapezoid) or a trajectory file ([`crate::trajectory_file`]), with what the report
 //! says about it: the file's facts, the limits it exceeds, and its energies J and E.
+//!
+//! Not here yet: the clearance check of the cell (issue 11, not on main when this was
+//! written). A played file is a [`Plan`] like a planned one, so that check applies to
+//! `Plan::trajectory` sampled at the output period, as it will to the profiles.
 
 use super::config::{Profile, TrajectorySection};
 use crate::drives::Drives;
