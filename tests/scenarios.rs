@@ -755,3 +755,61 @@ fn file_and_measured_keys_exit_2_naming_file_key_and_line() {
         "{err}"
     );
 }
+
+/// The trapezoid of door_velocity, whose acceleration jumps between samples, exported
+/// and played back as a file (quintic Hermite across the jumps) in the same drive mode
+/// (prescribed motor): the prototype's reducer torques equal the original run's within
+/// 0.5 % of their peak per joint (measured 1.3e-3 / 5.8e-4 / 1.1e-3 %). Unlike the
+/// energy-optimal round trip, whose export lands on the optimum's own 1 ms knots, this
+/// one resamples a trajectory that is not piecewise quintic.
+#[test]
+fn an_exported_trapezoid_plays_back_with_the_same_reducer_torques() {
+    let p = write_variant("rt-trapezoid", |t| t);
+    let dir = p.parent().unwrap();
+    let (exp, out) = (dir.join("export"), dir.join("out"));
+    let (code, _, err) = validate(&[
+        p.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--export-trajectory",
+        exp.to_str().unwrap(),
+        "--no-rrd",
+        "-q",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let file = exp.join("trapezoid.csv");
+    let played = write_variant("rt-trapezoid-file", |t| {
+        let a = t.find("[trajectory]").unwrap();
+        let b = t.find("[simulation]").unwrap();
+        format!(
+            "{}[trajectory]\nprofile = \"file\"\nfile = \"{}\"\n\n{}",
+            &t[..a],
+            file.display(),
+            &t[b..]
+        )
+    });
+    let out2 = played.parent().unwrap().join("out");
+    let (code, _, err) = validate(&[
+        played.to_str().unwrap(),
+        "--out",
+        out2.to_str().unwrap(),
+        "--no-rrd",
+        "-q",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let a = std::fs::read_to_string(out.join("timeseries.csv")).unwrap();
+    let b = std::fs::read_to_string(out2.join("timeseries.csv")).unwrap();
+    for k in 1..=3 {
+        let (x, y) = (
+            column(&a, &format!("tau_vpm_{k}")),
+            column(&b, &format!("tau_vpm_{k}")),
+        );
+        assert_eq!(x.len(), y.len());
+        let peak = x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let d = x
+            .iter()
+            .zip(&y)
+            .fold(0.0f64, |m, (u, v)| m.max((u - v).abs()));
+        assert!(d <= 0.005 * peak, "joint {k}: {d} of peak {peak}");
+    }
+}
