@@ -110,6 +110,7 @@ scenario_file!(TorqueValidationFile {
     simulation: Option<SimulationSection>,
     model: Vec<tv::ModelEntry>,
     cell: Option<CellSection>,
+    measured: Option<tv::MeasuredSection>,
 });
 scenario_file!(EnergyComparisonFile {
     task: Option<ec::TaskSection>,
@@ -160,7 +161,7 @@ impl Scenario {
         let head = |name, description: Option<String>, robot| {
             (name, description.unwrap_or_default(), robot)
         };
-        let ((name, description, robot), experiment) = match kind {
+        let ((name, description, robot), mut experiment) = match kind {
             Kind::TorqueValidation => {
                 let f: TorqueValidationFile = toml::from_str(&text).map_err(parse_err)?;
                 let cfg = tv::Config {
@@ -176,6 +177,7 @@ impl Scenario {
                     simulation: f.simulation,
                     models: f.model,
                     cell: f.cell,
+                    measured: f.measured,
                 };
                 (
                     head(f.name, f.description, f.robot),
@@ -230,6 +232,13 @@ impl Scenario {
             }
         };
         let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+        if let ExperimentConfig::TorqueValidation(c) = &mut experiment {
+            let resolve = |p: &str| resolve(&dir, p);
+            c.trajectory.file_path = c.trajectory.file.as_ref().map(|f| resolve(f.get_ref()));
+            if let Some(m) = c.measured.as_mut() {
+                m.file_path = Some(resolve(m.file.get_ref()));
+            }
+        }
         let s = Scenario {
             file,
             dir,
@@ -277,12 +286,7 @@ impl Scenario {
 
     /// Resolve a path relative to the scenario file.
     pub fn path(&self, p: &str) -> PathBuf {
-        let pb = PathBuf::from(p);
-        if pb.is_absolute() {
-            pb
-        } else {
-            self.dir.join(pb)
-        }
+        resolve(&self.dir, p)
     }
 
     pub fn name(&self) -> &str {
@@ -348,6 +352,12 @@ impl Scenario {
             Err(self.err(key, p, format!("{} does not exist", path.display())))
         }
     }
+}
+
+/// `p` relative to `dir` unless absolute.
+fn resolve(dir: &Path, p: &str) -> PathBuf {
+    let pb = PathBuf::from(p);
+    if pb.is_absolute() { pb } else { dir.join(pb) }
 }
 
 /// An error about a missing section or key (no line to point at).

@@ -1,63 +1,29 @@
 //! The run of a torque validation (Fig. 4): the planned trajectory is played through
 //! the virtual prototype, and each model's link-side joint torque is compared with the
 //! prototype's reducer torque: the RDM along the plan, the RFCDM run forward with the
-//! same motor angles `theta_m(t) = I theta_plan(t)`, each on the URDF-derived or the
-//! paper's rigid core.
+//! same motor angles `theta_m(t) = I theta_plan(t)` (in `position_loop` mode: the
+//! prototype's measured motor angles), each on the URDF-derived or the paper's rigid
+//! core. The planned motion is checked against the `[cell]` and the joint limits.
 
-use super::config::{Config, ModelEntry, ModelKind, Profile, TrajectorySection};
+use super::config::{Config, ModelEntry, ModelKind};
+use super::plan::{Plan, build_trajectory, plan_energy};
 use super::{ModelRun, TorqueValidation};
 use crate::drives::Drives;
 use crate::dynamics::core::RigidCore;
 use crate::dynamics::rnea::Rdm;
 use crate::experiments::clearance;
 use crate::experiments::config::{Mode, Robot, value_or};
-use crate::experiments::defaults::{self, RFCDM_STEP, TRAPEZOID_ACCEL_FRACTION};
+use crate::experiments::defaults::{self, RFCDM_STEP};
 use crate::experiments::playback::{servo_gains, vpm_settings};
-use crate::experiments::robot::{endpoint, kinematics, rdm};
+use crate::experiments::robot::rdm;
 use crate::experiments::{Progress, RunError};
-use crate::kinematics::PalletizerKinematics;
+use crate::measured::{self, Measured, compare};
 use crate::rfcdm;
-use crate::trajectory::{Poly7, Sampled, Trajectory, Trapezoid};
+use crate::trajectory::{Sampled, Trajectory};
+use crate::trajectory_file::limits::{Limits, exceeded};
 use crate::virtual_prototype::{
     DriveMode, ServoCommands, VirtualPrototype, VpmRecord, VpmSettings,
 };
-
-/// The scenario's trajectory and its resolved ends.
-pub struct Plan {
-    pub trajectory: Box<dyn Trajectory>,
-    pub start: [f64; 4],
-    pub goal: [f64; 4],
-    pub duration: f64,
-    pub profile: Profile,
-}
-
-/// Build the scenario's trajectory (ends through the IK when given as points).
-pub fn build_trajectory(
-    t: &TrajectorySection,
-    kin: &PalletizerKinematics,
-) -> Result<Plan, RunError> {
-    let a = endpoint("trajectory.start", &t.start, kin)?;
-    let b = endpoint("trajectory.goal", &t.goal, kin)?;
-    let dur = *t.duration.get_ref();
-    let profile = *t.profile.get_ref();
-    let bad = |e: crate::trajectory::TrajectoryError| {
-        RunError::input("trajectory", &t.duration, e.to_string())
-    };
-    let tr: Box<dyn Trajectory> = match profile {
-        Profile::Poly7 => Box::new(Poly7::new(&a, &b, dur).map_err(bad)?),
-        Profile::Trapezoid => {
-            let af = value_or(&t.accel_fraction, TRAPEZOID_ACCEL_FRACTION);
-            Box::new(Trapezoid::new(&a, &b, dur, af).map_err(bad)?)
-        }
-    };
-    Ok(Plan {
-        trajectory: tr,
-        start: a,
-        goal: b,
-        duration: dur,
-        profile,
-    })
-}
 
 /// Run a torque validation.
 pub fn run(
@@ -65,9 +31,11 @@ pub fn run(
     robot: &Robot,
     progress: &dyn Progress,
 ) -> Result<TorqueValidation, RunError> {
-    // robot, [trajectory]  =>  trajectory, rigid model
-    let plan = build_trajectory(&cfg.trajectory, &kinematics(robot)?)?;
+    // robot, [trajectory], [measured]  =>  trajectory (a file read and checked), rigid
+    // model, measurement (read and checked)
+    let plan = build_trajectory(&cfg.trajectory, robot)?;
     let rdm = rdm(robot)?;
+    let measurement = read_measured(cfg, robot, &plan)?;
     // trajectory  =>  prototype record
     progress.stage("virtual prototype");
     let (rec, settings) = play(cfg, robot, &rdm, &plan, progress)?;
@@ -88,50 +56,48 @@ pub fn run(
     let name = format!("{:?}", plan.profile).to_lowercase();
     let checks = clearance::check(&name, checker.as_ref(), robot, &t, &plan_q)?;
     let cell = checker.as_ref().map(clearance::solids).unwrap_or_default();
-    // planned states  =>  each model's torques and their errors against the prototype
-    let vpm_tau: Vec<Vec<f64>> = rec
-        .samples
-        .iter()
-        .map(|s| s.spring_torque.clone())
-        .collect();
-    let rfcdm_step = cfg
-        .simulation
-        .as_ref()
-        .map(|s| value_or(&s.rfcdm_step, RFCDM_STEP))
-        .unwrap_or(RFCDM_STEP);
+    // planned states, record  =>  each model's torques and their errors against the
+    // prototype
     let states = States {
         t: &t,
         q: &plan_q,
         dq: &plan_dq,
         ddq: &plan_ddq,
     };
-    // position loop: the RFCDM is driven by the prototype's measured motor angles (the
-    // loop's tracking error is the prototype's, not a model's); else by I theta_plan
-    let measured = match cfg.simulation.as_ref().and_then(|s| s.mode) {
-        Some(Mode::PositionLoop) => Some(measured_motor(&rec, &robot.drives)?),
-        _ => None,
+    let position_loop = matches!(
+        cfg.simulation.as_ref().and_then(|s| s.mode),
+        Some(Mode::PositionLoop)
+    );
+    let bench = Bench {
+        rdm: &rdm,
+        drives: &robot.drives,
+        rec: &rec,
+        dt: settings.output_dt,
     };
-    let rfcdm_drive: &dyn Trajectory = match &measured {
-        Some(m) => m,
-        None => plan.trajectory.as_ref(),
-    };
-    let mut models = Vec::new();
-    for entry in &cfg.models {
-        if progress.stopped() {
-            return Err(RunError::Interrupted);
-        }
-        progress.stage(&format!("model {}", entry.name.get_ref()));
-        models.push(model_run(
-            entry,
-            &rdm,
-            &robot.drives,
-            rfcdm_drive,
-            &states,
-            &vpm_tau,
-            rfcdm_step,
-            settings.output_dt,
-        )?);
-    }
+    let models = run_models(
+        cfg,
+        &bench,
+        plan.trajectory.as_ref(),
+        &states,
+        position_loop,
+        progress,
+    )?;
+    // plan, record, models  =>  limits exceeded, energies, the measurement's comparison
+    let exceeded = exceeded(
+        &Limits::of(&robot.desc, &robot.loops),
+        &t,
+        &plan_q,
+        &plan_dq,
+    );
+    let energy = plan_energy(
+        &rdm,
+        &robot.drives,
+        &t,
+        (&plan_q, &plan_dq, &plan_ddq),
+        plan.duration,
+    );
+    let measured = measurement
+        .map(|(m, align)| compare_measured(&m, align, &models, &rec, &t, &plan_dq, &robot.drives));
     Ok(TorqueValidation {
         scenario: cfg.name.clone(),
         description: cfg.description.clone(),
@@ -145,14 +111,79 @@ pub fn run(
         plan_ddq,
         vpm: rec,
         vpm_settings: settings,
-        position_loop: measured.is_some(),
+        position_loop,
         models,
         payload_mass: robot.payload_mass,
         drives: robot.drives.clone(),
         active_names: robot.active_names(),
+        plan: plan.trajectory,
+        file: plan.file,
+        exceeded,
+        energy,
+        measured,
         checks,
         cell,
     })
+}
+
+/// What the models are compared against: the rigid model, the drives, the prototype's
+/// record and its sample period.
+struct Bench<'a> {
+    rdm: &'a Rdm,
+    drives: &'a Drives,
+    rec: &'a VpmRecord,
+    dt: f64,
+}
+
+/// Every `[[model]]` run along the samples and compared with the prototype. The RFCDM's
+/// motors follow the prototype's measured motor angles in the position loop (its
+/// tracking error is the prototype's, not a model's), else `I theta_plan`.
+fn run_models(
+    cfg: &Config,
+    b: &Bench,
+    plan: &dyn Trajectory,
+    states: &States,
+    position_loop: bool,
+    progress: &dyn Progress,
+) -> Result<Vec<ModelRun>, RunError> {
+    let vpm_tau: Vec<Vec<f64>> = b
+        .rec
+        .samples
+        .iter()
+        .map(|s| s.spring_torque.clone())
+        .collect();
+    let rfcdm_step = cfg
+        .simulation
+        .as_ref()
+        .map(|s| value_or(&s.rfcdm_step, RFCDM_STEP))
+        .unwrap_or(RFCDM_STEP);
+    let motor = if position_loop {
+        Some(measured_motor(b.rec, b.drives)?)
+    } else {
+        None
+    };
+    let rfcdm_drive: &dyn Trajectory = match &motor {
+        Some(m) => m,
+        None => plan,
+    };
+    let mut models = Vec::new();
+    for entry in &cfg.models {
+        if progress.stopped() {
+            return Err(RunError::Interrupted);
+        }
+        progress.stage(&format!("model {}", entry.name.get_ref()));
+        models.push(model_run(
+            entry,
+            b.rdm,
+            b.drives,
+            rfcdm_drive,
+            states,
+            &vpm_tau,
+            rfcdm_step,
+            b.dt,
+        )?);
+    }
+    Ok(models)
 }
 
 /// The prototype's measured motor angles, rates and accelerations divided by the ratios:
@@ -179,6 +210,106 @@ fn measured_motor(rec: &VpmRecord, drives: &Drives) -> Result<Sampled, RunError>
     .map_err(|e| RunError::Model(format!("the prototype's motor angles: {e}")))
 }
 
+/// Simulated time after the motion, s.
+fn settle(cfg: &Config) -> f64 {
+    cfg.simulation
+        .as_ref()
+        .map(|s| value_or(&s.settle, defaults::settle::TORQUE_VALIDATION))
+        .unwrap_or(defaults::settle::TORQUE_VALIDATION)
+}
+
+/// The `[measured]` file read, checked, in the run's time base (shifted by a played
+/// file's first time), overlapping the run; with its `align` flag.
+fn read_measured(
+    cfg: &Config,
+    robot: &Robot,
+    plan: &Plan,
+) -> Result<Option<(Measured, bool)>, RunError> {
+    let Some(sec) = &cfg.measured else {
+        return Ok(None);
+    };
+    let path = sec
+        .file_path
+        .clone()
+        .ok_or_else(|| RunError::Load("measured.file: no path".into()))?;
+    let load = |e: crate::trajectory_file::FileError| RunError::Load(e.to_string());
+    let mut m = measured::read(&path, robot.desc.n_active()).map_err(load)?;
+    m.shift(plan.file.as_ref().map(|f| f.t0).unwrap_or(0.0));
+    m.check_overlap(plan.duration + settle(cfg)).map_err(load)?;
+    Ok(Some((m, sec.align.unwrap_or(false))))
+}
+
+/// A model's currents, electrical axis powers and bus power through the drive model,
+/// from its motor torques at the planned motor speeds.
+type Electrics = (Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<f64>);
+
+fn electrics(drives: &Drives, t_m: &[Vec<f64>], plan_dq: &[Vec<f64>]) -> Electrics {
+    let (mut cur, mut pow, mut bus) = (Vec::new(), Vec::new(), Vec::new());
+    for (tm, dq) in t_m.iter().zip(plan_dq) {
+        let p: Vec<_> = (0..tm.len().min(drives.len()))
+            .map(|k| drives[k].axis_power(tm[k], drives[k].ratio() * dq[k]))
+            .collect();
+        cur.push(p.iter().map(|x| x.current).collect());
+        pow.push(p.iter().map(|x| x.electrical).collect::<Vec<f64>>());
+        bus.push(p.iter().map(|x| x.electrical).sum());
+    }
+    (cur, pow, bus)
+}
+
+/// The measurement against every model and the prototype (the lag's reference).
+fn compare_measured(
+    m: &Measured,
+    align: bool,
+    models: &[ModelRun],
+    rec: &VpmRecord,
+    t: &[f64],
+    plan_dq: &[Vec<f64>],
+    drives: &Drives,
+) -> compare::Comparison {
+    let rows = |f: fn(&crate::virtual_prototype::VpmSample) -> &Vec<f64>| -> Vec<Vec<f64>> {
+        rec.samples.iter().map(|s| f(s).clone()).collect()
+    };
+    let (vpm_tau, vpm_tm) = (rows(|s| &s.spring_torque), rows(|s| &s.motor_torque));
+    let (vpm_i, vpm_p) = (rows(|s| &s.current), rows(|s| &s.electrical_power));
+    let vpm_bus: Vec<f64> = rec.samples.iter().map(|s| s.bus_power).collect();
+    let el: Vec<Electrics> = models
+        .iter()
+        .map(|r| electrics(drives, &r.t_m, plan_dq))
+        .collect();
+    let mut sources: Vec<compare::Source> = models
+        .iter()
+        .zip(&el)
+        .map(|(r, e)| compare::Source {
+            name: &r.name,
+            tau: &r.tau,
+            tm: &r.t_m,
+            current: Some(&e.0),
+            power: Some(&e.1),
+            bus: Some(&e.2),
+        })
+        .collect();
+    sources.push(compare::Source {
+        name: "vpm",
+        tau: &vpm_tau,
+        tm: &vpm_tm,
+        current: Some(&vpm_i),
+        power: Some(&vpm_p),
+        bus: Some(&vpm_bus),
+    });
+    let ratio: Vec<f64> = drives.iter().map(|d| d.ratio()).collect();
+    let k_t: Vec<f64> = drives.iter().map(|d| d.torque_constant()).collect();
+    let run = compare::Run {
+        t,
+        dt: rec.output_dt,
+        dq: plan_dq,
+        ratio: &ratio,
+        k_t: &k_t,
+        reference: sources.len() - 1,
+        sources,
+    };
+    compare::compare(m, &run, align)
+}
+
 /// Play the plan through the prototype in the scenario's drive mode, for the plan's
 /// duration plus the settle time.
 fn play(
@@ -189,10 +320,7 @@ fn play(
     progress: &dyn Progress,
 ) -> Result<(VpmRecord, VpmSettings), RunError> {
     let sim = cfg.simulation.as_ref();
-    let settle = sim
-        .map(|s| value_or(&s.settle, defaults::settle::TORQUE_VALIDATION))
-        .unwrap_or(defaults::settle::TORQUE_VALIDATION);
-    let t_end = plan.duration + settle;
+    let t_end = plan.duration + settle(cfg);
     let settings = vpm_settings(sim, defaults::friction::TORQUE_VALIDATION);
     let dt = settings.output_dt;
     let drive_mode = match sim.and_then(|s| s.mode).unwrap_or(Mode::PrescribedMotor) {
