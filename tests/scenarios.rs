@@ -897,3 +897,42 @@ fn an_exported_trapezoid_plays_back_with_the_same_reducer_torques() {
         assert!(d <= 0.005 * peak, "joint {k}: {d} of peak {peak}");
     }
 }
+
+/// The position loop's feedforward is selectable. On door_velocity's trapezoid, whose
+/// acceleration steps, the inverse RFCDM's feedforward (which needs the plan's 4th
+/// derivative) demands torque spikes at every step: the loop saturates, the report says
+/// when, and the run exits 1 on the bounds measured with the rigid feedforward; with none
+/// (PD only) it still runs.
+#[test]
+fn feedforward_is_selectable_and_an_rfcdm_feedforward_on_a_trapezoid_saturates() {
+    for (ff, code_expected) in [("none", None), ("rfcdm", Some(1))] {
+        let p = write_variant_of("door_velocity_servo", &format!("ff-{ff}"), |t| {
+            t.replace(
+                "mode = \"position_loop\"",
+                &format!("mode = \"position_loop\"\nfeedforward = \"{ff}\""),
+            )
+        });
+        let out = p.parent().unwrap().join("out");
+        let (code, text, err) = validate(&[
+            p.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--no-rrd",
+        ]);
+        assert!(code == 0 || code == 1, "{ff}: {err}");
+        if let Some(c) = code_expected {
+            assert_eq!(code, c, "{ff}: {text}");
+            assert!(
+                text.contains("saturation: joint1 from t = 0.374 s"),
+                "{ff}: {text}"
+            );
+        }
+    }
+    // the key is refused where the prototype has no choice of feedforward
+    let p = write_variant_of("energy_optimal_vs_poly7", "ff-ec", |t| {
+        t.replace("friction = true", "friction = true\nfeedforward = \"none\"")
+    });
+    let (code, _, err) = validate(&[p.to_str().unwrap(), "--no-rrd", "-q"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("simulation.feedforward"), "{err}");
+}

@@ -85,6 +85,22 @@ pub struct SimulationSection {
     /// Step of the RFCDM's RK4 integration, s (default 2.5e-4).
     #[serde(default)]
     pub rfcdm_step: Option<Spanned<f64>>,
+    /// The position loop's feedforward (torque validation; default rigid).
+    #[serde(default)]
+    pub feedforward: Option<Feedforward>,
+}
+
+/// The feedforward of the position loop.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Feedforward {
+    /// PD only.
+    None,
+    /// The rigid model's motor torque `J_m I ddtheta + tau / I` (the default).
+    Rigid,
+    /// The inverse RFCDM's motor torque, with its motor angles (link angle plus the
+    /// reducer deflection, times I) as the references.
+    Rfcdm,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, serde::Serialize)]
