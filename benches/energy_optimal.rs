@@ -31,6 +31,7 @@ fn bench(c: &mut Criterion) {
             duration: 1.0,
             boundary: Boundary::PositionVelocity,
             torque_limits: None,
+            speed_limits: None,
         };
         let mut g = c.benchmark_group(format!("energy_optimal_{label}"));
         g.sample_size(10);

@@ -65,10 +65,11 @@ fn bench(c: &mut Criterion) {
                 jerk_penalty: penalty,
             },
             torque_limits: Some(jl.iter().map(|l| l.peak).collect()),
+            speed_limits: Some(jl.iter().map(|l| l.speed).collect()),
         }
     };
     // comparison configuration
-    let p = problem([0.0, 1.6, 1.0], [1.85, 0.35, 1.0], 1e-3);
+    let p = problem([0.0, 1.6, 1.0], [1.85, 0.35, 1.0], 1e-2);
     let opt = DirectOptions {
         basis: 12,
         quadrature: 40,

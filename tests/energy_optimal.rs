@@ -20,6 +20,7 @@ fn unit(model: &ConstantInertia, boundary: Boundary) -> Problem<'_, ConstantIner
         duration: 1.0,
         boundary,
         torque_limits: None,
+        speed_limits: None,
     }
 }
 
@@ -143,6 +144,7 @@ fn on_the_palletizer_both_methods_agree_and_beat_poly7_and_trapezoid() {
         duration: 1.0,
         boundary: Boundary::PositionVelocity,
         torque_limits: None,
+        speed_limits: None,
     };
     let (ds, coeffs) = direct::solve(&p, &DirectOptions::default(), None).unwrap();
     let is = indirect::solve(&p, &IndirectOptions::default()).unwrap();
@@ -265,6 +267,7 @@ fn indirect_solution_satisfies_its_euler_lagrange_equations() {
         duration: 1.0,
         boundary: Boundary::PositionVelocity,
         torque_limits: None,
+        speed_limits: None,
     };
     let sol = indirect::solve(&p, &IndirectOptions::default()).unwrap();
     let check = RobotModel::palletizer(&urdf, &dr, 0.0);

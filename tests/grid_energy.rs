@@ -61,6 +61,7 @@ fn grid_optimal_has_the_lowest_model_grid_energy() {
         duration: 1.0,
         boundary: Boundary::Full { jerk_penalty: 1e-2 },
         torque_limits: Some(limits.iter().map(|l| l.peak).collect()),
+        speed_limits: None,
     };
     let opt = DirectOptions {
         basis: 12,
@@ -148,6 +149,7 @@ fn equal_copper_coefficients_make_j_proportional_to_copper() {
         duration: 1.0,
         boundary: Boundary::Full { jerk_penalty: 1e-2 },
         torque_limits: None,
+        speed_limits: None,
     };
     let (jopt, _) = direct::solve(&problem, &DirectOptions::default(), None).unwrap();
     let grid = GridModel::new(&dr, 3, Regeneration::BrakeResistor);
@@ -205,4 +207,64 @@ fn copper_energy_of_the_cubic_and_the_poly7_in_closed_form() {
     let cu = grid_energy_of(&model, &grid, &p7, 1e-5).copper;
     let want = c * 280.0 / 11.0;
     assert!((cu - want).abs() < 1e-6 * want, "{cu} vs {want}");
+}
+
+/// Speed limits are constraints of the J solve too: with joint 1's limit lowered below
+/// the J optimum's peak (2.0 rad/s), the optimum keeps it at every 1 ms sample (within
+/// LIMIT_TOLERANCE, 1e-3 relative) and its J is at least the unconstrained one; a limit
+/// below the mean speed the move needs (1.38 rad in 1 s) is reported infeasible, naming
+/// the joint (with the torque limits off, so that the speed is the worst violation).
+#[test]
+fn speed_limits_constrain_the_j_optimum() {
+    let d = palletizer();
+    let dr = drives(&d);
+    let core = planning_core(&d);
+    let model = RobotModel::palletizer(&core, &dr, 0.0);
+    let (a, b) = task();
+    let problem = |s1: f64| Problem {
+        model: &model,
+        start: a[..3].to_vec(),
+        goal: b[..3].to_vec(),
+        duration: 1.0,
+        boundary: Boundary::Full { jerk_penalty: 1e-2 },
+        torque_limits: Some(vec![100.0, 70.0, 70.0]),
+        speed_limits: Some(vec![s1, 3.0, 3.0]),
+    };
+    let opt = DirectOptions::default();
+    let (free, _) = direct::solve(&problem(10.0), &opt, None).unwrap();
+    let peak = |s: &Sampled| {
+        let mut q = vec![0.0; 3];
+        let (mut dq, mut ddq) = (q.clone(), q.clone());
+        (0..=1000).fold(0.0f64, |m, i| {
+            s.eval(i as f64 * 1e-3, &mut q, &mut dq, &mut ddq);
+            m.max(dq[0].abs())
+        })
+    };
+    let p_free = peak(&free.trajectory);
+    println!(
+        "unconstrained peak joint 1 speed {p_free:.3} rad/s, J {:.2}",
+        free.j
+    );
+    assert!(p_free > 2.1, "the test needs an active limit: {p_free}");
+    let (con, _) = direct::solve(&problem(2.0), &opt, None).unwrap();
+    let p_con = peak(&con.trajectory);
+    println!(
+        "constrained to 2.0 rad/s: peak {p_con:.4} rad/s, J {:.2}",
+        con.j
+    );
+    assert!(p_con <= 2.0 * (1.0 + 1e-3), "{p_con}");
+    assert!(con.j >= free.j * (1.0 - 1e-9), "{} < {}", con.j, free.j);
+    // without torque limits, so that the speed is the worst violation
+    let slow = Problem {
+        torque_limits: None,
+        ..problem(1.0)
+    };
+    let e = direct::solve(&slow, &opt, None).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            palletizer_energy::energy_optimal::PlanError::SpeedInfeasible { joint: 1, .. }
+        ),
+        "{e}"
+    );
 }

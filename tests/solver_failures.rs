@@ -24,6 +24,7 @@ fn cubic_problem(m: &ConstantInertia, limits: Option<Vec<f64>>) -> Problem<'_, C
         duration: 1.0,
         boundary: Boundary::PositionVelocity,
         torque_limits: limits,
+        speed_limits: None,
     }
 }
 
@@ -111,6 +112,7 @@ fn lm_on_the_palletizer_with_two_iterations_does_not_claim_an_optimum() {
         duration: 1.0,
         boundary: Boundary::Full { jerk_penalty: 1e-2 },
         torque_limits: None,
+        speed_limits: None,
     };
     let short = DirectOptions {
         max_iterations: 2,
@@ -146,6 +148,7 @@ fn indirect_newton_that_stops_above_its_tolerance_is_no_convergence() {
         duration: 1.0,
         boundary: Boundary::PositionVelocity,
         torque_limits: None,
+        speed_limits: None,
     };
     let one = IndirectOptions {
         max_iterations: 1,

@@ -274,6 +274,9 @@ pub struct Problem<'m, M: PlanningModel> {
     pub boundary: Boundary,
     /// Motor torque limits |T_m,k| <= limit (N·m), enforced by the direct method.
     pub torque_limits: Option<Vec<f64>>,
+    /// Link speed limits |dtheta_k| <= limit (rad/s, e.g. min(URDF, motor limit / I)),
+    /// enforced by the direct method.
+    pub speed_limits: Option<Vec<f64>>,
 }
 
 /// Why a solve failed.
@@ -313,6 +316,16 @@ pub enum PlanError {
         iterations: usize,
         gradient: f64,
         violation: f64,
+    },
+    /// The speed limits are still violated by more than [`direct::LIMIT_TOLERANCE`]
+    /// (relative) after the augmented-Lagrangian rounds.
+    #[error(
+        "speed limits infeasible: joint {joint} needs {needed:.3} rad/s against a limit of {limit:.3} rad/s"
+    )]
+    SpeedInfeasible {
+        joint: usize,
+        needed: f64,
+        limit: f64,
     },
     #[error("{method}: the state became non-finite at t = {time:.4} s")]
     Diverged { method: &'static str, time: f64 },
@@ -509,6 +522,13 @@ pub(crate) fn check_problem<M: PlanningModel>(p: &Problem<M>) -> Result<(), Plan
         if l.len() != n || l.iter().any(|x| !(x.is_finite() && *x > 0.0)) {
             return Err(PlanError::BadInput(
                 "torque limits must be positive, one per planned joint".into(),
+            ));
+        }
+    }
+    if let Some(l) = &p.speed_limits {
+        if l.len() != n || l.iter().any(|x| !(x.is_finite() && *x > 0.0)) {
+            return Err(PlanError::BadInput(
+                "speed limits must be positive, one per planned joint".into(),
             ));
         }
     }

@@ -116,8 +116,8 @@ pub fn solve_coefficients<M: PlanningModel>(
     // does, through the final weight).
     let mut pen = Penalty {
         rho: 0.0,
-        mu: vec![0.0; fit.lp.len() * fit.n],
-        outer_left: if fit.limits.is_some() { 40 } else { 1 },
+        mu: vec![0.0; fit.constraint_blocks() * fit.lp.len() * fit.n],
+        outer_left: if fit.constraint_blocks() > 0 { 40 } else { 1 },
         prev_j: f64::INFINITY,
         prev_viol: f64::INFINITY,
     };
@@ -126,8 +126,10 @@ pub fn solve_coefficients<M: PlanningModel>(
     let mut violation = None;
     loop {
         fit.levenberg_marquardt(&mut st, &pen, lambda0, opt);
-        let Some(l) = &fit.limits else { break };
-        if let Some(v) = fit.penalty_round(&mut st, &mut pen, l)? {
+        if fit.constraint_blocks() == 0 {
+            break;
+        }
+        if let Some(v) = fit.penalty_round(&mut st, &mut pen)? {
             violation = Some(v);
             break;
         }
@@ -285,23 +287,39 @@ impl<M: PlanningModel> Fit<'_, M> {
         Some(cand)
     }
 
-    // coefficients after a round, penalty, limits l => updated penalty; the worst
-    // relative violation when done (limits met, or converged, or out of rounds with
-    // the violation within LIMIT_TOLERANCE), error when out of rounds beyond it
-    fn penalty_round(
-        &self,
-        st: &mut State,
-        pen: &mut Penalty,
-        l: &[f64],
-    ) -> Result<Option<f64>, PlanError> {
+    // coefficients => the gaps of every constraint row (torque `|T| - L`, speed
+    // `c (|dq| - s)`), in the multipliers' layout, and the same relative to the limit
+    fn gaps(&self, st: &mut State) -> (Vec<f64>, Vec<f64>) {
         let n = self.n;
-        let gaps = limit_gaps(self.model, &st.traj, &self.lp, l, &mut st.scr.f);
+        let (mut g, mut rel) = (Vec::new(), Vec::new());
+        if let Some(l) = &self.limits {
+            let t = limit_gaps(self.model, &st.traj, &self.lp, l, &mut st.scr.f);
+            for (idx, x) in t.iter().enumerate() {
+                g.push(*x);
+                rel.push(x / l[idx % n]);
+            }
+        }
+        if let Some(s) = &self.speeds {
+            let mut x = vec![[0.0; 4]; n];
+            for &u in &self.lp {
+                st.traj.state(u * self.tt, &mut x);
+                for i in 0..n {
+                    let gap = x[i][1].abs() - s[i];
+                    g.push(self.speed_scale[i] * gap);
+                    rel.push(gap / s[i]);
+                }
+            }
+        }
+        (g, rel)
+    }
+
+    // coefficients after a round, penalty => updated penalty; the worst relative
+    // violation when done (limits met, or converged, or out of rounds with the
+    // violation within LIMIT_TOLERANCE), error when out of rounds beyond it
+    fn penalty_round(&self, st: &mut State, pen: &mut Penalty) -> Result<Option<f64>, PlanError> {
+        let (gaps, rel) = self.gaps(st);
         // largest violation relative to the limit
-        let viol = gaps
-            .iter()
-            .enumerate()
-            .map(|(idx, g)| (g / l[idx % n]).max(0.0))
-            .fold(0.0, f64::max);
+        let viol = rel.iter().map(|r| r.max(0.0)).fold(0.0, f64::max);
         pen.outer_left -= 1;
         if pen.rho == 0.0 {
             if viol <= 1e-6 {
@@ -323,7 +341,7 @@ impl<M: PlanningModel> Fit<'_, M> {
         }
         if pen.outer_left == 0 {
             if viol > LIMIT_TOLERANCE {
-                return Err(self.infeasible(st, l));
+                return Err(self.infeasible(st, &rel));
             }
             return Ok(Some(viol));
         }
@@ -332,8 +350,22 @@ impl<M: PlanningModel> Fit<'_, M> {
         Ok(None)
     }
 
-    // coefficients, limits => the joint whose peak torque exceeds its limit the most
-    fn infeasible(&self, st: &mut State, l: &[f64]) -> PlanError {
+    // coefficients, relative violations => the joint whose peak torque (or speed)
+    // exceeds its limit the most
+    fn infeasible(&self, st: &mut State, rel: &[f64]) -> PlanError {
+        let n = self.n;
+        let worst = (0..rel.len()).fold(0, |a, b| if rel[b] > rel[a] { b } else { a });
+        if let Some(s) = &self.speeds
+            && worst >= self.speed_block()
+        {
+            let i = (worst - self.speed_block()) % n;
+            return PlanError::SpeedInfeasible {
+                joint: i + 1,
+                needed: s[i] * (1.0 + rel[worst]),
+                limit: s[i],
+            };
+        }
+        let l = self.limits.as_ref().expect("a torque row is the worst");
         let peak = peak_on(self.model, &st.traj, &self.lp, &mut st.scr.f);
         let (k, ratio) = peak
             .iter()

@@ -38,6 +38,10 @@ pub(super) struct Fit<'a, M: PlanningModel> {
     /// Basis values at the check points.
     pub(super) lb: Vec<Vec<[f64; 4]>>,
     pub(super) limits: Option<Vec<f64>>,
+    /// Link speed limits, rad/s, and the factor that turns a speed gap into the torque
+    /// rows' units (`L / s` with torque limits, else 1 N·m per rad/s).
+    pub(super) speeds: Option<Vec<f64>>,
+    pub(super) speed_scale: Vec<f64>,
     /// Spacing of the check points, s.
     h_lim: f64,
 }
@@ -111,9 +115,50 @@ impl<'a, M: PlanningModel> Fit<'a, M> {
             lp,
             lb,
             limits: p.torque_limits.clone(),
+            speeds: p.speed_limits.clone(),
+            speed_scale: (0..n)
+                .map(|i| match (&p.torque_limits, &p.speed_limits) {
+                    (Some(l), Some(s)) => l[i] / s[i],
+                    _ => 1.0,
+                })
+                .collect(),
             h_lim: tt / opt.limit_points as f64,
         };
         Ok((fit, poly7))
+    }
+
+    /// Constraint blocks of `lp.len() * n` rows (and multipliers): torque, speed.
+    pub(super) fn constraint_blocks(&self) -> usize {
+        self.limits.is_some() as usize + self.speeds.is_some() as usize
+    }
+
+    /// Where the speed block starts among the multipliers.
+    pub(super) fn speed_block(&self) -> usize {
+        self.limits.is_some() as usize * self.lp.len() * self.n
+    }
+
+    // check point k, weight root sw, shifts => speed rows
+    // sw max(0, c (|dq| - s) + mu / rho), c = speed_scale
+    fn speed_point(&self, traj: &BasisTrajectory, rw: &mut Rows, k: usize, sw: f64, shift: &[f64]) {
+        let (n, nb, tt) = (self.n, self.nb, self.tt);
+        let row0 = self.nodes.len() * n + self.jerk_rows() + self.speed_block() + k * n;
+        let b = &self.lb[k];
+        traj.state_with(self.lp[k], b, &mut rw.st);
+        let s = self
+            .speeds
+            .as_ref()
+            .expect("speed rows only with speed limits");
+        for i in 0..n {
+            let dq = rw.st[i][1];
+            let c = self.speed_scale[i];
+            let v = c * (dq.abs() - s[i]) + shift[i];
+            rw.r[row0 + i] = if v > 0.0 { sw * v } else { 0.0 };
+            if rw.with_jac && v > 0.0 {
+                for (j, bj) in b.iter().enumerate() {
+                    rw.jac[(row0 + i, i * nb + j)] = sw * c * dq.signum() * bj[1] / tt;
+                }
+            }
+        }
     }
 
     fn jerk_rows(&self) -> usize {
@@ -138,8 +183,8 @@ impl<'a, M: PlanningModel> Fit<'a, M> {
         let nq = self.nodes.len();
         let jerk_rows = self.jerk_rows();
         // limit rows only while the penalty is on (rho = 0: first round, unconstrained)
-        let lim_rows = if self.limits.is_some() && rho > 0.0 {
-            self.lp.len() * n
+        let lim_rows = if rho > 0.0 {
+            self.constraint_blocks() * self.lp.len() * n
         } else {
             0
         };
@@ -162,8 +207,15 @@ impl<'a, M: PlanningModel> Fit<'a, M> {
             .collect();
         if lim_rows > 0 {
             let sw = (rho * self.h_lim).sqrt();
+            let speed0 = self.speed_block();
             for k in 0..self.lp.len() {
-                self.limit_point(traj, &mut rw, k, sw, &shift_all[k * n..(k + 1) * n]);
+                if self.limits.is_some() {
+                    self.limit_point(traj, &mut rw, k, sw, &shift_all[k * n..(k + 1) * n]);
+                }
+                if self.speeds.is_some() {
+                    let sh = &shift_all[speed0 + k * n..speed0 + (k + 1) * n];
+                    self.speed_point(traj, &mut rw, k, sw, sh);
+                }
             }
         }
         Assembled {

@@ -94,6 +94,8 @@ impl Context<'_> {
             duration,
             boundary: self.boundary,
             torque_limits: self.limits.clone(),
+            // not yet: the search's J_S and its regression bounds are measured without them
+            speed_limits: None,
         };
         let c = direct::solve_coefficients(&p, &self.options, warm).map_err(|e| {
             fail(match e {
