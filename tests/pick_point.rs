@@ -120,6 +120,7 @@ fn run(p: &std::path::Path, shard: (usize, usize), threads: usize) -> Vec<Candid
         config,
         shard,
         merged: None,
+        clearance: pick_point::ClearanceMode::Lazy,
     };
     pool.install(|| pick_point::run(job, &robot, &Silent))
         .unwrap()
@@ -278,4 +279,128 @@ fn a_stack_symmetric_about_the_xz_plane_gives_a_symmetric_map_in_beta() {
         }
     }
     assert!(pairs > 0);
+}
+
+/// The search of `tests/data/pick_point_cell.toml` (a `[cell]`), with `threads`, the
+/// shard, the clearance mode and merged candidates.
+fn run_cell(
+    shard: (usize, usize),
+    threads: usize,
+    mode: pick_point::ClearanceMode,
+    merged: Option<Vec<Candidate>>,
+) -> pick_point::SearchOutcome {
+    let scn = Scenario::from_file(&repo("tests/data/pick_point_cell.toml")).unwrap();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    let ExperimentConfig::PickPointSearch(config) = &scn.experiment else {
+        panic!("a pick-point search")
+    };
+    let robot = scn.load_robot().unwrap();
+    let job = Job {
+        config,
+        shard,
+        merged,
+        clearance: mode,
+    };
+    pool.install(|| pick_point::run(job, &robot, &Silent))
+        .unwrap()
+}
+
+fn with_clearance(c: &[Candidate]) -> Vec<(String, (usize, usize, bool, String, u64))> {
+    bits(c)
+        .into_iter()
+        .zip(c)
+        .map(|(b, x)| (x.clearance.clone(), (b.0, b.1, b.2, b.3, b.4)))
+        .collect()
+}
+
+#[test]
+fn clearance_certification_is_identical_across_threads_and_shards() {
+    use pick_point::ClearanceMode::Lazy;
+    let one = run_cell((0, 1), 1, Lazy, None);
+    let many = run_cell((0, 1), 3, Lazy, None);
+    assert_eq!(
+        with_clearance(&one.candidates),
+        with_clearance(&many.candidates)
+    );
+    // shards are not certified (the check needs every candidate's J_S); the merge is
+    let mut shards: Vec<Candidate> = Vec::new();
+    for k in 0..3 {
+        let s = run_cell((k, 3), 2, Lazy, None);
+        assert!(s.certification.is_none());
+        assert!(s.candidates.iter().all(|c| c.clearance.is_empty()));
+        shards.extend(s.candidates);
+    }
+    let csv = pick_point::candidates_csv(&shards);
+    let back = pick_point::parse_candidates_csv(&csv, "shards.csv").unwrap();
+    let merged = run_cell((0, 1), 2, Lazy, Some(back));
+    assert_eq!(
+        with_clearance(&one.candidates),
+        with_clearance(&merged.candidates)
+    );
+    // and the certified CSV reads back with its clearance column
+    let csv = pick_point::candidates_csv(&one.candidates);
+    let back = pick_point::parse_candidates_csv(&csv, "one.csv").unwrap();
+    assert_eq!(with_clearance(&one.candidates), with_clearance(&back));
+}
+
+#[test]
+fn lazy_certification_finds_the_optimum_of_checking_every_candidate() {
+    use pick_point::ClearanceMode::{All, Lazy};
+    use pick_point::clearance::{ABOVE_OPTIMUM, CHECKED, INFEASIBLE};
+    let lazy = run_cell((0, 1), 2, Lazy, None);
+    let all = run_cell((0, 1), 2, All, None);
+    let (lb, ab) = (
+        lazy.grid_best.clone().unwrap(),
+        all.grid_best.clone().unwrap(),
+    );
+    assert_eq!(
+        (lb.e, lb.f, lb.j_s.to_bits()),
+        (ab.e, ab.f, ab.j_s.to_bits())
+    );
+    assert_eq!(lb.clearance, CHECKED);
+    // every clearance-feasible candidate of the full check has J_S >= the optimum's
+    for c in all.candidates.iter().filter(|c| c.feasible) {
+        assert_eq!(c.clearance, CHECKED);
+        assert!(c.j_s >= ab.j_s);
+    }
+    let lc = lazy.certification.as_ref().unwrap();
+    assert!(lc.checked >= 2 && lc.failed == lc.checked - 1, "{lc:?}");
+    for (l, a) in lazy.candidates.iter().zip(&all.candidates) {
+        match l.clearance.as_str() {
+            // checked in both: the same outcome, bit for bit
+            CHECKED => assert_eq!(with_clearance(&[l.clone()]), with_clearance(&[a.clone()])),
+            // left out: feasible with J_S above the certified optimum's
+            ABOVE_OPTIMUM => assert!(l.feasible && l.j_s > lb.j_s),
+            INFEASIBLE => assert!(!l.feasible && a.clearance == INFEASIBLE),
+            other => panic!("unexpected status '{other}'"),
+        }
+        // a clearance failure names the box and the link
+        if l.clearance == CHECKED && !l.feasible {
+            assert!(l.reason.starts_with("box ["), "{}", l.reason);
+            assert!(l.reason.contains("link '"), "{}", l.reason);
+        }
+    }
+    // the full check makes some candidates above the optimum fail too (the lazy mode
+    // did not look at them): the test data is not trivially feasible
+    assert!(all.certification.as_ref().unwrap().failed > lc.failed);
+}
+
+#[test]
+fn a_pick_point_cell_may_not_give_its_own_stack() {
+    let text = std::fs::read_to_string(repo("tests/data/pick_point_cell.toml"))
+        .unwrap()
+        .replace(
+            "../../robots",
+            &format!("{}/robots", env!("CARGO_MANIFEST_DIR")),
+        )
+        + "\n[cell.stack]\nbox_size = [0.35, 0.35, 0.2]\ncounts = [1, 1, 1]\ncenter = [1.4, 0, 0.35]\n";
+    let dir = std::env::temp_dir().join(format!("pe-pp-{}-cellstack", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join("s.toml");
+    std::fs::write(&p, text).unwrap();
+    let e = Scenario::from_file(&p).unwrap_err().to_string();
+    assert!(e.contains("cell.stack") && e.contains("[stack]"), "{e}");
 }

@@ -54,6 +54,10 @@ struct Args {
     /// of searching, then refine and compare as a single run would.
     #[arg(long, value_name = "DIR", num_args = 1..)]
     merge: Vec<PathBuf>,
+    /// Pick-point search with a [cell]: `lazy` (default) checks candidates in ascending
+    /// J_S until the optimum is clearance-feasible; `all` checks every feasible one.
+    #[arg(long, value_name = "lazy|all", value_parser = ["lazy", "all"])]
+    clearance: Option<String>,
 }
 
 fn parse_shard(s: &str) -> Result<(usize, usize), String> {
@@ -233,10 +237,15 @@ fn pick_point_job<'a>(args: &Args, cfg: &'a pick_point::Config) -> Result<Job<'a
         }
         Some(all)
     };
+    let clearance = match args.clearance.as_deref() {
+        Some("all") => pick_point::ClearanceMode::All,
+        _ => pick_point::ClearanceMode::Lazy,
+    };
     Ok(Job {
         config: cfg,
         shard,
         merged,
+        clearance,
     })
 }
 

@@ -94,13 +94,23 @@ pub fn checker(section: Option<&CellSection>, robot: &Robot) -> Result<Option<Ch
         .and_then(|s| s.placed.as_ref().map(|p| *p.get_ref() as usize))
         .unwrap_or(usize::MAX);
     let cell: Cell = spec.build(placed).map_err(load)?;
-    let acm = AllowedCollisions::from_file(&default_acm_path(&robot.urdf_path), &robot.desc)
-        .map_err(load)?;
-    let shapes = RobotShapes::new(&robot.desc, Some(&robot.payload_link)).map_err(load)?;
+    let (shapes, acm) = robot_parts(robot)?;
     Ok(Some(Checker::new(shapes, &acm, cell, true)))
 }
 
-fn spec(c: &CellSection) -> CellSpec {
+/// The robot's collision shapes (payload attached) and the allowed-collision matrix
+/// next to its URDF.
+pub fn robot_parts(robot: &Robot) -> Result<(RobotShapes, AllowedCollisions), RunError> {
+    let load = |e: crate::cell::CellError| RunError::Load(e.to_string());
+    let acm = AllowedCollisions::from_file(&default_acm_path(&robot.urdf_path), &robot.desc)
+        .map_err(load)?;
+    let shapes = RobotShapes::new(&robot.desc, Some(&robot.payload_link)).map_err(load)?;
+    Ok((shapes, acm))
+}
+
+/// The checked cell description of a `[cell]` section (`[cell.stack]` with its gap,
+/// default [`DEFAULT_GAP`]).
+pub fn spec(c: &CellSection) -> CellSpec {
     let floor = match c.floor.as_ref().map(|f| f.get_ref()) {
         None => Some(0.0),
         Some(toml::Value::Float(x)) => Some(*x),

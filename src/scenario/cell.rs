@@ -8,6 +8,26 @@ use super::{Scenario, ScenarioError};
 use crate::experiments::config::{CellSection, CellSolid};
 use toml::Spanned;
 
+/// A pick-point search's `[cell]`: its stack is the search's `[stack]` and the
+/// conveyor's end is the candidate pick point, so neither may be given here.
+pub(super) fn check_search(s: &Scenario, c: &CellSection) -> Result<(), ScenarioError> {
+    if let Some(st) = &c.stack {
+        return Err(s.err(
+            "cell.stack",
+            &st.counts,
+            "a pick_point_search takes its stack from [stack]: remove [cell.stack]",
+        ));
+    }
+    if let Some(cv) = &c.conveyor {
+        return Err(s.err(
+            "cell.conveyor",
+            &cv.center,
+            "a pick_point_search's conveyor end is the candidate pick point (not modelled as a solid): remove [cell.conveyor]",
+        ));
+    }
+    Ok(())
+}
+
 pub(super) fn check(s: &Scenario, c: &CellSection) -> Result<(), ScenarioError> {
     length(s, "cell.safety_distance", &c.safety_distance, false)?;
     if let Some(f) = &c.floor {

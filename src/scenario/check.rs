@@ -491,6 +491,9 @@ fn pick_point(s: &Scenario, c: &pp::Config) -> Result<(), ScenarioError> {
     if let Some(v) = &se.clearance {
         within(s, "search.clearance", v, 0.0, limits::MAX_LENGTH, false)?;
     }
+    if let Some(v) = &se.place_zone {
+        within(s, "search.place_zone", v, 0.0, limits::MAX_LENGTH, false)?;
+    }
     whole_stack_work(s, c, boxes.unwrap_or(0) as f64)?;
     if let Some(v) = c.compare.as_ref().and_then(|c| c.edge_point.as_ref()) {
         point3(s, "compare.edge_point", v)?;

@@ -125,6 +125,7 @@ scenario_file!(PickPointFile {
     planning: Option<PlanningSection>,
     compare: Option<pp::CompareSection>,
     simulation: Option<SimulationSection>,
+    cell: Option<CellSection>,
 });
 
 /// A parsed and checked scenario with its file text (for line numbers) and directory.
@@ -222,6 +223,7 @@ impl Scenario {
                     planning: f.planning,
                     compare: f.compare,
                     simulation: f.simulation,
+                    cell: f.cell,
                 };
                 (
                     head(f.name, f.description, f.robot),
@@ -244,7 +246,12 @@ impl Scenario {
         let cell_section = match &s.experiment {
             ExperimentConfig::TorqueValidation(c) => c.cell.as_ref(),
             ExperimentConfig::EnergyComparison(c) => c.cell.as_ref(),
-            ExperimentConfig::PickPointSearch(_) => None,
+            ExperimentConfig::PickPointSearch(c) => {
+                if let Some(cs) = &c.cell {
+                    cell::check_search(&s, cs)?;
+                }
+                c.cell.as_ref()
+            }
         };
         if let Some(c) = cell_section {
             cell::check(&s, c)?;

@@ -2,7 +2,7 @@
 //! sphere, what the optimum is compared with, and the shared planning and simulation
 //! sections.
 
-use crate::experiments::config::{PlanningSection, SimulationSection};
+use crate::experiments::config::{CellSection, PlanningSection, SimulationSection};
 use serde::{Deserialize, Serialize};
 use toml::Spanned;
 
@@ -49,6 +49,11 @@ pub struct SearchSection {
     /// Clearance kept between a pick point and the stack's bounding box, m (default 0.1).
     #[serde(default)]
     pub clearance: Option<Spanned<f64>>,
+    /// With a `[cell]`: samples whose tool point lies within this distance of the
+    /// task's place point may come closer than the safety distance (not penetrate), m
+    /// (default 0.1; see [`super::clearance`]).
+    #[serde(default)]
+    pub place_zone: Option<Spanned<f64>>,
 }
 
 /// `[compare]`: what the search's optimum is compared with.
@@ -73,6 +78,9 @@ pub struct Config {
     pub planning: Option<PlanningSection>,
     pub compare: Option<CompareSection>,
     pub simulation: Option<SimulationSection>,
+    /// `[cell]`: the floor, pallet and obstacles (the stack is `[stack]`); with it, the
+    /// optimum is certified clearance-feasible ([`super::clearance`]).
+    pub cell: Option<CellSection>,
 }
 
 /// The value of a spanned 3-vector (checked to have 3 entries when read).

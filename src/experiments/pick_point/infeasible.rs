@@ -36,6 +36,16 @@ pub enum TaskFailure {
     NoConvergence { residual: f64 },
     /// The planner failed otherwise.
     Solver(PlanError),
+    /// The task does not keep its clearance ([`super::clearance`]): at `t` s, robot
+    /// link `link` is `distance` m (negative: penetration depth) from `other` (an
+    /// obstacle or stack box, or another link); `safety` is the safety distance, m.
+    Clearance {
+        link: String,
+        other: String,
+        distance: f64,
+        t: f64,
+        safety: f64,
+    },
 }
 
 /// The categories of the report's summary of reasons.
@@ -51,6 +61,7 @@ pub enum Category {
     CombinedLimit,
     NoConvergence,
     SolverFailure,
+    Clearance,
 }
 
 impl Category {
@@ -66,6 +77,7 @@ impl Category {
             Category::CombinedLimit => "parallelogram limit (theta3 - theta2)",
             Category::NoConvergence => "solver did not converge",
             Category::SolverFailure => "solver failure",
+            Category::Clearance => "a task collides or comes within the safety distance",
         }
     }
 
@@ -73,8 +85,9 @@ impl Category {
     /// `pick_points.csv`, which keeps the text and not the type: first match wins, in
     /// this order.
     pub fn of_text(reason: &str) -> Category {
-        const NEEDLES: [(&[&str], Category); 9] = [
+        const NEEDLES: [(&[&str], Category); 10] = [
             (&["inside the stack"], Category::InsideStack),
+            (&["comes within", "penetrates"], Category::Clearance),
             (&["singular"], Category::Singular),
             (&["unreachable"], Category::OutOfReach),
             (&["on the waist axis"], Category::OnWaistAxis),
@@ -109,6 +122,7 @@ impl Infeasible {
                 TaskFailure::CombinedLimit { .. } => Category::CombinedLimit,
                 TaskFailure::NoConvergence { .. } => Category::NoConvergence,
                 TaskFailure::Solver(_) => Category::SolverFailure,
+                TaskFailure::Clearance { .. } => Category::Clearance,
             },
         }
     }
@@ -148,6 +162,27 @@ impl fmt::Display for TaskFailure {
                 write!(f, "no convergence, residual {residual:.3e}")
             }
             TaskFailure::Solver(e) => write!(f, "{e}"),
+            TaskFailure::Clearance {
+                link,
+                other,
+                distance,
+                t,
+                safety,
+            } if *distance < -crate::cell::sweep::CONTACT_TOLERANCE => write!(
+                f,
+                "link '{link}' penetrates '{other}' by {:.4} m at t = {t:.3} s (safety distance {safety} m)",
+                -distance
+            ),
+            TaskFailure::Clearance {
+                link,
+                other,
+                distance,
+                t,
+                safety,
+            } => write!(
+                f,
+                "link '{link}' comes within {distance:.4} m of '{other}' at t = {t:.3} s (safety distance {safety} m)"
+            ),
         }
     }
 }

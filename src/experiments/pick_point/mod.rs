@@ -9,8 +9,10 @@
 //! (the paper's grid repeats the azimuth 0 = 2 pi; this one does not). [`search`]
 //! evaluates the grid, [`refine`] improves the best point, [`compare`] plays the whole
 //! stack from it; [`infeasible`] says why a candidate is not feasible; [`table`] is
-//! `pick_points.csv`.
+//! `pick_points.csv`; [`clearance`] certifies the optimum clearance-feasible against a
+//! `[cell]`.
 
+pub mod clearance;
 pub mod compare;
 pub mod config;
 pub mod infeasible;
@@ -22,6 +24,7 @@ pub mod search;
 pub mod stack;
 pub mod table;
 
+pub use clearance::{Certification, Mode as ClearanceMode};
 pub use compare::StackComparison;
 pub use config::Config;
 pub use run::{Job, run};
@@ -59,6 +62,8 @@ pub struct SearchOutcome {
     pub edge: Option<Candidate>,
     pub worst_feasible: Option<Candidate>,
     pub comparison: Option<StackComparison>,
+    /// With a `[cell]` and a complete search: the clearance check.
+    pub certification: Option<Certification>,
     pub search_wall_s: f64,
     pub solves: usize,
     pub us_per_solve: f64,

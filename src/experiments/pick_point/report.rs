@@ -13,6 +13,7 @@ pub fn text(v: &SearchOutcome) -> String {
     let mut s = String::new();
     header(&mut s, v);
     reasons(&mut s, v);
+    clearance(&mut s, v);
     points(&mut s, v);
     whole_stack(&mut s, v);
     s
@@ -97,6 +98,32 @@ fn reasons(s: &mut String, v: &SearchOutcome) {
     }
     for (r, n) in &reasons {
         let _ = writeln!(s, "  infeasible: {n:>6} x {r}");
+    }
+}
+
+/// The clearance check of a `[cell]` (none without one, or for a shard).
+fn clearance(s: &mut String, v: &SearchOutcome) {
+    let Some(c) = &v.certification else { return };
+    let _ = writeln!(
+        s,
+        "clearance ({:?} mode): {} candidates checked ({} tasks, each re-planned cold and swept at 1 ms, in {:.1} s), {} failed; safety distance {} m, place zone {} m (within it: no penetration only). Not modelled: lift and approach moves, the conveyor; theta4 = -theta1 (the box keeps the grid's yaw).",
+        c.mode, c.checked, c.tasks, c.wall_s, c.failed, c.safety_distance_m, c.place_zone_m
+    );
+    let unchecked = (v.candidates.iter())
+        .filter(|x| x.clearance == super::clearance::ABOVE_OPTIMUM)
+        .count();
+    if unchecked > 0 {
+        let _ = writeln!(
+            s,
+            "  {unchecked} feasible candidates {} (counted feasible: their tasks' clearance is unknown)",
+            super::clearance::ABOVE_OPTIMUM
+        );
+    }
+    if let Some(r) = &c.refined_failure {
+        let _ = writeln!(
+            s,
+            "  the refined point fails the clearance check ({r}): the grid optimum stands"
+        );
     }
 }
 

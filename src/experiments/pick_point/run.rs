@@ -1,9 +1,10 @@
 //! The run of a pick-point search, as named stages: the stack and its place points,
 //! the planning model, the grid search (or the merge of shard outputs), then, for a
-//! complete search, the refinement, the workspace-edge point and the whole-stack
-//! comparison.
+//! complete search, the clearance certification (with a `[cell]`), the refinement, the
+//! workspace-edge point and the whole-stack comparison.
 
 use super::SearchOutcome;
+use super::clearance::{Mode, SearchCell};
 use super::compare::{self, Bench};
 use super::config::{Config, PlaceKind, vec3};
 use super::search::{CHECK_POINTS, Candidate, Context, best};
@@ -19,12 +20,13 @@ use crate::experiments::{Progress, RunError, planning};
 use crate::kinematics::PalletizerKinematics;
 
 /// A search as `validate` asks for it: the scenario's config, the shard of the grid
-/// (`(k, n)`, 0-based k), and candidates merged from shard outputs (the search itself
-/// is then skipped).
+/// (`(k, n)`, 0-based k), candidates merged from shard outputs (the search itself
+/// is then skipped), and which candidates a `[cell]` checks (`--clearance all`).
 pub struct Job<'a> {
     pub config: &'a Config,
     pub shard: (usize, usize),
     pub merged: Option<Vec<Candidate>>,
+    pub clearance: Mode,
 }
 
 /// `[stack]`  =>  the stack, and the IK of every place point.
@@ -128,6 +130,17 @@ pub fn run(job: Job, robot: &Robot, progress: &dyn Progress) -> Result<SearchOut
     candidates.sort_by_key(|c| (c.e, c.f));
     let search_wall = t0.elapsed().as_secs_f64();
     let solves = candidates.iter().filter(|c| c.feasible).count() * boxes.len();
+    // complete search, [cell]  =>  optimum certified clearance-feasible
+    let complete =
+        job.shard.1 == 1 && !progress.stopped() && complete_rows.len() == ctx.grid.elevations;
+    let cell = SearchCell::new(cfg, robot, &ctx)?;
+    let certification = match (&cell, complete) {
+        (Some(cell), true) => {
+            progress.stage("clearance");
+            Some(cell.certify(&ctx, &mut candidates, job.clearance, progress))
+        }
+        _ => None,
+    };
     let mut out = SearchOutcome {
         scenario: cfg.name.clone(),
         description: cfg.description.clone(),
@@ -149,6 +162,7 @@ pub fn run(job: Job, robot: &Robot, progress: &dyn Progress) -> Result<SearchOut
         edge: None,
         worst_feasible: None,
         comparison: None,
+        certification,
         search_wall_s: search_wall,
         solves,
         us_per_solve: if solves > 0 {
@@ -171,7 +185,7 @@ pub fn run(job: Job, robot: &Robot, progress: &dyn Progress) -> Result<SearchOut
     if !out.complete() {
         return Ok(out);
     }
-    finish(cfg, &ctx, robot, &rdm, &mut out, progress)?;
+    finish(cfg, &ctx, cell.as_ref(), robot, &rdm, &mut out, progress)?;
     Ok(out)
 }
 
@@ -179,6 +193,7 @@ pub fn run(job: Job, robot: &Robot, progress: &dyn Progress) -> Result<SearchOut
 fn finish(
     cfg: &Config,
     ctx: &Context,
+    cell: Option<&SearchCell>,
     robot: &Robot,
     rdm: &Rdm,
     out: &mut SearchOutcome,
@@ -200,6 +215,22 @@ fn finish(
         (Some(b), false) => Some(b.clone()),
         (None, _) => None,
     };
+    // a refined point off the grid is checked too; if it fails, the certified grid
+    // optimum stands
+    let refined = match (cell, refined) {
+        (Some(cell), Some(mut r)) if r.clearance.is_empty() => {
+            cell.apply(ctx, &mut r);
+            if r.feasible {
+                Some(r)
+            } else {
+                if let Some(c) = out.certification.as_mut() {
+                    c.refined_failure = Some(r.reason.clone());
+                }
+                out.grid_best.clone()
+            }
+        }
+        (_, r) => r,
+    };
     out.refined = refined.clone();
     if stopped(out) {
         return Ok(());
@@ -210,14 +241,11 @@ fn finish(
         let point = vec3(p);
         let mut warm = vec![None; ctx.boxes.len()];
         let result = ctx.evaluate(point, &mut warm);
-        out.edge = Some(Candidate::of(
-            usize::MAX,
-            usize::MAX,
-            f64::NAN,
-            f64::NAN,
-            point,
-            result,
-        ));
+        let mut edge = Candidate::of(usize::MAX, usize::MAX, f64::NAN, f64::NAN, point, result);
+        if let Some(cell) = cell.filter(|_| edge.feasible) {
+            cell.apply(ctx, &mut edge);
+        }
+        out.edge = Some(edge);
     }
     if stopped(out) {
         return Ok(());

@@ -40,6 +40,10 @@ pub struct Candidate {
     pub e_s: f64,
     /// Largest |T_m| / limit over all tasks and joints 1-3.
     pub worst_torque_ratio: f64,
+    /// With a `[cell]`, the clearance status ([`super::clearance`]): `checked`, or
+    /// `not checked: ...` with the reason; empty without a cell.
+    #[serde(default)]
+    pub clearance: String,
 }
 
 /// Everything a candidate evaluation needs.
@@ -312,6 +316,7 @@ impl Candidate {
             j_s,
             e_s,
             worst_torque_ratio: w,
+            clearance: String::new(),
         }
     }
 }

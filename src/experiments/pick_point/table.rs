@@ -1,5 +1,6 @@
 //! `pick_points.csv`: one row per candidate, written by a search and read back by
-//! `--merge` (the text of every f64 round-trips bit for bit).
+//! `--merge` (the text of every f64 round-trips bit for bit). The last column is the
+//! clearance status (quoted; empty without a `[cell]`).
 
 use super::infeasible::Category;
 use super::search::Candidate;
@@ -16,11 +17,12 @@ pub struct TableError {
 
 /// `pick_points.csv` text.
 pub fn candidates_csv(c: &[Candidate]) -> String {
-    let mut s = String::from("e,f,alpha,beta,x,y,z,feasible,reason,J_S,E_S,worst_torque_ratio\n");
+    let mut s =
+        String::from("e,f,alpha,beta,x,y,z,feasible,reason,J_S,E_S,worst_torque_ratio,clearance\n");
     for x in c {
         let reason = x.reason.replace('"', "'");
         s.push_str(&format!(
-            "{},{},{},{},{},{},{},{},\"{}\",{},{},{}\n",
+            "{},{},{},{},{},{},{},{},\"{}\",{},{},{},\"{}\"\n",
             x.e,
             x.f,
             x.alpha,
@@ -32,7 +34,8 @@ pub fn candidates_csv(c: &[Candidate]) -> String {
             reason,
             x.j_s,
             x.e_s,
-            x.worst_torque_ratio
+            x.worst_torque_ratio,
+            x.clearance.replace('"', "'")
         ));
     }
     s
@@ -58,9 +61,17 @@ pub fn parse_candidates_csv(text: &str, file: &str) -> Result<Vec<Candidate>, Ta
             .map(|p| p + q1 + 1)
             .ok_or_else(|| bad("unterminated reason"))?;
         let head: Vec<&str> = line[..q1].trim_end_matches(',').split(',').collect();
-        let tail: Vec<&str> = line[q2 + 1..].trim_start_matches(',').split(',').collect();
+        // the clearance status: the second quoted field, the last column
+        let rest = &line[q2 + 1..];
+        let (nums, clearance) = match rest.find('"') {
+            Some(q3) if rest.ends_with('"') && rest.len() > q3 + 1 => {
+                (&rest[..q3], rest[q3 + 1..rest.len() - 1].to_string())
+            }
+            _ => return Err(bad("missing quoted clearance status (13th column)")),
+        };
+        let tail: Vec<&str> = nums.trim_matches(',').split(',').collect();
         if head.len() != 8 || tail.len() != 3 {
-            return Err(bad("expected 12 columns"));
+            return Err(bad("expected 13 columns"));
         }
         let num = |s: &str| {
             s.trim()
@@ -86,6 +97,7 @@ pub fn parse_candidates_csv(text: &str, file: &str) -> Result<Vec<Candidate>, Ta
             j_s: num(tail[0])?,
             e_s: num(tail[1])?,
             worst_torque_ratio: num(tail[2])?,
+            clearance,
         });
     }
     Ok(out)

@@ -1,0 +1,270 @@
+//! Clearance feasibility of the search's candidates (issue 11, "Pick-point search"),
+//! with a `[cell]` in the scenario.
+//!
+//! The cell: the `[cell]`'s floor, pallet and obstacles, plus the search's `[stack]`
+//! as built (no gap: the search's place points have none; stacking order of
+//! `cell::stack`, layer by layer, x fastest then y). Task n (box n) is checked with
+//! boxes 1..n-1 present and the payload carried.
+//!
+//! The task's trajectory is planned again from a cold start (deterministic, so the
+//! result does not depend on threads, shards or the row's warm starts; it agrees with
+//! the search's warm-started plan to the solver's tolerance,
+//! tests/pick_point.rs `warm_started_search_equals_cold_exhaustive_evaluation`) and
+//! sampled every [`SAMPLE_DT`] s from the pick to the place. Joints 1-3 are the plan's;
+//! theta4 = -theta1, so the carried box keeps the stack grid's yaw (0) all the way
+//! (the search plans joints 1-3 only, eq. (19); theta4's own motion is not in J_S).
+//!
+//! The rule (stated): every sample keeps the safety distance, between robot plus
+//! payload and the cell and between the link pairs the allowed-collision matrix does
+//! not allow, except the samples whose tool point lies within `place_zone` m of the
+//! task's place point: there the carried box has to come to rest on its support beside
+//! its neighbours, so those samples may come closer than the safety distance but not
+//! penetrate (deeper than `cell::sweep::CONTACT_TOLERANCE`). The clearance is swept with
+//! conservative advancement (`cell::sweep`), which queries every sample below the
+//! safety distance, so the rule sees every sample the dense check would.
+//!
+//! What the check cannot see: the lift and approach moves are not modelled (a task is
+//! one straight transfer from the pick to the place), so within the place zone any
+//! pair, not only the carried box against its support and neighbours, is held only to
+//! no penetration; the conveyor is not a solid (its end is the candidate pick point);
+//! the prototype's played angles are not checked here (the whole-stack comparison
+//! plays theta4 constant).
+//!
+//! Modes: lazy ([`Mode::Lazy`]) checks the feasible candidates in ascending J_S (ties
+//! in grid order) until one passes, the certified optimum; the candidates above it are
+//! `not checked: J_S above the certified optimum`. [`Mode::All`] checks every feasible
+//! candidate. A candidate that fails becomes infeasible, the reason naming the box and
+//! the link.
+
+use super::config::Config;
+use super::infeasible::{Infeasible, TaskFailure};
+use super::search::{Candidate, Context};
+use crate::cell::sweep::CONTACT_TOLERANCE;
+use crate::cell::{Checker, StackLayout};
+use crate::energy_optimal::PlanError;
+use crate::experiments::config::{Robot, value_or};
+use crate::experiments::{Progress, RunError, clearance};
+use rayon::prelude::*;
+use serde::Serialize;
+
+/// Status of a candidate whose tasks were checked (whatever the result).
+pub const CHECKED: &str = "checked";
+/// Status of a feasible candidate left unchecked by the lazy mode.
+pub const ABOVE_OPTIMUM: &str = "not checked: J_S above the certified optimum";
+/// Status of a candidate infeasible before the check.
+pub const INFEASIBLE: &str = "not checked: infeasible";
+/// Status of a candidate left unchecked because the run was stopped.
+pub const STOPPED: &str = "not checked: interrupted";
+/// Default place zone, m.
+pub const DEFAULT_PLACE_ZONE: f64 = 0.1;
+/// Sample step of a task's check, s.
+pub const SAMPLE_DT: f64 = 1e-3;
+
+/// Which candidates are checked.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Mode {
+    /// In ascending J_S until the optimum is certified.
+    Lazy,
+    /// Every feasible candidate.
+    All,
+}
+
+/// The search's cell: one checker per task (box n with boxes 1..n-1 present).
+pub struct SearchCell {
+    checkers: Vec<Checker>,
+    pub safety_distance: f64,
+    pub place_zone: f64,
+}
+
+/// What the check did.
+#[derive(Debug, Clone, Serialize)]
+pub struct Certification {
+    pub mode: Mode,
+    pub safety_distance_m: f64,
+    pub place_zone_m: f64,
+    /// Candidates checked, and of them failed.
+    pub checked: usize,
+    pub failed: usize,
+    /// Task checks (plans plus sweeps) and their wall time, s.
+    pub tasks: usize,
+    pub wall_s: f64,
+    /// The refined optimum's failure, when it failed (the grid optimum is used instead).
+    pub refined_failure: Option<String>,
+}
+
+impl SearchCell {
+    /// The cell of `cfg`'s `[cell]` (None without one) for the search's stack.
+    pub fn new(cfg: &Config, robot: &Robot, ctx: &Context) -> Result<Option<Self>, RunError> {
+        let Some(c) = &cfg.cell else { return Ok(None) };
+        let load = |e: crate::cell::CellError| RunError::Load(e.to_string());
+        let mut spec = clearance::spec(c);
+        spec.stack = Some(StackLayout {
+            box_size: ctx.stack.box_size,
+            counts: ctx.stack.counts,
+            center: ctx.stack.center,
+            gap: 0.0,
+        });
+        let (shapes, acm) = clearance::robot_parts(robot)?;
+        let mut checkers = Vec::with_capacity(ctx.boxes.len());
+        for b in 0..ctx.boxes.len() {
+            let cell = spec.build(b).map_err(load)?;
+            checkers.push(Checker::new(shapes.clone(), &acm, cell, true));
+        }
+        Ok(Some(SearchCell {
+            checkers,
+            safety_distance: spec.safety_distance,
+            place_zone: value_or(&cfg.search.place_zone, DEFAULT_PLACE_ZONE),
+        }))
+    }
+
+    /// The sampled configurations of task `b` from `pick`: (times, active angles).
+    pub fn samples(
+        &self,
+        ctx: &Context,
+        pick: &[f64; 4],
+        b: usize,
+    ) -> Result<(Vec<f64>, Vec<Vec<f64>>), Infeasible> {
+        let r = ctx.task(pick, b, None)?;
+        let dur = r.traj.poly7.duration;
+        let n = (dur / SAMPLE_DT).floor() as usize;
+        let mut times: Vec<f64> = (0..=n).map(|k| k as f64 * SAMPLE_DT).collect();
+        if dur - times[n] > 1e-9 {
+            times.push(dur);
+        } else if n > 0 {
+            times[n] = dur;
+        }
+        let mut st = vec![[0.0; 4]; 3];
+        let thetas = (times.iter())
+            .map(|&t| {
+                r.traj.state(t, &mut st);
+                vec![st[0][0], st[1][0], st[2][0], -st[0][0]]
+            })
+            .collect();
+        Ok((times, thetas))
+    }
+
+    /// Check task `b` from `pick` (see the module doc for the rule).
+    pub fn task(&self, ctx: &Context, pick: &[f64; 4], b: usize) -> Result<(), Infeasible> {
+        let index = ctx.boxes[b].index;
+        let fail = |why| Infeasible::Task { index, why };
+        let (times, thetas) = self.samples(ctx, pick, b)?;
+        let ch = &self.checkers[b];
+        let tc = ch.sweep_conservative(&times, &thetas).map_err(|e| {
+            fail(TaskFailure::Solver(PlanError::BadInput(format!(
+                "clearance samples: {e}"
+            ))))
+        })?;
+        let place = ctx.boxes[b].place;
+        let s = self.safety_distance;
+        for (k, d) in tc.samples.iter().enumerate() {
+            let Some(d) = *d else { continue };
+            if d >= s {
+                continue;
+            }
+            let p = ctx.kin.tool_position(&thetas[k]);
+            let r = (0..3)
+                .map(|a| (p[a] - place[a]).powi(2))
+                .sum::<f64>()
+                .sqrt();
+            if d < -CONTACT_TOLERANCE || r > self.place_zone {
+                let c = ch.clearance(&thetas[k]);
+                return Err(fail(TaskFailure::Clearance {
+                    link: c.body1,
+                    other: c.body2,
+                    distance: c.distance,
+                    t: times[k],
+                    safety: s,
+                }));
+            }
+        }
+        Ok(())
+    }
+
+    /// Check every task of the candidate at `point` (in parallel over the boxes; the
+    /// first failure in stacking order is reported).
+    pub fn candidate(&self, ctx: &Context, point: [f64; 3]) -> Result<(), Infeasible> {
+        let pick = ctx.kin.inverse(point, 0.0).map_err(Infeasible::PickPoint)?;
+        let res: Vec<Result<(), Infeasible>> = (0..ctx.boxes.len())
+            .into_par_iter()
+            .map(|b| self.task(ctx, &pick, b))
+            .collect();
+        res.into_iter().collect()
+    }
+
+    /// Check `c` and record the result in it.
+    pub fn apply(&self, ctx: &Context, c: &mut Candidate) {
+        if let Err(why) = self.candidate(ctx, c.point) {
+            c.feasible = false;
+            c.reason = why.to_string();
+            c.category = Some(why.category());
+            (c.j_s, c.e_s, c.worst_torque_ratio) = (f64::NAN, f64::NAN, f64::NAN);
+        }
+        c.clearance = CHECKED.to_string();
+    }
+
+    /// Certify the search's optimum (see the module doc for the modes).
+    pub fn certify(
+        &self,
+        ctx: &Context,
+        cands: &mut [Candidate],
+        mode: Mode,
+        progress: &dyn Progress,
+    ) -> Certification {
+        let t0 = std::time::Instant::now();
+        let mut order: Vec<usize> = (0..cands.len()).filter(|&i| cands[i].feasible).collect();
+        order.sort_by(|&a, &b| {
+            let (x, y) = (&cands[a], &cands[b]);
+            x.j_s.total_cmp(&y.j_s).then((x.e, x.f).cmp(&(y.e, y.f)))
+        });
+        for c in cands.iter_mut() {
+            c.clearance = if c.feasible { STOPPED } else { INFEASIBLE }.to_string();
+        }
+        let mut checked = 0;
+        match mode {
+            Mode::Lazy => {
+                let mut certified = false;
+                for &i in &order {
+                    if certified {
+                        cands[i].clearance = ABOVE_OPTIMUM.to_string();
+                        continue;
+                    }
+                    if progress.stopped() {
+                        break;
+                    }
+                    self.apply(ctx, &mut cands[i]);
+                    checked += 1;
+                    certified = cands[i].feasible;
+                }
+            }
+            Mode::All => {
+                let done: Vec<Candidate> = (order.par_iter())
+                    .map(|&i| {
+                        let mut c = cands[i].clone();
+                        if !progress.stopped() {
+                            self.apply(ctx, &mut c);
+                        }
+                        c
+                    })
+                    .collect();
+                for (&i, c) in order.iter().zip(done) {
+                    checked += usize::from(c.clearance == CHECKED);
+                    cands[i] = c;
+                }
+            }
+        }
+        let failed = (order.iter())
+            .filter(|&&i| cands[i].clearance == CHECKED && !cands[i].feasible)
+            .count();
+        Certification {
+            mode,
+            safety_distance_m: self.safety_distance,
+            place_zone_m: self.place_zone,
+            checked,
+            failed,
+            tasks: checked * ctx.boxes.len(),
+            wall_s: t0.elapsed().as_secs_f64(),
+            refined_failure: None,
+        }
+    }
+}
