@@ -2,7 +2,9 @@
 //! paper's 90-box stack (90 energy-optimal task solves), warm-started from a neighbour
 //! 1 cm away as in a grid row, and cold. The paper-scale search (100 x 100 candidates)
 //! is timed by `validate scenarios/pick_point_search.toml` itself (target: < 60 s on 2
-//! cores); this bench gives the time per solve on one core.
+//! cores); this bench gives the time per solve on one core. `search_with_cell` times the
+//! whole search of `tests/data/pick_point_cell.toml` (30 candidates, 8 boxes, a
+//! `[cell]`) lazily certified and with `--clearance all`.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use palletizer_energy::dynamics::core::{CoreKind, RigidCore};
@@ -87,5 +89,36 @@ fn bench(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench);
+fn bench_cell(c: &mut Criterion) {
+    use palletizer_energy::experiments::Silent;
+    use palletizer_energy::experiments::pick_point::{self, ClearanceMode, Job};
+    use palletizer_energy::scenario::ExperimentConfig;
+    let scn = Scenario::from_file(Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/data/pick_point_cell.toml"
+    )))
+    .unwrap();
+    let robot = scn.load_robot().unwrap();
+    let ExperimentConfig::PickPointSearch(config) = &scn.experiment else {
+        panic!("a pick-point search")
+    };
+    let mut g = c.benchmark_group("search_with_cell");
+    g.sample_size(10);
+    for (name, mode) in [("lazy", ClearanceMode::Lazy), ("all", ClearanceMode::All)] {
+        g.bench_function(name, |b| {
+            b.iter(|| {
+                let job = Job {
+                    config,
+                    shard: (0, 1),
+                    merged: None,
+                    clearance: mode,
+                };
+                pick_point::run(job, &robot, &Silent).unwrap()
+            })
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, bench, bench_cell);
 criterion_main!(benches);
