@@ -61,6 +61,8 @@ fn door_velocity_is_collision_free_and_reports_its_clearance() {
     assert_eq!(c["min_clearance_pair"][0], "payload");
     assert_eq!(c["min_clearance_pair"][1], "stack: box (1, 2, 1)");
     assert!(s["checks"]["limit_hits"].as_array().unwrap().is_empty());
+    // the prototype's measured angles are checked too (and hit nothing here)
+    assert!((s["checks"]["measured_limit_hits"].as_array().unwrap()).is_empty());
     let csv = std::fs::read_to_string(out.join("timeseries.csv")).unwrap();
     let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
     let col = header.iter().position(|h| *h == "clearance_m").unwrap();
@@ -231,4 +233,44 @@ fn limit_hits_are_reported_at_the_right_sample() {
         .unwrap();
     assert_eq!(comb.first_time_s, t[kc]);
     assert_eq!(c.limit_hits.len(), 2, "{:?}", c.limit_hits);
+}
+
+/// Every excursion outside a limit is its own hit (the prototype's measured angles can
+/// leave a limit and come back, e.g. overshoot at a stop): joint 1 swung as
+/// 3 sin(2 pi u) rad over u in [0, 1] against its URDF limits, read here from the URDF
+/// text, leaves the upper limit once and the lower once; the samples of each excursion
+/// are counted from the closed form, and the worst value is the sample nearest the peak.
+#[test]
+fn every_excursion_outside_a_limit_is_reported() {
+    use palletizer_energy::experiments::clearance::limit_hits;
+    use palletizer_energy::scenario::Scenario;
+    let scn = Scenario::from_file(&repo("scenarios/door_velocity.toml")).unwrap();
+    let robot = scn.load_robot().unwrap();
+    let urdf = std::fs::read_to_string(repo("robots/palletizer.urdf")).unwrap();
+    let j1 = &urdf[urdf.find("<joint name=\"joint1\"").unwrap()..];
+    let attr = |k: &str| -> f64 {
+        let i = j1.find(&format!("{k}=\"")).unwrap() + k.len() + 2;
+        j1[i..i + j1[i..].find('"').unwrap()].parse().unwrap()
+    };
+    let (lo, hi) = (attr("lower"), attr("upper"));
+    assert!(hi < 3.0 && lo > -3.0, "joint1 limits [{lo}, {hi}] rad");
+    let n = 1000;
+    let t: Vec<f64> = (0..=n).map(|k| k as f64 * 1e-3).collect();
+    let th = |u: f64| 3.0 * (2.0 * std::f64::consts::PI * u).sin();
+    // theta2, theta3 at a pose inside every other limit (door_velocity's start)
+    let q: Vec<Vec<f64>> = t.iter().map(|&u| vec![th(u), 1.2, 2.4, 0.0]).collect();
+    let hits: Vec<_> = limit_hits(&robot, &t, &q)
+        .into_iter()
+        .filter(|h| h.limit == "joint1")
+        .collect();
+    assert_eq!(hits.len(), 2, "{hits:?}");
+    let above: Vec<usize> = (0..=n).filter(|&k| th(t[k]) > hi).collect();
+    let below: Vec<usize> = (0..=n).filter(|&k| th(t[k]) < lo).collect();
+    for (h, ks, peak) in [(&hits[0], &above, 250), (&hits[1], &below, 750)] {
+        assert_eq!(h.first_time_s, t[ks[0]]);
+        assert_eq!(h.last_time_s, t[*ks.last().unwrap()]);
+        assert_eq!(h.samples_outside, ks.len());
+        assert_eq!(h.worst_value, th(t[peak]));
+        assert_eq!((h.lower, h.upper), (lo, hi));
+    }
 }

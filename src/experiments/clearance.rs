@@ -1,7 +1,11 @@
 //! What the experiments check on every played trajectory: its clearance against the
 //! scenario's `[cell]` (dense, every output sample, on the planned joint angles) and
 //! the joint limits (each active joint's URDF limits and the loop sidecar's combined
-//! limits, e.g. the parallelogram's theta3 - theta2). A trajectory whose clearance
+//! limits, e.g. the parallelogram's theta3 - theta2), on the planned angles and, via
+//! [`add_measured`], on the prototype's measured link angles (every excursion outside
+//! a limit is one [`LimitHit`], with the joint, the times and the values). The limits
+//! are reported, not enforced: the prototype has no rapier joint limits, so a hit
+//! there is a motion the real robot's end stops would have stopped. A trajectory whose clearance
 //! falls below zero (a penetration deeper than `cell::sweep::CONTACT_TOLERANCE`)
 //! collides: the run still completes and exits 1. Going below the safety distance, and
 //! a limit hit, are reported without changing the exit status (the place itself brings
@@ -42,6 +46,9 @@ pub struct TrajectoryChecks {
     /// None without a `[cell]`.
     pub clearance: Option<ClearanceSummary>,
     pub limit_hits: Vec<LimitHit>,
+    /// The same limits on the prototype's measured link angles (empty when not
+    /// played, or when nothing is hit).
+    pub measured_limit_hits: Vec<LimitHit>,
     /// Signed clearance per output sample, m (empty without a `[cell]`).
     #[serde(skip)]
     pub per_sample: Vec<f64>,
@@ -63,16 +70,20 @@ pub struct ClearanceSummary {
     pub collides: bool,
 }
 
-/// A joint (or combined) limit left by the trajectory.
+/// One excursion of a trajectory outside a joint (or combined) limit: from the first
+/// sample outside to the last before it comes back (or the end).
 #[derive(Debug, Clone, Serialize)]
 pub struct LimitHit {
     /// The joint, or the combined limit's name.
     pub limit: String,
     pub first_time_s: f64,
-    /// The value there and the limits, rad.
+    pub last_time_s: f64,
+    /// The value at the first sample, the one furthest outside, and the limits, rad.
     pub value: f64,
+    pub worst_value: f64,
     pub lower: f64,
     pub upper: f64,
+    /// Samples of this excursion.
     pub samples_outside: usize,
 }
 
@@ -175,6 +186,7 @@ pub fn check(
             trajectory: name.to_string(),
             clearance: None,
             limit_hits,
+            measured_limit_hits: Vec::new(),
             per_sample: Vec::new(),
             points: Vec::new(),
         });
@@ -213,6 +225,7 @@ pub fn check(
             collides: tc.below_zero.is_some(),
         }),
         limit_hits,
+        measured_limit_hits: Vec::new(),
         per_sample: tc.samples.iter().map(|c| c.unwrap_or(f64::NAN)).collect(),
         points: tc.points.iter().map(|p| p.unwrap_or_default()).collect(),
     })
@@ -236,8 +249,21 @@ pub fn check_all<'a>(
     Ok((checks, cell))
 }
 
-// the active joints' URDF limits and the combined limits, first sample outside each
-fn limit_hits(robot: &Robot, t: &[f64], q: &[Vec<f64>]) -> Vec<LimitHit> {
+/// The limits checked on the prototype's measured link angles of `record` (active
+/// coordinates, on its own samples), into `checks.measured_limit_hits`.
+pub fn add_measured(
+    checks: &mut TrajectoryChecks,
+    robot: &Robot,
+    record: &crate::virtual_prototype::VpmRecord,
+) {
+    let q: Vec<Vec<f64>> = record.samples.iter().map(|s| s.theta_l.clone()).collect();
+    checks.measured_limit_hits = limit_hits(robot, &record.times(), &q);
+}
+
+/// The active joints' URDF limits and the loop sidecar's combined limits on the angles
+/// `q` (active coordinates) at times `t`: one [`LimitHit`] per excursion, by limit
+/// (joints first, in active order), then by time.
+pub fn limit_hits(robot: &Robot, t: &[f64], q: &[Vec<f64>]) -> Vec<LimitHit> {
     let desc = &robot.desc;
     let mut limits: Vec<(String, Vec<f64>, f64, f64)> = Vec::new();
     for (a, &k) in desc.active.iter().enumerate() {
@@ -260,19 +286,35 @@ fn limit_hits(robot: &Robot, t: &[f64], q: &[Vec<f64>]) -> Vec<LimitHit> {
         let values: Vec<f64> = (q.iter())
             .map(|th| w.iter().zip(th).map(|(w, x)| w * x).sum())
             .collect();
-        let outside: Vec<usize> = (0..values.len())
-            .filter(|&i| !(lo..=hi).contains(&values[i]))
-            .collect();
-        if let Some(&i) = outside.first() {
-            hits.push(LimitHit {
-                limit: name,
-                first_time_s: t[i],
-                value: values[i],
-                lower: lo,
-                upper: hi,
-                samples_outside: outside.len(),
-            });
+        let outside = |x: f64| (x - x.clamp(lo, hi)).abs();
+        let mut open: Option<LimitHit> = None;
+        for (i, &v) in values.iter().enumerate() {
+            let out = !(lo..=hi).contains(&v);
+            match (&mut open, out) {
+                (Some(h), true) => {
+                    h.last_time_s = t[i];
+                    h.samples_outside += 1;
+                    if outside(v) > outside(h.worst_value) {
+                        h.worst_value = v;
+                    }
+                }
+                (None, true) => {
+                    open = Some(LimitHit {
+                        limit: name.clone(),
+                        first_time_s: t[i],
+                        last_time_s: t[i],
+                        value: v,
+                        worst_value: v,
+                        lower: lo,
+                        upper: hi,
+                        samples_outside: 1,
+                    })
+                }
+                (Some(_), false) => hits.extend(open.take()),
+                (None, false) => {}
+            }
         }
+        hits.extend(open);
     }
     hits
 }
@@ -303,12 +345,26 @@ pub fn report(s: &mut String, checks: &[TrajectoryChecks]) {
                 );
             }
         }
-        for h in &c.limit_hits {
-            let _ = writeln!(
-                s,
-                "limit {}: '{}' left from t = {:.3} s ({:.4} rad outside [{:.4}, {:.4}] rad, {} samples)",
-                c.trajectory, h.limit, h.first_time_s, h.value, h.lower, h.upper, h.samples_outside
-            );
+        let sets = [
+            ("planned", &c.limit_hits),
+            ("prototype, measured", &c.measured_limit_hits),
+        ];
+        for (what, hits) in sets {
+            for h in hits {
+                let _ = writeln!(
+                    s,
+                    "limit {} ({what}): '{}' left from t = {:.3} s to {:.3} s ({:.4} rad there, worst {:.4} rad, outside [{:.4}, {:.4}] rad, {} samples)",
+                    c.trajectory,
+                    h.limit,
+                    h.first_time_s,
+                    h.last_time_s,
+                    h.value,
+                    h.worst_value,
+                    h.lower,
+                    h.upper,
+                    h.samples_outside
+                );
+            }
         }
     }
 }

@@ -81,6 +81,9 @@ pub fn run(
         (v.trajectories.iter().zip(&v.metrics)).map(|(tr, m)| (m.name.as_str(), tr.as_ref()));
     let t = v.records[0].times();
     (v.checks, v.cell) = clearance::check_all(cfg.cell.as_ref(), robot, &t, played)?;
+    for (c, rec) in v.checks.iter_mut().zip(&v.records) {
+        clearance::add_measured(c, robot, rec);
+    }
     Ok(v)
 }
 

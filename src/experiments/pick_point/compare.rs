@@ -2,7 +2,10 @@
 //! energy-optimally against the 7th-degree polynomial of the same duration, J_S and E_S
 //! of eq. (19) from the model, the model's grid energy (drive file's policy), and
 //! optionally E_a of eq. (23) and the grid energy under both bus policies summed over the
-//! stack in the virtual prototype (position loop, friction as the scenario says).
+//! stack in the virtual prototype (position loop, friction as the scenario says). Every
+//! played task's measured link angles are checked against the active joints' URDF
+//! limits and the combined (parallelogram) limits (`experiments::clearance`), each hit
+//! reported with the task.
 
 use super::search::Context;
 use crate::drives::Regeneration;
@@ -10,6 +13,7 @@ use crate::dynamics::rnea::Rdm;
 use crate::energy_optimal::direct::BasisTrajectory;
 use crate::energy_optimal::energy_metrics;
 use crate::energy_optimal::grid::{GridModel, grid_energy_of};
+use crate::experiments::clearance::{LimitHit, limit_hits};
 use crate::experiments::config::Robot;
 use crate::experiments::playback::{WithHeld, play_servo};
 use crate::experiments::{Progress, RunError};
@@ -41,6 +45,8 @@ pub struct StackComparison {
     /// regenerate), J; every task's run includes its settle time and standby.
     pub optimal_e_grid: Option<[f64; 2]>,
     pub poly7_e_grid: Option<[f64; 2]>,
+    /// Limit hits of the prototype's measured link angles: (trajectory and box, hit).
+    pub measured_limit_hits: Vec<(String, LimitHit)>,
     /// The energy-optimal task trajectories from the optimum, box by box (joints 1-3;
     /// joint 4 at 0), for playback.
     #[serde(skip)]
@@ -116,11 +122,12 @@ pub fn whole_stack(
         poly7_e_grid_model: pg,
         optimal_e_grid: None,
         poly7_e_grid: None,
+        measured_limit_hits: Vec::new(),
         tasks: tasks.iter().map(|t| t.traj.clone()).collect(),
     };
     // both sets  =>  E_a over the stack in the prototype
     if let Some(bench) = bench {
-        type Played = (f64, f64, [f64; 2]);
+        type Played = (f64, f64, [f64; 2], Vec<LimitHit>);
         let play = |plan: &dyn Trajectory| -> Result<Played, RunError> {
             if progress.stopped() {
                 return Err(RunError::Interrupted);
@@ -137,7 +144,9 @@ pub fn whole_stack(
             .map_err(RunError::vpm)?;
             let s = &rec.summary;
             let grid = Regeneration::ALL.map(|p| s.energy.under(p).grid);
-            Ok((s.energy_signed, s.energy_positive, grid))
+            let q: Vec<Vec<f64>> = rec.samples.iter().map(|x| x.theta_l.clone()).collect();
+            let hits = limit_hits(bench.robot, &rec.times(), &q);
+            Ok((s.energy_signed, s.energy_positive, grid, hits))
         };
         let opt: Vec<WithHeld> = tasks
             .iter()
@@ -159,6 +168,13 @@ pub fn whole_stack(
         cmp.optimal_ea_positive = Some(ro.iter().map(|x| x.1).sum());
         cmp.poly7_ea_signed = Some(rp.iter().map(|x| x.0).sum());
         cmp.poly7_ea_positive = Some(rp.iter().map(|x| x.1).sum());
+        for (name, r) in [("energy_optimal", &ro), ("poly7", &rp)] {
+            for (b, x) in r.iter().enumerate() {
+                let task = format!("{name}, box {:?}", ctx.boxes[b].index);
+                cmp.measured_limit_hits
+                    .extend(x.3.iter().map(|h| (task.clone(), h.clone())));
+            }
+        }
     }
     Ok(cmp)
 }

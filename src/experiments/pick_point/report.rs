@@ -241,5 +241,19 @@ fn whole_stack(s: &mut String, v: &SearchOutcome) {
             s,
             "  paper (measured): 472.93 vs 582.69 kJ, 18.84 % less (the paper prints 30.21 %, which does not follow from its own numbers)"
         );
+        if c.optimal_e_grid.is_some() {
+            let _ = writeln!(
+                s,
+                "  prototype's measured link angles against the URDF and parallelogram limits: {} hits",
+                c.measured_limit_hits.len()
+            );
+        }
+        for (task, h) in &c.measured_limit_hits {
+            let _ = writeln!(
+                s,
+                "  limit ({task}): '{}' left from t = {:.3} s to {:.3} s (worst {:.4} rad, outside [{:.4}, {:.4}] rad)",
+                h.limit, h.first_time_s, h.last_time_s, h.worst_value, h.lower, h.upper
+            );
+        }
     }
 }

@@ -86,7 +86,8 @@ pub fn run(
     progress.stage("clearance");
     let checker = clearance::checker(cfg.cell.as_ref(), robot)?;
     let name = format!("{:?}", plan.profile).to_lowercase();
-    let checks = clearance::check(&name, checker.as_ref(), robot, &t, &plan_q)?;
+    let mut checks = clearance::check(&name, checker.as_ref(), robot, &t, &plan_q)?;
+    clearance::add_measured(&mut checks, robot, &rec);
     let cell = checker.as_ref().map(clearance::solids).unwrap_or_default();
     // planned states  =>  each model's torques and their errors against the prototype
     let vpm_tau: Vec<Vec<f64>> = rec
