@@ -404,3 +404,57 @@ fn a_pick_point_cell_may_not_give_its_own_stack() {
     let e = Scenario::from_file(&p).unwrap_err().to_string();
     assert!(e.contains("cell.stack") && e.contains("[stack]"), "{e}");
 }
+
+/// An obstacle placed on the certified optimum's pick point (a 0.2 m cube centred
+/// there, where the carried box is at t = 0) makes that candidate fail at box (1, 1, 1)
+/// at t = 0, naming the obstacle; the new certified optimum has a J_S at least the old
+/// one's (a constraint added to a minimum cannot lower it).
+#[test]
+fn an_obstacle_at_the_optimum_moves_the_certified_optimum() {
+    let base = run_cell((0, 1), 2, pick_point::ClearanceMode::Lazy, None);
+    let old = base.grid_best.clone().unwrap();
+    let p = old.point;
+    let text = std::fs::read_to_string(repo("tests/data/pick_point_cell.toml"))
+        .unwrap()
+        .replace(
+            "../../robots",
+            &format!("{}/robots", env!("CARGO_MANIFEST_DIR")),
+        )
+        + &format!(
+            "\n[[cell.obstacle]]\nname = \"blocker\"\nsize = [0.2, 0.2, 0.2]\ncenter = [{}, {}, {}]\n",
+            p[0], p[1], p[2]
+        );
+    let dir = std::env::temp_dir().join(format!("pe-pp-{}-blocker", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("s.toml");
+    std::fs::write(&path, text).unwrap();
+    let scn = Scenario::from_file(&path).unwrap();
+    let ExperimentConfig::PickPointSearch(config) = &scn.experiment else {
+        panic!("a pick-point search")
+    };
+    let robot = scn.load_robot().unwrap();
+    let job = Job {
+        config,
+        shard: (0, 1),
+        merged: None,
+        clearance: pick_point::ClearanceMode::Lazy,
+    };
+    let out = pick_point::run(job, &robot, &Silent).unwrap();
+    let blocked = out
+        .candidates
+        .iter()
+        .find(|c| (c.e, c.f) == (old.e, old.f))
+        .unwrap();
+    assert!(!blocked.feasible);
+    assert!(
+        blocked.reason.starts_with("box [1, 1, 1]: link '")
+            && blocked.reason.contains("penetrates 'blocker'")
+            && blocked.reason.contains("t = 0.000 s"),
+        "{}",
+        blocked.reason
+    );
+    if let Some(new) = &out.grid_best {
+        assert!(new.j_s >= old.j_s, "{} < {}", new.j_s, old.j_s);
+        assert_eq!(new.clearance, pick_point::clearance::CHECKED);
+    }
+}

@@ -31,7 +31,9 @@ pub fn signed_distance(
     s2: &dyn Shape,
     max_dist: f64,
 ) -> Option<Proximity> {
-    match query::closest_points(pos1, s1, pos2, s2, max_dist).ok()? {
+    // parry3d requires a margin >= 0 (a negative `max_dist`, below a penetration
+    // already found, still needs the penetration depth of an overlapping pair)
+    match query::closest_points(pos1, s1, pos2, s2, max_dist.max(0.0)).ok()? {
         ClosestPoints::Disjoint => None,
         ClosestPoints::WithinMargin(p1, p2) => Some(Proximity {
             distance: (p1 - p2).length(),
@@ -62,11 +64,16 @@ fn penetration(pos1: &Pose, s1: &dyn Shape, pos2: &Pose, s2: &dyn Shape) -> Prox
     }
 }
 
-/// Distance between two axis-aligned boxes (0 when they overlap), m: a lower bound on
-/// the distance between the shapes they bound.
+/// A lower bound on the signed distance between two shapes from their axis-aligned
+/// boxes, m: the boxes' separation when they are apart; when they overlap, minus the
+/// smallest overlap along an axis. (Moving one shape by that overlap along that axis
+/// separates the boxes and so the shapes; the penetration depth, the shortest such
+/// translation, is no larger.) A bound of 0 for overlapping boxes would not be one: a
+/// touching pair found first (distance 0) would hide a penetrating pair.
 pub fn aabb_distance(a: &Aabb, b: &Aabb) -> f64 {
-    let gap = (a.mins - b.maxs)
-        .max(b.mins - a.maxs)
-        .max(parry3d_f64::glamx::DVec3::ZERO);
-    gap.length()
+    let gap = (a.mins - b.maxs).max(b.mins - a.maxs);
+    if gap.x < 0.0 && gap.y < 0.0 && gap.z < 0.0 {
+        return gap.max_element();
+    }
+    gap.max(parry3d_f64::glamx::DVec3::ZERO).length()
 }
