@@ -4,17 +4,23 @@
 
 pub mod comparison;
 pub mod config;
+pub mod motion_report;
+pub mod plan;
 pub mod recording;
 pub mod report;
 pub mod run;
 
 pub use config::Config;
-pub use run::{build_trajectory, run};
+pub use plan::build_trajectory;
+pub use run::run;
 
 use self::config::{ModelKind, Profile};
 use crate::drives::Drives;
 use crate::dynamics::core::CoreKind;
 use crate::experiments::clearance::{CellSolidView, TrajectoryChecks};
+use crate::experiments::playback::TrajectoryClone;
+use crate::measured::compare::Comparison;
+use crate::trajectory_file::limits::Exceedance;
 use crate::virtual_prototype::{VpmRecord, VpmSettings};
 
 /// One compared model's torques along the output samples.
@@ -70,12 +76,31 @@ pub struct TorqueValidation {
     pub checks: TrajectoryChecks,
     /// The cell's solids, for the recording (empty without a `[cell]`).
     pub cell: Vec<CellSolidView>,
+    /// The played trajectory (exported by `validate --export-trajectory`).
+    pub plan: Box<dyn TrajectoryClone>,
+    /// What the played file was (`profile = "file"`).
+    pub file: Option<plan::FileFacts>,
+    /// Joint, speed and combined limits the plan exceeds (reported, not refused).
+    pub exceeded: Vec<Exceedance>,
+    /// J and E of the plan (rigid model).
+    pub energy: plan::PlanEnergy,
+    /// The `[measured]` comparison.
+    pub measured: Option<Comparison>,
 }
 
 impl TorqueValidation {
     /// Whether all bounds hold.
     pub fn all_pass(&self) -> bool {
         self.models.iter().all(|m| m.pass() != Some(false))
+    }
+
+    /// The played trajectory, at the output period.
+    pub fn plans(&self) -> Vec<super::PlanRef<'_>> {
+        vec![super::PlanRef {
+            name: self.plan.name().to_string(),
+            trajectory: self.plan.as_ref(),
+            dt: self.vpm.output_dt,
+        }]
     }
 }
 

@@ -1,14 +1,17 @@
 //! What a torque validation reports: the printed table next to the paper's figures,
 //! `timeseries.csv` (units in README.md) and `summary.json`.
 
-use super::TorqueValidation;
 use super::comparison::Comparison;
 use super::config::{ModelKind, Profile};
+use super::plan::{FileFacts, PlanEnergy};
+use super::{TorqueValidation, motion_report};
 use crate::csv::Csv;
 use crate::dynamics::core::CoreKind;
 use crate::dynamics::paper::reported;
 use crate::experiments::clearance::TrajectoryChecks;
 use crate::experiments::playback::PrototypeNotes;
+use crate::measured::compare::Comparison as Measured;
+use crate::trajectory_file::limits::Exceedance;
 use serde::Serialize;
 use std::fmt::Write as _;
 
@@ -74,6 +77,7 @@ pub fn csv(v: &TorqueValidation) -> Csv {
     if !v.checks.per_sample.is_empty() {
         csv.push("clearance_m", v.checks.per_sample.clone());
     }
+    motion_report::csv_columns(&mut csv, v);
     csv
 }
 
@@ -82,6 +86,7 @@ pub fn text(v: &TorqueValidation) -> String {
     let mut s = String::new();
     table(&mut s, v);
     paper_rows(&mut s);
+    motion_report::measured(&mut s, v);
     comparisons_and_result(&mut s, v);
     s
 }
@@ -105,6 +110,7 @@ fn table(s: &mut String, v: &TorqueValidation) {
         v.goal.map(|x| (x * 1e4).round() / 1e4),
         v.payload_mass
     );
+    motion_report::motion(s, v);
     let vs = &v.vpm.summary;
     let t_end = *v.t.last().unwrap_or(&0.0);
     let _ = writeln!(
@@ -239,6 +245,8 @@ pub struct Summary<'a> {
     pub vpm: VpmSummaryJson,
     pub models: Vec<ModelSummary>,
     pub paper: PaperFigures,
+    /// The `[measured]` comparison.
+    pub measured: Option<&'a Measured>,
     pub all_bounds_hold: bool,
     /// Clearance against the `[cell]` (min_clearance_m, its pair and time) and limit hits.
     pub checks: &'a TrajectoryChecks,
@@ -250,6 +258,12 @@ pub struct TrajectorySummary {
     pub duration_s: f64,
     pub start_rad: [f64; 4],
     pub goal_rad: [f64; 4],
+    /// `profile = "file"`: what the file was.
+    pub file: Option<FileFacts>,
+    /// Limits the plan exceeds (reported, not refused).
+    pub limits_exceeded: Vec<Exceedance>,
+    /// J (N²·m²·s) and E (J) of the plan, rigid model, joints 1-3.
+    pub energy: PlanEnergy,
 }
 
 #[derive(Debug, Serialize)]
@@ -311,6 +325,9 @@ pub fn summary(v: &TorqueValidation) -> Summary<'_> {
             duration_s: v.duration,
             start_rad: v.start,
             goal_rad: v.goal,
+            file: v.file.clone(),
+            limits_exceeded: v.exceeded.clone(),
+            energy: v.energy,
         },
         payload_mass_kg: v.payload_mass,
         drives: v
@@ -369,6 +386,7 @@ pub fn summary(v: &TorqueValidation) -> Summary<'_> {
             rdm_max_error_n_m: reported::RDM_TORQUE_ERROR,
             rfcdm_max_error_n_m: reported::RFCDM_TORQUE_ERROR,
         },
+        measured: v.measured.as_ref(),
         all_bounds_hold: v.all_pass(),
         checks: &v.checks,
     }
