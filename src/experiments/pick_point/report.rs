@@ -13,6 +13,7 @@ pub fn text(v: &SearchOutcome) -> String {
     let mut s = String::new();
     header(&mut s, v);
     reasons(&mut s, v);
+    clearance(&mut s, v);
     points(&mut s, v);
     whole_stack(&mut s, v);
     s
@@ -97,6 +98,32 @@ fn reasons(s: &mut String, v: &SearchOutcome) {
     }
     for (r, n) in &reasons {
         let _ = writeln!(s, "  infeasible: {n:>6} x {r}");
+    }
+}
+
+/// The clearance check of a `[cell]` (none without one, or for a shard).
+fn clearance(s: &mut String, v: &SearchOutcome) {
+    let Some(c) = &v.certification else { return };
+    let _ = writeln!(
+        s,
+        "clearance ({:?} mode): {} candidates checked ({} tasks, each re-planned cold and swept at 1 ms, in {:.1} s), {} failed; safety distance {} m, place zone {} m (within it: no penetration only). Not modelled: lift and approach moves, the conveyor; theta4 = -theta1 (the box keeps the grid's yaw).",
+        c.mode, c.checked, c.tasks, c.wall_s, c.failed, c.safety_distance_m, c.place_zone_m
+    );
+    let unchecked = (v.candidates.iter())
+        .filter(|x| x.clearance == super::clearance::ABOVE_OPTIMUM)
+        .count();
+    if unchecked > 0 {
+        let _ = writeln!(
+            s,
+            "  {unchecked} feasible candidates {} (counted feasible: their tasks' clearance is unknown)",
+            super::clearance::ABOVE_OPTIMUM
+        );
+    }
+    if let Some(r) = &c.refined_failure {
+        let _ = writeln!(
+            s,
+            "  the refined point fails the clearance check ({r}): the grid optimum stands"
+        );
     }
 }
 
@@ -214,5 +241,19 @@ fn whole_stack(s: &mut String, v: &SearchOutcome) {
             s,
             "  paper (measured): 472.93 vs 582.69 kJ, 18.84 % less (the paper prints 30.21 %, which does not follow from its own numbers)"
         );
+        if c.optimal_e_grid.is_some() {
+            let _ = writeln!(
+                s,
+                "  prototype's measured link angles against the URDF and parallelogram limits: {} hits",
+                c.measured_limit_hits.len()
+            );
+        }
+        for (task, h) in &c.measured_limit_hits {
+            let _ = writeln!(
+                s,
+                "  limit ({task}): '{}' left from t = {:.3} s to {:.3} s (worst {:.4} rad, outside [{:.4}, {:.4}] rad)",
+                h.limit, h.first_time_s, h.last_time_s, h.worst_value, h.lower, h.upper
+            );
+        }
     }
 }
