@@ -87,6 +87,27 @@ struct Source<'a> {
 }
 
 impl Source<'_> {
+    /// `table.key = value` out of its range: the error at the key's line (the table's
+    /// when the key is missing).
+    fn out_of_range(
+        &self,
+        keys: &[(&'static str, &Num)],
+        table_at: usize,
+        table: &str,
+        key: &str,
+        value: f64,
+        rule: &str,
+    ) -> DrivesError {
+        let at = keys
+            .iter()
+            .find(|(k, _)| *k == key)
+            .and_then(|(_, v)| v.as_ref())
+            .map(|v| v.span().start)
+            .unwrap_or(table_at);
+        let message = format!("{value} must be a finite number {rule}");
+        self.value(at, format!("{table}.{key}"), message)
+    }
+
     fn value(&self, at: usize, key: String, message: String) -> DrivesError {
         DrivesError::Value {
             file: self.file.to_string(),
@@ -187,16 +208,7 @@ fn drive(src: &Source, name: &str, r: &Spanned<RawTable>) -> Result<Drive, Drive
         corner_speed: values[12],
         torque_at_speed_limit: values[13],
     };
-    Drive::new(spec).map_err(|e| {
-        let at = keys
-            .iter()
-            .find(|(k, _)| *k == e.key)
-            .and_then(|(_, v)| v.as_ref())
-            .map(|v| v.span().start)
-            .unwrap_or(at);
-        let message = format!("{} must be a finite number {}", e.value, e.rule);
-        src.value(at, format!("{name}.{}", e.key), message)
-    })
+    Drive::new(spec).map_err(|e| src.out_of_range(&keys, at, name, e.key, e.value, e.rule))
 }
 
 // the [bus] table => the checked bus
@@ -233,14 +245,6 @@ fn bus(src: &Source, r: &Spanned<RawTable>) -> Result<Bus, DrivesError> {
             src.value(p.span().start, format!("{BUS}.regeneration"), message)
         })?,
     };
-    Bus::new(values[0], policy, values[1], values[2]).map_err(|e| {
-        let at = keys
-            .iter()
-            .find(|(k, _)| *k == e.key)
-            .and_then(|(_, v)| v.as_ref())
-            .map(|v| v.span().start)
-            .unwrap_or(at);
-        let message = format!("{} must be a finite number {}", e.value, e.rule);
-        src.value(at, format!("{BUS}.{}", e.key), message)
-    })
+    Bus::new(values[0], policy, values[1], values[2])
+        .map_err(|e| src.out_of_range(&keys, at, BUS, e.key, e.value, e.rule))
 }
