@@ -268,3 +268,22 @@ fn speed_limits_constrain_the_j_optimum() {
         "{e}"
     );
 }
+
+/// The planner's link speed limit is `min(URDF velocity, motor limit / I)`; a URDF joint
+/// without a velocity limit (0, URDF's "none") leaves the motor's limit, never a zero
+/// limit that would make every plan infeasible.
+#[test]
+fn a_urdf_without_velocity_limits_leaves_the_motor_limit() {
+    let mut d = palletizer();
+    let dr = drives(&d);
+    let shipped = palletizer_energy::experiments::planning::joint_limits(&d, &dr, 3, true);
+    for k in 0..3 {
+        let urdf = d.joints[d.active[k]].velocity;
+        let motor = dr[k].speed_limit() / dr[k].ratio();
+        assert_eq!(shipped[k].speed, urdf.min(motor));
+    }
+    let j0 = d.active[0];
+    d.joints[j0].velocity = 0.0;
+    let l = palletizer_energy::experiments::planning::joint_limits(&d, &dr, 3, true);
+    assert_eq!(l[0].speed, dr[0].speed_limit() / dr[0].ratio());
+}

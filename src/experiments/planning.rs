@@ -49,7 +49,9 @@ pub fn basis(p: Option<&PlanningSection>, default: usize) -> usize {
 
 /// The drive limits of the planned joints `0..planned` that the grid-energy solve
 /// enforces: the drives' peak torque and torque-speed line (when `torque`), and the
-/// link speed limit `min(URDF velocity, motor speed limit / I)`.
+/// link speed limit `min(URDF velocity, motor speed limit / I)`. A URDF velocity that is
+/// not positive and finite (URDF's "no limit", `velocity` absent or 0) leaves the motor's
+/// limit alone, instead of a zero speed limit that no motion can keep.
 pub fn joint_limits(
     desc: &crate::description::Description,
     drives: &crate::drives::Drives,
@@ -60,6 +62,11 @@ pub fn joint_limits(
         .map(|k| {
             let s = drives[k].spec();
             let urdf = desc.joints[desc.active[k]].velocity;
+            let urdf = if urdf.is_finite() && urdf > 0.0 {
+                urdf
+            } else {
+                f64::INFINITY
+            };
             let wide = s.speed_limit - s.corner_speed;
             crate::energy_optimal::direct::JointLimits {
                 peak: s.torque_limit,
