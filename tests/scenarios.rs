@@ -902,7 +902,7 @@ fn an_exported_trapezoid_plays_back_with_the_same_reducer_torques() {
 /// acceleration steps, the inverse RFCDM's feedforward (which needs the plan's 4th
 /// derivative) demands torque spikes at every step: the loop saturates, the report says
 /// when, and the run exits 1 on the bounds measured with the rigid feedforward; with none
-/// (PD only) it still runs.
+/// (PD only) it still runs. An energy comparison takes the key as well.
 #[test]
 fn feedforward_is_selectable_and_an_rfcdm_feedforward_on_a_trapezoid_saturates() {
     for (ff, code_expected) in [("none", None), ("rfcdm", Some(1))] {
@@ -928,11 +928,19 @@ fn feedforward_is_selectable_and_an_rfcdm_feedforward_on_a_trapezoid_saturates()
             );
         }
     }
-    // the key is refused where the prototype has no choice of feedforward
+    // an energy comparison takes it too, plays every trajectory with it and says so
     let p = write_variant_of("energy_optimal_vs_poly7", "ff-ec", |t| {
         t.replace("friction = true", "friction = true\nfeedforward = \"none\"")
     });
-    let (code, _, err) = validate(&[p.to_str().unwrap(), "--no-rrd", "-q"]);
-    assert_eq!(code, 2, "{err}");
-    assert!(err.contains("simulation.feedforward"), "{err}");
+    let out = p.parent().unwrap().join("out");
+    let (code, text, err) = validate(&[
+        p.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--no-rrd",
+    ]);
+    assert!(code == 0 || code == 1, "{err}");
+    assert!(text.contains("position loop with no feedforward"), "{text}");
+    let summary = std::fs::read_to_string(out.join("summary.json")).unwrap();
+    assert!(summary.contains("\"feedforward\": \"none\""), "{summary}");
 }

@@ -85,7 +85,9 @@ pub struct SimulationSection {
     /// Step of the RFCDM's RK4 integration, s (default 2.5e-4).
     #[serde(default)]
     pub rfcdm_step: Option<Spanned<f64>>,
-    /// The position loop's feedforward (torque validation; default rigid).
+    /// The position loop's feedforward (default rigid): in a torque validation with
+    /// `mode = "position_loop"`, and in every playback of an energy comparison and a
+    /// pick-point search's whole-stack comparison.
     #[serde(default)]
     pub feedforward: Option<Feedforward>,
 }

@@ -1,16 +1,20 @@
 //! Playing a planned trajectory through the virtual prototype, shared by the
 //! experiments: the prototype's settings from `[simulation]`, the position loop
-//! (drive mode (b)) with gains and feedforward from the nominal rigid model, and the
-//! 4-joint trajectory the prototype plays when the planner holds joint 4.
+//! (drive mode (b)) with gains from the nominal rigid model and the feedforward of
+//! `[simulation] feedforward` (none, the nominal rigid model, or the inverse RFCDM), and
+//! the 4-joint trajectory the prototype plays when the planner holds joint 4.
 
-use super::config::SimulationSection;
+use super::RunError;
+use super::config::{Feedforward, SimulationSection};
 use super::defaults::{SERVO_BANDWIDTH_HZ, SERVO_DAMPING};
 use crate::description::Description;
 use crate::drives::Drives;
+use crate::dynamics::core::{CoreKind, RigidCore};
 use crate::dynamics::rnea::Rdm;
+use crate::rfcdm;
 use crate::trajectory::{Sampled, Trajectory};
 use crate::virtual_prototype::{
-    DriveMode, ServoCommands, ServoGains, VirtualPrototype, VpmError, VpmRecord, VpmSettings,
+    DriveMode, ServoCommands, ServoGains, VirtualPrototype, VpmRecord, VpmSettings,
 };
 
 /// The prototype's settings from a `[simulation]` section; `friction` is the
@@ -38,11 +42,55 @@ pub fn servo_gains(nominal: &Rdm, nominal_drives: &Drives, theta0: &[f64]) -> Se
     ServoGains::from_bandwidth(nominal_drives, &mjj, SERVO_BANDWIDTH_HZ, SERVO_DAMPING)
 }
 
+/// The feedforward of `[simulation]` (default rigid).
+pub fn feedforward_of(sim: Option<&SimulationSection>) -> Feedforward {
+    sim.and_then(|s| s.feedforward)
+        .unwrap_or(Feedforward::Rigid)
+}
+
+/// Set the position loop's feedforward of `c`: the rigid model's (as made by
+/// `ServoCommands::from_plan`, left as it is), none, or the inverse RFCDM's motor torque
+/// with its motor angles and rates as the references (URDF core of `nominal` and
+/// `nominal_drives`, sampled at the command period).
+pub fn apply_feedforward(
+    c: &mut ServoCommands,
+    ff: Feedforward,
+    nominal: &Rdm,
+    nominal_drives: &Drives,
+    plan: &dyn Trajectory,
+    t_end: f64,
+) -> Result<(), RunError> {
+    match ff {
+        Feedforward::Rigid => {}
+        Feedforward::None => c.torque_ff.iter_mut().for_each(|v| v.fill(0.0)),
+        Feedforward::Rfcdm => {
+            let core = RigidCore::new(CoreKind::Urdf, nominal.clone())
+                .map_err(|e| RunError::Model(e.to_string()))?;
+            // one more sample than the commands need covers their last tick
+            let r = rfcdm::inverse(&core, nominal_drives, plan, c.period, t_end + c.period)
+                .map_err(|e| RunError::Model(format!("RFCDM feedforward: {e}")))?;
+            let n = c.torque_ff.len();
+            if r.t_m.len() < n {
+                return Err(RunError::Model(format!(
+                    "RFCDM feedforward: {} samples for {n} commands",
+                    r.t_m.len()
+                )));
+            }
+            c.torque_ff = r.t_m[..n].to_vec();
+            c.theta_m_ref = r.theta_m[..n].to_vec();
+            c.dtheta_m_ref = r.dtheta_m[..n].to_vec();
+        }
+    }
+    Ok(())
+}
+
 /// Play `plan` through the virtual prototype in drive mode (b): the PD + feedforward
 /// position loop on the motors, its torque clipped to the drives' torque-speed curves
-/// (saturation reported), commands and feedforward from the nominal rigid model
-/// `nominal` / `nominal_drives`, for the plan's duration plus `settle`. `desc` and
-/// `drives` are the simulated (possibly perturbed) robot.
+/// (saturation reported), gains and commands from the nominal rigid model
+/// `nominal` / `nominal_drives` with the feedforward `ff` ([`apply_feedforward`]), for
+/// the plan's duration plus `settle`. `desc` and `drives` are the simulated (possibly
+/// perturbed) robot.
+#[allow(clippy::too_many_arguments)]
 pub fn play_servo(
     plan: &dyn Trajectory,
     desc: &Description,
@@ -51,16 +99,20 @@ pub fn play_servo(
     nominal_drives: &Drives,
     settings: &VpmSettings,
     settle: f64,
-) -> Result<VpmRecord, VpmError> {
+    ff: Feedforward,
+) -> Result<VpmRecord, RunError> {
     let t_end = plan.duration() + settle;
     let (q0, _, _) = plan.at(0.0);
     // the drive saturates at the torque-speed curve, and says so (VpmSummary::saturation)
     let mut gains = servo_gains(nominal, nominal_drives, &q0);
     gains.saturate = true;
-    let commands =
-        ServoCommands::from_plan(plan, nominal_drives, nominal, settings.output_dt, t_end)?;
-    let mut vpm = VirtualPrototype::new(desc, drives, settings)?;
+    let mut commands =
+        ServoCommands::from_plan(plan, nominal_drives, nominal, settings.output_dt, t_end)
+            .map_err(RunError::vpm)?;
+    apply_feedforward(&mut commands, ff, nominal, nominal_drives, plan, t_end)?;
+    let mut vpm = VirtualPrototype::new(desc, drives, settings).map_err(RunError::vpm)?;
     vpm.simulate(plan, &DriveMode::Servo { gains, commands }, t_end)
+        .map_err(RunError::vpm)
 }
 
 /// A planned trajectory of joints 1-3 with joint 4 held: the 4-joint trajectory the

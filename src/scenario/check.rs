@@ -226,8 +226,7 @@ fn torque_validation_only(
     unused(s, "simulation.mode", &sim.mode, tv)?;
     unused(s, "simulation.kp", &sim.kp, tv)?;
     unused(s, "simulation.kd", &sim.kd, tv)?;
-    unused(s, "simulation.rfcdm_step", &sim.rfcdm_step, tv)?;
-    unused(s, "simulation.feedforward", &sim.feedforward, tv)
+    unused(s, "simulation.rfcdm_step", &sim.rfcdm_step, tv)
 }
 
 /// A motion of `duration` (at key `v`) played through the prototype (and the RFCDM when

@@ -170,6 +170,8 @@ pub struct EnergyComparison {
     pub grid_planner: plan::GridPlanReport,
     /// The drive file's regeneration policy (the default of the outputs).
     pub policy: crate::drives::Regeneration,
+    /// The position loop's feedforward in every playback.
+    pub feedforward: crate::experiments::config::Feedforward,
     pub metrics: Vec<TrajectoryMetrics>,
     /// The trajectories (4 joints) and their nominal prototype records, same order.
     pub trajectories: Vec<Box<dyn TrajectoryClone>>,

@@ -103,8 +103,11 @@ fn table(s: &mut String, v: &EnergyComparison) {
     }
     let _ = writeln!(
         s,
-        "limits (eq. (11)): {:.0} / {:.0} / {:.0} N m; E_a: eq. (23) in the prototype (position loop, friction on), signed; E_a+: positive power only",
-        v.limits[0], v.limits[1], v.limits[2]
+        "limits (eq. (11)): {:.0} / {:.0} / {:.0} N m; E_a: eq. (23) in the prototype (position loop with {} feedforward, friction on), signed; E_a+: positive power only",
+        v.limits[0],
+        v.limits[1],
+        v.limits[2],
+        feedforward_name(v.feedforward)
     );
     let _ = writeln!(
         s,
@@ -327,6 +330,8 @@ pub struct Summary<'a> {
     pub grid_planner: &'a super::plan::GridPlanReport,
     /// The drive file's regeneration policy (the default of `power_grid_*`).
     pub policy: &'static str,
+    /// The position loop's feedforward in every playback (`none`, `rigid`, `rfcdm`).
+    pub feedforward: crate::experiments::config::Feedforward,
     /// Per trajectory: `e_grid` (prototype, J, per policy), `e_grid_model`,
     /// `e_balance_residual` (J), copper, saturation, speed excesses.
     pub trajectories: &'a [TrajectoryMetrics],
@@ -360,6 +365,7 @@ pub fn summary(v: &EnergyComparison) -> Summary<'_> {
         planner: &v.planner,
         grid_planner: &v.grid_planner,
         policy: v.policy.name(),
+        feedforward: v.feedforward,
         trajectories: &v.metrics,
         ranking: super::grid_report::ranking(v),
         reduction_percent: v
@@ -384,5 +390,15 @@ pub fn summary(v: &EnergyComparison) -> Summary<'_> {
         prototype: PrototypeNotes::of(&v.records.iter().collect::<Vec<_>>()),
         checks: &v.checks,
         collides: v.collides(),
+    }
+}
+
+/// How the report names a feedforward.
+fn feedforward_name(f: crate::experiments::config::Feedforward) -> &'static str {
+    use crate::experiments::config::Feedforward as F;
+    match f {
+        F::None => "no",
+        F::Rigid => "rigid-model",
+        F::Rfcdm => "inverse-RFCDM",
     }
 }

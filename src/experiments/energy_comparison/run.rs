@@ -16,7 +16,9 @@ use crate::energy_optimal::{Problem, RobotModel, Solution, energy_metrics};
 use crate::experiments::clearance;
 use crate::experiments::config::{MethodKind, Robot, value_or};
 use crate::experiments::defaults::{self, MAX_METHOD_DIFFERENCE_PERCENT, TRAPEZOID_ACCEL_FRACTION};
-use crate::experiments::playback::{TrajectoryClone, WithHeld, play_servo, vpm_settings};
+use crate::experiments::playback::{
+    TrajectoryClone, WithHeld, feedforward_of, play_servo, vpm_settings,
+};
 use crate::experiments::robot::{endpoint, kinematics, rdm};
 use crate::experiments::stats::{mean_std, reduction};
 use crate::experiments::{Progress, RunError, planning};
@@ -154,6 +156,7 @@ fn compare(
         nominal: &rdm,
         settings: &settings,
         settle,
+        feedforward: feedforward_of(sim),
     };
     let mut metrics = Vec::new();
     let mut records = Vec::new();
@@ -194,6 +197,7 @@ fn compare(
         planner,
         grid_planner,
         policy,
+        feedforward: bench.feedforward,
         metrics,
         trajectories,
         records,
@@ -362,8 +366,8 @@ fn play(tr: &dyn TrajectoryClone, bench: &Bench) -> Result<VpmRecord, RunError> 
         &bench.robot.drives,
         settings,
         bench.settle,
+        bench.feedforward,
     )
-    .map_err(RunError::vpm)
 }
 
 /// The regression bounds and whether they hold.

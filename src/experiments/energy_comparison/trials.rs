@@ -7,7 +7,7 @@ use super::Trial;
 use super::config::TrialsSection;
 use crate::drives::DriveSpec;
 use crate::dynamics::rnea::Rdm;
-use crate::experiments::config::{Robot, value_or};
+use crate::experiments::config::{Feedforward, Robot, value_or};
 use crate::experiments::defaults::trials as default;
 use crate::experiments::playback::play_servo;
 use crate::experiments::{Progress, RunError};
@@ -45,6 +45,8 @@ pub struct Bench<'a> {
     pub nominal: &'a Rdm,
     pub settings: &'a VpmSettings,
     pub settle: f64,
+    /// The position loop's feedforward.
+    pub feedforward: Feedforward,
 }
 
 /// Run the trials of `[optimal, poly7, grid_optimal]`; grid energy under `policy`.
@@ -88,8 +90,8 @@ pub fn run(
                 &robot.drives,
                 bench.settings,
                 bench.settle,
+                bench.feedforward,
             )
-            .map_err(RunError::vpm)
         };
         let ro = play(optimal)?;
         let rp = play(poly7)?;

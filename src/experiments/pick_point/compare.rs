@@ -14,7 +14,7 @@ use crate::energy_optimal::direct::BasisTrajectory;
 use crate::energy_optimal::energy_metrics;
 use crate::energy_optimal::grid::{GridModel, grid_energy_of};
 use crate::experiments::clearance::{LimitHit, limit_hits};
-use crate::experiments::config::Robot;
+use crate::experiments::config::{Feedforward, Robot};
 use crate::experiments::playback::{WithHeld, play_servo};
 use crate::experiments::{Progress, RunError};
 use crate::trajectory::{Poly7, Trajectory};
@@ -59,6 +59,8 @@ pub struct Bench<'a> {
     pub nominal: &'a Rdm,
     pub settings: VpmSettings,
     pub settle: f64,
+    /// The position loop's feedforward.
+    pub feedforward: Feedforward,
 }
 
 /// Compare the whole stack from `point` (m).
@@ -140,8 +142,8 @@ pub fn whole_stack(
                 &bench.robot.drives,
                 &bench.settings,
                 bench.settle,
-            )
-            .map_err(RunError::vpm)?;
+                bench.feedforward,
+            )?;
             let s = &rec.summary;
             let grid = Regeneration::ALL.map(|p| s.energy.under(p).grid);
             let q: Vec<Vec<f64>> = rec.samples.iter().map(|x| x.theta_l.clone()).collect();

@@ -14,7 +14,7 @@ use crate::energy_optimal::RobotModel;
 use crate::energy_optimal::direct::DirectOptions;
 use crate::experiments::config::{Robot, value_or};
 use crate::experiments::defaults::{self, STACK_CLEARANCE};
-use crate::experiments::playback::vpm_settings;
+use crate::experiments::playback::{feedforward_of, vpm_settings};
 use crate::experiments::robot::{kinematics, rdm};
 use crate::experiments::{Progress, RunError, planning};
 use crate::kinematics::PalletizerKinematics;
@@ -266,6 +266,7 @@ fn finish(
             settle: sim
                 .map(|s| value_or(&s.settle, defaults::settle::PICK_POINT))
                 .unwrap_or(defaults::settle::PICK_POINT),
+            feedforward: feedforward_of(sim),
         });
         match compare::whole_stack(ctx, r.point, bench.as_ref(), progress) {
             Ok(c) => out.comparison = Some(c),

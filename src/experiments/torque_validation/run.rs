@@ -14,7 +14,7 @@ use crate::dynamics::rnea::Rdm;
 use crate::experiments::clearance;
 use crate::experiments::config::{Feedforward, Mode, Robot, value_or};
 use crate::experiments::defaults::{self, RFCDM_STEP};
-use crate::experiments::playback::{servo_gains, vpm_settings};
+use crate::experiments::playback::{apply_feedforward, servo_gains, vpm_settings};
 use crate::experiments::robot::rdm;
 use crate::experiments::{Progress, RunError};
 use crate::measured::{self, Measured, compare};
@@ -187,41 +187,6 @@ fn run_models(
     Ok(models)
 }
 
-/// The position loop's feedforward: the rigid model's (as made by
-/// `ServoCommands::from_plan`), none, or the inverse RFCDM's torque with its motor angles
-/// and rates as the references (URDF core, sampled at the command period).
-fn feedforward(
-    c: &mut ServoCommands,
-    ff: Feedforward,
-    rdm: &Rdm,
-    drives: &Drives,
-    plan: &dyn Trajectory,
-    t_end: f64,
-) -> Result<(), RunError> {
-    match ff {
-        Feedforward::Rigid => {}
-        Feedforward::None => c.torque_ff.iter_mut().for_each(|v| v.fill(0.0)),
-        Feedforward::Rfcdm => {
-            let core = RigidCore::new(crate::dynamics::core::CoreKind::Urdf, rdm.clone())
-                .map_err(|e| RunError::Model(e.to_string()))?;
-            // one more sample than the commands need covers their last tick
-            let r = rfcdm::inverse(&core, drives, plan, c.period, t_end + c.period)
-                .map_err(|e| RunError::Model(format!("RFCDM feedforward: {e}")))?;
-            let n = c.torque_ff.len();
-            if r.t_m.len() < n {
-                return Err(RunError::Model(format!(
-                    "RFCDM feedforward: {} samples for {n} commands",
-                    r.t_m.len()
-                )));
-            }
-            c.torque_ff = r.t_m[..n].to_vec();
-            c.theta_m_ref = r.theta_m[..n].to_vec();
-            c.dtheta_m_ref = r.dtheta_m[..n].to_vec();
-        }
-    }
-    Ok(())
-}
-
 /// The prototype's measured motor angles, rates and accelerations divided by the ratios:
 /// the "trajectory" `theta_m / I` that drives the RFCDM's motors in position-loop mode.
 fn measured_motor(rec: &VpmRecord, drives: &Drives) -> Result<Sampled, RunError> {
@@ -377,7 +342,7 @@ fn play(
             let ff = sim
                 .and_then(|s| s.feedforward)
                 .unwrap_or(Feedforward::Rigid);
-            feedforward(
+            apply_feedforward(
                 &mut commands,
                 ff,
                 rdm,
