@@ -66,6 +66,12 @@ fn bench(c: &mut Criterion) {
         },
         clearance: 0.1,
         joint_limits: (0..3).map(|k| (kin.lower[k], kin.upper[k])).collect(),
+        objective: palletizer_energy::experiments::pick_point::search::Objective::J,
+        grid_model: palletizer_energy::energy_optimal::grid::GridModel::new(
+            &setup.drives,
+            3,
+            setup.drives.bus().regeneration(),
+        ),
     };
     // near the optimum of the shipped search
     let p0 = [0.83, -0.78, 0.90];

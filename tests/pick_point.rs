@@ -89,7 +89,9 @@ prototype = false
 
 /// Bit-exact identity of candidate lists (NaN marks infeasible values, so `==` on f64
 /// would fail for identical lists).
-fn bits(c: &[Candidate]) -> Vec<(usize, usize, bool, String, u64, u64, u64, [u64; 3])> {
+type Bits = (usize, usize, bool, String, [u64; 5], [u64; 3]);
+
+fn bits(c: &[Candidate]) -> Vec<Bits> {
     c.iter()
         .map(|x| {
             (
@@ -97,9 +99,7 @@ fn bits(c: &[Candidate]) -> Vec<(usize, usize, bool, String, u64, u64, u64, [u64
                 x.f,
                 x.feasible,
                 x.reason.clone(),
-                x.j_s.to_bits(),
-                x.e_s.to_bits(),
-                x.worst_torque_ratio.to_bits(),
+                [x.j_s, x.e_s, x.e_grid_s, x.score, x.worst_torque_ratio].map(f64::to_bits),
                 x.point.map(f64::to_bits),
             )
         })
@@ -145,7 +145,9 @@ fn thread_count_and_sharding_do_not_change_the_result() {
             (a.e, a.f, a.feasible, &a.reason),
             (b.e, b.f, b.feasible, &b.reason)
         );
-        assert!(a.j_s.to_bits() == b.j_s.to_bits() || (a.j_s.is_nan() && b.j_s.is_nan()));
+        for (u, v) in [(a.j_s, b.j_s), (a.e_grid_s, b.e_grid_s), (a.score, b.score)] {
+            assert!(u.to_bits() == v.to_bits() || (u.is_nan() && v.is_nan()));
+        }
     }
     assert!(one.iter().any(|c| c.feasible) && one.iter().any(|c| !c.feasible));
 }
@@ -203,6 +205,12 @@ fn warm_started_search_equals_cold_exhaustive_evaluation() {
         },
         clearance: 0.1,
         joint_limits: (0..3).map(|k| (kin.lower[k], kin.upper[k])).collect(),
+        objective: pick_point::search::Objective::J,
+        grid_model: palletizer_energy::energy_optimal::grid::GridModel::new(
+            &setup.drives,
+            3,
+            setup.drives.bus().regeneration(),
+        ),
     };
     let mut best_cold: Option<(f64, (usize, usize))> = None;
     for c in &cands {
@@ -216,7 +224,8 @@ fn warm_started_search_equals_cold_exhaustive_evaluation() {
             cold,
             c.reason
         );
-        if let Ok((j, _, _)) = cold {
+        if let Ok(v) = cold {
+            let j = v.j_s;
             // LM stops at a relative decrease of 1e-8 of the objective: J_S agrees
             // to 1e-5 whether started cold or from the neighbour
             assert!(
@@ -308,7 +317,7 @@ fn run_cell(
         .unwrap()
 }
 
-fn with_clearance(c: &[Candidate]) -> Vec<(String, (usize, usize, bool, String, u64))> {
+fn with_clearance(c: &[Candidate]) -> Vec<(String, (usize, usize, bool, String, [u64; 5]))> {
     bits(c)
         .into_iter()
         .zip(c)
@@ -457,4 +466,60 @@ fn an_obstacle_at_the_optimum_moves_the_certified_optimum() {
         assert!(new.j_s >= old.j_s, "{} < {}", new.j_s, old.j_s);
         assert_eq!(new.clearance, pick_point::clearance::CHECKED);
     }
+}
+
+/// `[planning] objective = "grid_energy"`: every task is planned for the model's grid
+/// energy, the candidates are ranked by E_grid_S, and, an optimality property of the
+/// solver, no candidate's E_grid_S is above the one it has when its tasks are planned for
+/// J (the grid plans minimise the smoothed grid energy at the Gauss points; E_grid_S is
+/// exact at the 101 check points, so 1 % is allowed for smoothing and quadrature).
+#[test]
+fn the_grid_objective_ranks_by_grid_energy_and_draws_no_more_than_the_j_plans() {
+    let pj = scenario("obj-j", 0.8, 4, 6);
+    let text = std::fs::read_to_string(&pj).unwrap();
+    let pg = pj.with_file_name("grid.toml");
+    std::fs::write(
+        &pg,
+        text.replace("basis = 6", "basis = 6\nobjective = \"grid_energy\""),
+    )
+    .unwrap();
+    let j = run(&pj, (0, 1), 2);
+    let g = run(&pg, (0, 1), 2);
+    assert_eq!(j.len(), g.len());
+    let mut compared = 0;
+    for (a, b) in j.iter().zip(&g) {
+        assert_eq!((a.e, a.f), (b.e, b.f));
+        if a.feasible {
+            assert_eq!(a.score.to_bits(), a.j_s.to_bits());
+        }
+        if b.feasible {
+            assert_eq!(b.score.to_bits(), b.e_grid_s.to_bits());
+            assert!(b.e_grid_s.is_finite() && b.e_grid_s > 0.0);
+        }
+        if a.feasible && b.feasible {
+            compared += 1;
+            assert!(
+                b.e_grid_s <= 1.01 * a.e_grid_s,
+                "{:?}: grid plans {} J, J plans {} J",
+                (a.e, a.f),
+                b.e_grid_s,
+                a.e_grid_s
+            );
+        }
+    }
+    assert!(
+        compared >= 3,
+        "only {compared} candidates feasible under both"
+    );
+    let (bj, bg) = (pick_point::best(&j).unwrap(), pick_point::best(&g).unwrap());
+    let min_grid = g
+        .iter()
+        .filter(|c| c.feasible)
+        .map(|c| c.e_grid_s)
+        .fold(f64::INFINITY, f64::min);
+    assert_eq!(bg.e_grid_s, min_grid);
+    println!(
+        "J objective: optimum ({}, {}) J_S {:.1}, E_grid_S {:.1} J; grid objective: optimum ({}, {}) E_grid_S {:.1} J, J_S {:.1}",
+        bj.e, bj.f, bj.j_s, bj.e_grid_s, bg.e, bg.f, bg.e_grid_s, bg.j_s
+    );
 }

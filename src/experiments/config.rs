@@ -149,6 +149,19 @@ pub struct PlanningSection {
     /// Trapezoid profile's acceleration fraction (default 0.25).
     #[serde(default)]
     pub trapezoid_accel_fraction: Option<Spanned<f64>>,
+    /// What every task's plan minimises in a pick-point search (default `j`).
+    #[serde(default)]
+    pub objective: Option<ObjectiveKind>,
+}
+
+/// The objective of the energy-optimal plans of a pick-point search.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ObjectiveKind {
+    /// J of eq. (10), the paper's.
+    J,
+    /// The drive model's grid energy (drive file's policy), under the drive limits.
+    GridEnergy,
 }
 
 /// The value of an optional spanned number, or `default`.

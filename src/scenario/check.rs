@@ -477,6 +477,10 @@ fn energy_comparison(s: &Scenario, c: &ec::Config) -> Result<(), ScenarioError> 
         }
     }
     planning(s, c.planning.as_ref())?;
+    if let Some(p) = &c.planning {
+        // the comparison plans both objectives (energy_optimal and grid_optimal)
+        unused(s, "planning.objective", &p.objective, "pick_point_search")?;
+    }
     simulation(s, c.simulation.as_ref())?;
     torque_validation_only(s, c.simulation.as_ref())?;
     if let Some(tr) = &c.trials {

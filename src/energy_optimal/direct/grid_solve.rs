@@ -27,6 +27,8 @@ pub struct GridSolve {
     pub solution: Solution,
     /// Coefficients (joint-major, `basis` per joint).
     pub coeffs: Vec<f64>,
+    /// The optimum as a basis trajectory (what `coeffs` describe).
+    pub traj: BasisTrajectory,
     /// The smoothed grid energy (the objective without the jerk term), J.
     pub grid_energy: f64,
     /// Objective evaluations.
@@ -134,6 +136,7 @@ pub fn solve_grid<M: PlanningModel>(
             solver_residual: s.gradient,
         },
         coeffs: s.x,
+        traj,
         grid_energy: s.f - jerk_term,
         evaluations,
         violation: s.violation,

@@ -199,6 +199,7 @@ impl SearchCell {
             c.reason = why.to_string();
             c.category = Some(why.category());
             (c.j_s, c.e_s, c.worst_torque_ratio) = (f64::NAN, f64::NAN, f64::NAN);
+            (c.e_grid_s, c.score) = (f64::NAN, f64::NAN);
         }
         c.clearance = CHECKED.to_string();
     }
@@ -215,7 +216,9 @@ impl SearchCell {
         let mut order: Vec<usize> = (0..cands.len()).filter(|&i| cands[i].feasible).collect();
         order.sort_by(|&a, &b| {
             let (x, y) = (&cands[a], &cands[b]);
-            x.j_s.total_cmp(&y.j_s).then((x.e, x.f).cmp(&(y.e, y.f)))
+            x.score
+                .total_cmp(&y.score)
+                .then((x.e, x.f).cmp(&(y.e, y.f)))
         });
         for c in cands.iter_mut() {
             c.clearance = if c.feasible { STOPPED } else { INFEASIBLE }.to_string();

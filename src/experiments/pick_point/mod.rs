@@ -49,6 +49,8 @@ pub struct SearchOutcome {
     pub mean_speed: f64,
     pub boundary: String,
     pub core: CoreKind,
+    /// What every task's plan minimises, and so what the candidates are ranked by.
+    pub objective: crate::experiments::config::ObjectiveKind,
     pub tool_frame: String,
     pub shard: (usize, usize),
     pub complete_rows: Vec<usize>,

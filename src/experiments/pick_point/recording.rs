@@ -1,4 +1,4 @@
-//! What a pick-point search puts in its `.rrd`: the candidates coloured by J_S, the
+//! What a pick-point search puts in its `.rrd`: the candidates coloured by their score (J_S, or E_grid,S with the grid objective), the
 //! optimum and the edge point, the whole stack played from the optimum task after
 //! task, and the stack as a wireframe.
 
@@ -14,7 +14,7 @@ pub fn input<'a>(desc: &'a Description, v: &SearchOutcome, text: &str) -> Record
     let vals: Vec<Option<f64>> = v
         .candidates
         .iter()
-        .map(|c| if c.feasible { Some(c.j_s) } else { None })
+        .map(|c| if c.feasible { Some(c.score) } else { None })
         .collect();
     input.points.push(PointSet::new(
         "candidates",

@@ -1,11 +1,11 @@
 //! Continuous refinement of the best grid point: Nelder-Mead over (alpha, beta) of
-//! eq. (21) on J_S, infeasible points counting as +infinity.
+//! eq. (21) on the score (J_S or E_grid,S, see `search::Objective`), infeasible points counting as +infinity.
 
 use super::search::{Candidate, Context};
 use std::f64::consts::PI;
 
 impl Context<'_> {
-    /// Continuous refinement of (alpha, beta) from a grid point: Nelder-Mead on J_S
+    /// Continuous refinement of (alpha, beta) from a grid point: Nelder-Mead on the score
     /// (infeasible points count as +infinity), at most `max_eval` evaluations.
     /// Stops early (with the best point so far) when `stopped()` says so.
     pub fn refine(
@@ -23,8 +23,8 @@ impl Context<'_> {
             evals.set(evals.get() + 1);
             let a = x[0].clamp(-PI / 2.0, PI / 2.0);
             let c = self.candidate(usize::MAX, usize::MAX, a, x[1], warm);
-            let v = if c.feasible { c.j_s } else { f64::INFINITY };
-            if c.feasible && c.j_s < best.j_s {
+            let v = if c.feasible { c.score } else { f64::INFINITY };
+            if c.feasible && c.score < best.score {
                 *best = c;
             }
             v
@@ -34,7 +34,7 @@ impl Context<'_> {
             [start.alpha + 0.5 * da, start.beta],
             [start.alpha, start.beta + 0.5 * db],
         ];
-        let mut vals = [start.j_s, 0.0, 0.0];
+        let mut vals = [start.score, 0.0, 0.0];
         vals[1] = f(simplex[1], &mut warm, &mut best);
         vals[2] = f(simplex[2], &mut warm, &mut best);
         while evals.get() < max_eval && !stopped() {

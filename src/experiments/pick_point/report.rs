@@ -6,6 +6,7 @@
 use super::SearchOutcome;
 use super::infeasible::Category;
 use super::search::Candidate;
+use crate::experiments::config::ObjectiveKind;
 use std::fmt::Write as _;
 
 /// The printed report of a pick-point search (Sec. 4).
@@ -56,6 +57,19 @@ fn header(s: &mut String, v: &SearchOutcome) {
         v.mean_speed,
         v.core.label(),
         v.boundary
+    );
+    let _ = writeln!(
+        s,
+        "objective: {} (candidates ranked by {}); E_grid_S: the model's grid energy over the stack (drive file's policy)",
+        match v.objective {
+            ObjectiveKind::J => "J of eq. (10) per task",
+            ObjectiveKind::GridEnergy =>
+                "grid energy per task (drive model, under the peak-torque, torque-speed and speed limits)",
+        },
+        match v.objective {
+            ObjectiveKind::J => "J_S",
+            ObjectiveKind::GridEnergy => "E_grid_S",
+        }
     );
     let per_solve = if v.solves > 0 {
         format!(
@@ -133,7 +147,7 @@ fn points(s: &mut String, v: &SearchOutcome) {
     let row = |name: &str, c: &Option<Candidate>| -> String {
         match c {
             Some(c) if c.feasible => format!(
-                "{:<22} ({:>7.4}, {:>7.4}, {:>7.4}) m  alpha {:>7.2} deg beta {:>7.2} deg   J_S {:>12.1} N^2 m^2 s   E_S {:>10.1} J   worst |T_m|/limit {:.2}",
+                "{:<22} ({:>7.4}, {:>7.4}, {:>7.4}) m  alpha {:>7.2} deg beta {:>7.2} deg   J_S {:>12.1} N^2 m^2 s   E_S {:>10.1} J   E_grid_S {:>10.1} J   worst |T_m|/limit {:.2}",
                 name,
                 c.point[0],
                 c.point[1],
@@ -142,6 +156,7 @@ fn points(s: &mut String, v: &SearchOutcome) {
                 c.beta.to_degrees(),
                 c.j_s,
                 c.e_s,
+                c.e_grid_s,
                 c.worst_torque_ratio
             ),
             Some(c) => format!(

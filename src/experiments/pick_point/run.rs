@@ -7,12 +7,13 @@ use super::SearchOutcome;
 use super::clearance::{Mode, SearchCell};
 use super::compare::{self, Bench};
 use super::config::{Config, PlaceKind, vec3};
-use super::search::{CHECK_POINTS, Candidate, Context, best};
+use super::search::{CHECK_POINTS, Candidate, Context, Objective, best};
 use super::stack::{Grid, Stack};
 use crate::dynamics::rnea::Rdm;
 use crate::energy_optimal::RobotModel;
 use crate::energy_optimal::direct::DirectOptions;
-use crate::experiments::config::{Robot, value_or};
+use crate::energy_optimal::grid::GridModel;
+use crate::experiments::config::{ObjectiveKind, Robot, value_or};
 use crate::experiments::defaults::{self, STACK_CLEARANCE};
 use crate::experiments::playback::{feedforward_of, vpm_settings};
 use crate::experiments::robot::{kinematics, rdm};
@@ -116,6 +117,16 @@ pub fn run(job: Job, robot: &Robot, progress: &dyn Progress) -> Result<SearchOut
         },
         clearance: value_or(&se.clearance, STACK_CLEARANCE),
         joint_limits: (0..3).map(|k| (kin.lower[k], kin.upper[k])).collect(),
+        objective: match p.and_then(|p| p.objective).unwrap_or(ObjectiveKind::J) {
+            ObjectiveKind::J => Objective::J,
+            ObjectiveKind::GridEnergy => Objective::GridEnergy(planning::joint_limits(
+                &robot.desc,
+                &robot.drives,
+                3,
+                planning::torque_limits(p),
+            )),
+        },
+        grid_model: GridModel::new(&robot.drives, 3, robot.drives.bus().regeneration()),
     };
     // context  =>  candidates (searched, or merged from shards)
     progress.stage("search");
@@ -150,6 +161,7 @@ pub fn run(job: Job, robot: &Robot, progress: &dyn Progress) -> Result<SearchOut
         mean_speed: ctx.mean_speed,
         boundary: boundary.label(),
         core: core_kind,
+        objective: p.and_then(|p| p.objective).unwrap_or(ObjectiveKind::J),
         tool_frame: kin.tool.clone(),
         shard: job.shard,
         complete_rows,
@@ -177,8 +189,8 @@ pub fn run(job: Job, robot: &Robot, progress: &dyn Progress) -> Result<SearchOut
         .iter()
         .filter(|c| c.feasible)
         .max_by(|a, b| {
-            a.j_s
-                .partial_cmp(&b.j_s)
+            a.score
+                .partial_cmp(&b.score)
                 .unwrap_or(std::cmp::Ordering::Equal)
         })
         .cloned();

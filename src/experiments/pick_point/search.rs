@@ -1,7 +1,11 @@
 //! The search over the candidate grid (Sec. 4, eq. (19)-(22)): for every candidate,
 //! every box's task is planned energy-optimally (direct method, warm-started from the
 //! neighbouring candidate of the same elevation row) in `t_f = d / v_mean,max`
-//! (eq. (11)); `J_S` and `E_S` sum J and E over the stack (eq. (19)). A candidate
+//! (eq. (11)); `J_S` and `E_S` sum J and E over the stack (eq. (19)), `E_grid,S` the
+//! model's grid energy (drive file's policy). The objective ([`Objective`]) is J
+//! (eq. (10), the paper's) or the grid energy (the direct method's grid objective under
+//! the drive limits); a candidate's `score` is its sum over the stack, and the search
+//! ranks by it. A candidate
 //! inside the stack, unreachable, outside the joint or torque limits on any task, or
 //! whose solve fails (including a solve that does not converge: "no convergence,
 //! residual r") is infeasible with the reason, never dropped.
@@ -12,7 +16,8 @@
 
 use super::infeasible::{Category, Infeasible, TaskFailure};
 use super::stack::{Grid, Stack, StackBox};
-use crate::energy_optimal::direct::{self, BasisTrajectory, DirectOptions};
+use crate::energy_optimal::direct::{self, BasisTrajectory, DirectOptions, JointLimits};
+use crate::energy_optimal::grid::GridModel;
 use crate::energy_optimal::{Boundary, PlanError, PlanningModel, Problem, RobotModel};
 use crate::experiments::Progress;
 use crate::kinematics::PalletizerKinematics;
@@ -38,6 +43,12 @@ pub struct Candidate {
     pub j_s: f64,
     /// Sum of E over the stack, J (NaN when infeasible).
     pub e_s: f64,
+    /// Sum of the model's grid energy over the stack (drive model with the friction
+    /// estimate, the drive file's policy, trapezoidal rule at the check points), J (NaN
+    /// when infeasible).
+    pub e_grid_s: f64,
+    /// What the search ranks by: `j_s` (objective `j`) or `e_grid_s` (`grid_energy`).
+    pub score: f64,
     /// Largest |T_m| / limit over all tasks and joints 1-3.
     pub worst_torque_ratio: f64,
     /// With a `[cell]`, the clearance status ([`super::clearance`]): `checked`, or
@@ -62,6 +73,30 @@ pub struct Context<'a> {
     pub clearance: f64,
     /// Joint limits of joints 1-3 (lower, upper), rad.
     pub joint_limits: Vec<(f64, f64)>,
+    /// What every task minimises.
+    pub objective: Objective,
+    /// The drive model of `e_grid_s` (and of the grid objective).
+    pub grid_model: GridModel,
+}
+
+/// The objective of every task's plan.
+#[derive(Debug, Clone)]
+pub enum Objective {
+    /// J of eq. (10) (Levenberg-Marquardt, torque limits as penalties).
+    J,
+    /// The model's grid energy, under these drive limits per joint (peak torque,
+    /// torque-speed line, link speed).
+    GridEnergy(Vec<JointLimits>),
+}
+
+/// A feasible candidate's sums over the stack.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StackValues {
+    pub j_s: f64,
+    pub e_s: f64,
+    pub e_grid_s: f64,
+    pub score: f64,
+    pub worst_torque_ratio: f64,
 }
 
 /// Points along a task where limits and E are evaluated.
@@ -73,6 +108,8 @@ pub struct TaskResult {
     pub traj: BasisTrajectory,
     pub j: f64,
     pub e: f64,
+    /// The model's grid energy (see `Candidate::e_grid_s`), J.
+    pub e_grid: f64,
     pub peak: [f64; 3],
 }
 
@@ -101,7 +138,16 @@ impl Context<'_> {
             // not yet: the search's J_S and its regression bounds are measured without them
             speed_limits: None,
         };
-        let c = direct::solve_coefficients(&p, &self.options, warm).map_err(|e| {
+        let solved = match &self.objective {
+            Objective::J => {
+                direct::solve_coefficients(&p, &self.options, warm).map(|c| (c.traj, c.j))
+            }
+            Objective::GridEnergy(limits) => {
+                direct::solve_grid(&p, &self.grid_model, limits, &self.options, warm)
+                    .map(|g| (g.traj, g.solution.j))
+            }
+        };
+        let (traj, j) = solved.map_err(|e| {
             fail(match e {
                 PlanError::LimitsInfeasible {
                     joint,
@@ -115,32 +161,36 @@ impl Context<'_> {
                 PlanError::NoConvergence { residual, .. } => {
                     TaskFailure::NoConvergence { residual }
                 }
+                PlanError::NlpNoConvergence { gradient, .. } => {
+                    TaskFailure::NoConvergence { residual: gradient }
+                }
                 e => TaskFailure::Solver(e),
             })
         })?;
-        let (peak, e) = self.check_task(&c.traj, pick, duration).map_err(fail)?;
+        let (peak, e, e_grid) = self.check_task(&traj, pick, duration).map_err(fail)?;
         Ok(TaskResult {
-            traj: c.traj,
-            j: c.j,
+            traj,
+            j,
             e,
+            e_grid,
             peak,
         })
     }
 
-    /// Joint limits, torque peaks and E (trapezoidal rule) of a planned task at
-    /// `CHECK_POINTS + 1` uniform points.
+    /// Joint limits, torque peaks, E and the model's grid energy (trapezoidal rule) of a
+    /// planned task at `CHECK_POINTS + 1` uniform points.
     fn check_task(
         &self,
         traj: &BasisTrajectory,
         pick: &[f64; 4],
         duration: f64,
-    ) -> Result<([f64; 3], f64), TaskFailure> {
+    ) -> Result<([f64; 3], f64, f64), TaskFailure> {
         let n = 3;
         let mut st = vec![[0.0; 4]; n];
         let mut s = self.model.scratch::<f64>();
         let mut t = vec![0.0; n];
         let mut peak = [0.0f64; 3];
-        let mut e = 0.0;
+        let (mut e, mut eg) = (0.0, 0.0);
         let h = duration / CHECK_POINTS as f64;
         for i in 0..=CHECK_POINTS {
             let ti = i as f64 * h;
@@ -176,6 +226,7 @@ impl Context<'_> {
                 peak[k] = peak[k].max(t[k].abs());
                 e += w * (t[k] * self.model.motor_speed(k, dq[k])).abs();
             }
+            eg += w * self.grid_model.power(&t, &dq, self.grid_model.policy).0;
         }
         // the solver enforces the limits at its own check points (penalty, converged to
         // well within 1 %); a peak more than 1 % over the limit here is a violation
@@ -190,17 +241,16 @@ impl Context<'_> {
                 }
             }
         }
-        Ok((peak, e))
+        Ok((peak, e, eg))
     }
 
-    /// Evaluate a pick point over the whole stack: (J_S, E_S, worst torque ratio).
-    /// `warm[b]` holds (and receives) the coefficients of box b's last solution for
-    /// warm starts.
+    /// Evaluate a pick point over the whole stack. `warm[b]` holds (and receives) the
+    /// coefficients of box b's last solution for warm starts.
     pub fn evaluate(
         &self,
         point: [f64; 3],
         warm: &mut [Option<Vec<f64>>],
-    ) -> Result<(f64, f64, f64), Infeasible> {
+    ) -> Result<StackValues, Infeasible> {
         let (lo, hi) = self.stack.bounds();
         let c = self.clearance;
         if (0..3).all(|a| point[a] > lo[a] - c && point[a] < hi[a] + c) {
@@ -210,11 +260,12 @@ impl Context<'_> {
             .kin
             .inverse(point, 0.0)
             .map_err(Infeasible::PickPoint)?;
-        let (mut js, mut es, mut worst) = (0.0, 0.0, 0.0f64);
+        let (mut js, mut es, mut egs, mut worst) = (0.0, 0.0, 0.0, 0.0f64);
         for b in 0..self.boxes.len() {
             let r = self.task(&pick, b, warm[b].as_deref())?;
             js += r.j;
             es += r.e;
+            egs += r.e_grid;
             if let Some(l) = &self.limits {
                 for k in 0..3 {
                     worst = worst.max(r.peak[k] / l[k]);
@@ -222,7 +273,16 @@ impl Context<'_> {
             }
             warm[b] = Some(r.traj.coeffs);
         }
-        Ok((js, es, worst))
+        Ok(StackValues {
+            j_s: js,
+            e_s: es,
+            e_grid_s: egs,
+            score: match self.objective {
+                Objective::J => js,
+                Objective::GridEnergy(_) => egs,
+            },
+            worst_torque_ratio: worst,
+        })
     }
 
     /// The candidate at (alpha, beta); `e`, `f` are its grid indices.
@@ -286,25 +346,26 @@ impl Context<'_> {
 }
 
 impl Candidate {
-    /// A candidate from its evaluation: feasible with (J_S, E_S, worst torque ratio), or
-    /// infeasible with the reason (NaN values). Off-grid points carry `usize::MAX`
-    /// indices and NaN angles.
+    /// A candidate from its evaluation: feasible with its sums, or infeasible with the
+    /// reason (NaN values). Off-grid points carry `usize::MAX` indices and NaN angles.
     pub fn of(
         e: usize,
         f: usize,
         alpha: f64,
         beta: f64,
         point: [f64; 3],
-        result: Result<(f64, f64, f64), Infeasible>,
+        result: Result<StackValues, Infeasible>,
     ) -> Candidate {
-        let (feasible, reason, category, (j_s, e_s, w)) = match result {
+        let nan = StackValues {
+            j_s: f64::NAN,
+            e_s: f64::NAN,
+            e_grid_s: f64::NAN,
+            score: f64::NAN,
+            worst_torque_ratio: f64::NAN,
+        };
+        let (feasible, reason, category, v) = match result {
             Ok(v) => (true, String::new(), None, v),
-            Err(why) => (
-                false,
-                why.to_string(),
-                Some(why.category()),
-                (f64::NAN, f64::NAN, f64::NAN),
-            ),
+            Err(why) => (false, why.to_string(), Some(why.category()), nan),
         };
         Candidate {
             e,
@@ -315,19 +376,21 @@ impl Candidate {
             feasible,
             reason,
             category,
-            j_s,
-            e_s,
-            worst_torque_ratio: w,
+            j_s: v.j_s,
+            e_s: v.e_s,
+            e_grid_s: v.e_grid_s,
+            score: v.score,
+            worst_torque_ratio: v.worst_torque_ratio,
             clearance: String::new(),
         }
     }
 }
 
-/// The best feasible candidate (smallest J_S; ties by grid order).
+/// The best feasible candidate (smallest score; ties by grid order).
 pub fn best(cands: &[Candidate]) -> Option<&Candidate> {
     cands.iter().filter(|c| c.feasible).min_by(|a, b| {
-        a.j_s
-            .partial_cmp(&b.j_s)
+        a.score
+            .partial_cmp(&b.score)
             .unwrap_or(std::cmp::Ordering::Equal)
             .then((a.e, a.f).cmp(&(b.e, b.f)))
     })

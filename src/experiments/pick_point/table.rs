@@ -1,5 +1,6 @@
 //! `pick_points.csv`: one row per candidate, written by a search and read back by
-//! `--merge` (the text of every f64 round-trips bit for bit). The last column is the
+//! `--merge` (the text of every f64 round-trips bit for bit). `score` is what the search
+//! ranks by (J_S, or E_grid_S with the grid objective). The last column is the
 //! clearance status (quoted; empty without a `[cell]`).
 
 use super::infeasible::Category;
@@ -17,12 +18,13 @@ pub struct TableError {
 
 /// `pick_points.csv` text.
 pub fn candidates_csv(c: &[Candidate]) -> String {
-    let mut s =
-        String::from("e,f,alpha,beta,x,y,z,feasible,reason,J_S,E_S,worst_torque_ratio,clearance\n");
+    let mut s = String::from(
+        "e,f,alpha,beta,x,y,z,feasible,reason,J_S,E_S,E_grid_S,score,worst_torque_ratio,clearance\n",
+    );
     for x in c {
         let reason = x.reason.replace('"', "'");
         s.push_str(&format!(
-            "{},{},{},{},{},{},{},{},\"{}\",{},{},{},\"{}\"\n",
+            "{},{},{},{},{},{},{},{},\"{}\",{},{},{},{},{},\"{}\"\n",
             x.e,
             x.f,
             x.alpha,
@@ -34,6 +36,8 @@ pub fn candidates_csv(c: &[Candidate]) -> String {
             reason,
             x.j_s,
             x.e_s,
+            x.e_grid_s,
+            x.score,
             x.worst_torque_ratio,
             x.clearance.replace('"', "'")
         ));
@@ -67,11 +71,11 @@ pub fn parse_candidates_csv(text: &str, file: &str) -> Result<Vec<Candidate>, Ta
             Some(q3) if rest.ends_with('"') && rest.len() > q3 + 1 => {
                 (&rest[..q3], rest[q3 + 1..rest.len() - 1].to_string())
             }
-            _ => return Err(bad("missing quoted clearance status (13th column)")),
+            _ => return Err(bad("missing quoted clearance status (15th column)")),
         };
         let tail: Vec<&str> = nums.trim_matches(',').split(',').collect();
-        if head.len() != 8 || tail.len() != 3 {
-            return Err(bad("expected 13 columns"));
+        if head.len() != 8 || tail.len() != 5 {
+            return Err(bad("expected 15 columns"));
         }
         let num = |s: &str| {
             s.trim()
@@ -96,7 +100,9 @@ pub fn parse_candidates_csv(text: &str, file: &str) -> Result<Vec<Candidate>, Ta
             reason,
             j_s: num(tail[0])?,
             e_s: num(tail[1])?,
-            worst_torque_ratio: num(tail[2])?,
+            e_grid_s: num(tail[2])?,
+            score: num(tail[3])?,
+            worst_torque_ratio: num(tail[4])?,
             clearance,
         });
     }
