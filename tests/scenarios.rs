@@ -943,4 +943,11 @@ fn feedforward_is_selectable_and_an_rfcdm_feedforward_on_a_trapezoid_saturates()
     assert!(text.contains("position loop with no feedforward"), "{text}");
     let summary = std::fs::read_to_string(out.join("summary.json")).unwrap();
     assert!(summary.contains("\"feedforward\": \"none\""), "{summary}");
+    // the search's objective is refused there: the comparison plans both objectives
+    let p = write_variant_of("energy_optimal_vs_poly7", "obj-ec", |t| {
+        t.replace("[planning]", "[planning]\nobjective = \"grid_energy\"")
+    });
+    let (code, _, err) = validate(&[p.to_str().unwrap(), "--no-rrd"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("planning.objective"), "{err}");
 }
