@@ -82,3 +82,15 @@ pub fn joint_limits(
         })
         .collect()
 }
+
+/// Link speed limits of joints 1-3, rad/s: `min(URDF velocity, motor speed limit / I)`
+/// (as [`joint_limits`]), a constraint of every planned trajectory.
+pub fn speed_limits(
+    desc: &crate::description::Description,
+    drives: &crate::drives::Drives,
+) -> Vec<f64> {
+    joint_limits(desc, drives, 3, false)
+        .iter()
+        .map(|l| l.speed)
+        .collect()
+}

@@ -119,7 +119,7 @@ fn compare(
         duration: tk.duration,
         boundary: planning::boundary(p, defaults::jerk_penalty::ENERGY_COMPARISON),
         torque_limits: use_limits.then(|| limits.to_vec()),
-        speed_limits: Some(speed_limits(robot)),
+        speed_limits: Some(planning::speed_limits(&robot.desc, &robot.drives)),
     };
     // problem  =>  energy-optimal solution, checked by the other method
     progress.stage("planning");
@@ -210,15 +210,6 @@ fn compare(
         checks: Vec::new(),
         cell: Vec::new(),
     })
-}
-
-/// Link speed limits of joints 1-3, min(URDF, motor limit / I): a constraint of every
-/// planned trajectory.
-fn speed_limits(robot: &Robot) -> Vec<f64> {
-    planning::joint_limits(&robot.desc, &robot.drives, 3, false)
-        .iter()
-        .map(|l| l.speed)
-        .collect()
 }
 
 /// The grid model of the drive file's policy, the joint limits, and the certified

@@ -27,6 +27,12 @@ pub enum TaskFailure {
         needed: f64,
         limit: f64,
     },
+    /// The link speed of joint `joint` (1-based) stays above its limit, rad/s.
+    SpeedLimit {
+        joint: usize,
+        needed: f64,
+        limit: f64,
+    },
     /// Joint `joint` (1-based) leaves its range: `value` rad at `t` s.
     JointRange { joint: usize, value: f64, t: f64 },
     /// The combined (parallelogram) limit `name` is violated: `value` rad at `t` s.
@@ -56,6 +62,7 @@ pub enum Category {
     OutOfReach,
     OnWaistAxis,
     TorqueLimit,
+    SpeedLimit,
     JointRange,
     PickJointLimit,
     CombinedLimit,
@@ -72,6 +79,7 @@ impl Category {
             Category::OutOfReach => "pick point out of reach",
             Category::OnWaistAxis => "pick point on the waist axis",
             Category::TorqueLimit => "a task exceeds a motor torque limit",
+            Category::SpeedLimit => "a task exceeds a joint speed limit",
             Category::JointRange => "a task leaves a joint's range",
             Category::PickJointLimit => "pick point outside the joint limits",
             Category::CombinedLimit => "parallelogram limit (theta3 - theta2)",
@@ -85,13 +93,14 @@ impl Category {
     /// `pick_points.csv`, which keeps the text and not the type: first match wins, in
     /// this order.
     pub fn of_text(reason: &str) -> Category {
-        const NEEDLES: [(&[&str], Category); 10] = [
+        const NEEDLES: [(&[&str], Category); 11] = [
             (&["inside the stack"], Category::InsideStack),
             (&["comes within", "penetrates"], Category::Clearance),
             (&["singular"], Category::Singular),
             (&["unreachable"], Category::OutOfReach),
             (&["on the waist axis"], Category::OnWaistAxis),
             (&["torque limit"], Category::TorqueLimit),
+            (&["speed limit"], Category::SpeedLimit),
             (&["leaves its range"], Category::JointRange),
             (&["outside its limits"], Category::PickJointLimit),
             (&["combined limit", "violated"], Category::CombinedLimit),
@@ -118,6 +127,7 @@ impl Infeasible {
             },
             Infeasible::Task { why, .. } => match why {
                 TaskFailure::TorqueLimit { .. } => Category::TorqueLimit,
+                TaskFailure::SpeedLimit { .. } => Category::SpeedLimit,
                 TaskFailure::JointRange { .. } => Category::JointRange,
                 TaskFailure::CombinedLimit { .. } => Category::CombinedLimit,
                 TaskFailure::NoConvergence { .. } => Category::NoConvergence,
@@ -150,6 +160,14 @@ impl fmt::Display for TaskFailure {
             } => write!(
                 f,
                 "torque limit of joint {joint} ({needed:.1} > {limit:.1} N m)"
+            ),
+            TaskFailure::SpeedLimit {
+                joint,
+                needed,
+                limit,
+            } => write!(
+                f,
+                "speed limit of joint {joint} ({needed:.3} > {limit:.3} rad/s)"
             ),
             TaskFailure::JointRange { joint, value, t } => write!(
                 f,

@@ -105,6 +105,7 @@ pub fn run(job: Job, robot: &Robot, progress: &dyn Progress) -> Result<SearchOut
         mean_speed: *se.mean_speed.get_ref(),
         boundary,
         limits: planning::torque_limits(p).then(|| limits.clone()),
+        speed_limits: Some(planning::speed_limits(&robot.desc, &robot.drives)),
         options: DirectOptions {
             basis,
             // 2 nb Gauss points: J within 1e-7 of 3 nb points (measured)

@@ -69,6 +69,8 @@ pub struct Context<'a> {
     pub mean_speed: f64,
     pub boundary: Boundary,
     pub limits: Option<Vec<f64>>,
+    /// Link speed limits of joints 1-3 (rad/s), constraints of every task (None: none).
+    pub speed_limits: Option<Vec<f64>>,
     pub options: DirectOptions,
     pub clearance: f64,
     /// Joint limits of joints 1-3 (lower, upper), rad.
@@ -135,8 +137,7 @@ impl Context<'_> {
             duration,
             boundary: self.boundary,
             torque_limits: self.limits.clone(),
-            // not yet: the search's J_S and its regression bounds are measured without them
-            speed_limits: None,
+            speed_limits: self.speed_limits.clone(),
         };
         let solved = match &self.objective {
             Objective::J => {
@@ -161,6 +162,15 @@ impl Context<'_> {
                 PlanError::NoConvergence { residual, .. } => {
                     TaskFailure::NoConvergence { residual }
                 }
+                PlanError::SpeedInfeasible {
+                    joint,
+                    needed,
+                    limit,
+                } => TaskFailure::SpeedLimit {
+                    joint,
+                    needed,
+                    limit,
+                },
                 PlanError::NlpNoConvergence { gradient, .. } => {
                     TaskFailure::NoConvergence { residual: gradient }
                 }
