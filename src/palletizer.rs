@@ -41,7 +41,7 @@ pub mod table1 {
     pub const S2: f64 = 0.740;
 }
 
-/// Table 1 and the derived design constants, m and rad.
+/// Table 1 and the derived design constants, m and rad (and the pivot's estimate, kg).
 pub mod dims {
     pub use super::table1::{L1, L2, L3, S1, S2};
     /// Height of the waist bearing (joint 1 frame) above the floor. Design choice.
@@ -72,6 +72,12 @@ pub mod dims {
     /// parallelograms from the arm plane. Design choice.
     pub const Y_MAIN: f64 = -0.22;
     pub const Y_SUB: f64 = 0.22;
+    /// Mass of the parallel arm's pivot (its pin and bearings), kg: an ESTIMATE, not a
+    /// measurement nor identified; the MuJoCo check used it.
+    pub const PIVOT_MASS: f64 = 1.0;
+    /// Moment of inertia of the pivot about each axis through its centre (on the pivot
+    /// axis), kg·m²: an ESTIMATE like [`PIVOT_MASS`].
+    pub const PIVOT_INERTIA: f64 = 0.01;
 }
 
 /// Reduction ratios used for the URDF effort limits (link side = motor limit x ratio);
@@ -121,7 +127,8 @@ pub struct LinkSpec {
     pub visuals: Vec<Visual>,
     /// Identified by the fit.
     pub fit: Option<FitSpec>,
-    /// Not fitted: given inertial (payload, base), or None (a massless frame).
+    /// Not fitted: given inertial (payload, base, the pivot's estimate), or None (a
+    /// massless frame).
     pub given: Option<(Inertial, &'static str)>,
 }
 
@@ -244,6 +251,15 @@ pub fn design() -> Design {
         mass: 400.0,
         com: nalgebra::Vector3::new(0.0, 0.0, 0.15),
         inertia: box_inertia(400.0, [0.9, 0.9, 0.3]),
+    };
+    // An estimate, not a measurement: the pin and bearings of the parallel arm's pivot
+    // (1 kg, 0.01 kg m^2 about every axis through the pivot axis; the values the issue's
+    // MuJoCo check used). A body of its own keeps the tree mass matrix regular without
+    // an armature, which MuJoCo and Drake need; `identify` takes it as given.
+    let pivot_inertial = Inertial {
+        mass: PIVOT_MASS,
+        com: nalgebra::Vector3::zeros(),
+        inertia: nalgebra::Matrix3::identity() * PIVOT_INERTIA,
     };
     let links = vec![
         LinkSpec {
@@ -443,10 +459,13 @@ pub fn design() -> Design {
         },
         LinkSpec {
             name: "parallel_arm_pivot",
-            what: "intermediate frame of the parallel arm's two-leader joint (no body; see the FANUC M-410iC pattern)",
+            what: "intermediate frame of the parallel arm's two-leader joint (its pin and bearings; see the FANUC M-410iC pattern)",
             visuals: vec![],
             fit: None,
-            given: None,
+            given: Some((
+                pivot_inertial,
+                "ESTIMATE, not identified: the pivot's pin and bearings (1 kg, 0.01 kg m^2 about each axis), given to the identification",
+            )),
         },
         LinkSpec {
             name: "parallel_arm",

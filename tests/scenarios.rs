@@ -175,7 +175,7 @@ fn bad_scenarios_exit_2_naming_file_key_and_line() {
 #[test]
 fn a_violated_bound_exits_1_and_outputs_are_complete() {
     let p = write_variant("tight", |t| {
-        t.replace("bound = [4.7, 20.1, 10.9]", "bound = [0.1, 20.1, 10.9]")
+        t.replace("bound = [6.47, 25.7, 14.5]", "bound = [0.1, 25.7, 14.5]")
     });
     let out = p.parent().unwrap().join("out");
     let (code, stdout, err) = validate(&[

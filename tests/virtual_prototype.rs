@@ -196,9 +196,12 @@ fn model_matches_description_and_rdm() {
 }
 
 /// Holding still: the run starts in static equilibrium (T_l = G at the deflected
-/// configuration, couplings preloaded with their steady drift), so nothing rings.
-/// Measured over 0.5 s: the link angles stay within 3e-8 rad of the start and T_l within
-/// 0.14 N·m of G (1e-4 of the largest gravity torque, 1808 N·m); the bounds are twice that.
+/// configuration, couplings preloaded with their steady drift), so little rings.
+/// Measured over 0.5 s: the link angles stay within 1.9e-7 rad of the start and T_l within
+/// 1.22 N·m of G (6.7e-4 of the largest gravity torque, about 1800 N·m: a ringing of
+/// joints 2-3 that decays over the 0.5 s); the bounds are twice that. (With the massless
+/// pivot of earlier URDFs: 3e-8 rad and 0.14 N·m; the 1 kg pivot's own preload is not
+/// exact.)
 #[test]
 fn starts_in_static_equilibrium() {
     let desc = common::palletizer();
@@ -229,8 +232,8 @@ fn starts_in_static_equilibrium() {
         }
     }
     println!("hold: max angle change {dth:.2e} rad, max torque change {dt:.3} N·m");
-    assert!(dth < 6e-8, "{dth}");
-    assert!(dt < 2e-4 * g0.amax(), "{dt}");
+    assert!(dth < 4e-7, "{dth}");
+    assert!(dt < 1.35e-3 * g0.amax(), "{dt}");
 }
 
 /// Rigid limit: with reducers 1e4 times stiffer (implicit springs, which take any K at
@@ -520,8 +523,10 @@ fn bad_input_is_an_error() {
         Err(VpmError::DriveCount { .. })
     ));
     // a description whose massless links are not regularised has a singular mass matrix
+    // (the shipped pivot has a mass: take it away)
+    let massless = massless_pivot();
     let e = VirtualPrototype::new(
-        &desc,
+        &massless,
         &drives,
         &VpmSettings {
             regularisation_armature: 0.0,
@@ -635,6 +640,63 @@ fn bad_input_is_an_error() {
             e => panic!("{e}"),
         }
     }
+}
+
+/// The shipped URDF with the pivot's estimated inertial removed (a massless frame, as
+/// in the URDFs before the pivot got its mass).
+fn massless_pivot() -> Description {
+    let text = std::fs::read_to_string(common::repo("robots/palletizer.urdf")).unwrap();
+    let at = text.find(r#"<link name="parallel_arm_pivot">"#).unwrap();
+    let start = at + text[at..].find("<inertial>").unwrap();
+    let end = start + text[start..].find("</inertial>").unwrap() + "</inertial>".len();
+    assert!(
+        text[at..end].matches("<link").count() == 1,
+        "inertial of another link"
+    );
+    let urdf = format!("{}{}", &text[..start], &text[end..]);
+    Description::from_urdf_str(&urdf, "massless_pivot.urdf").unwrap()
+}
+
+/// The pivot with mass (its pin and bearings, 0.01 kg·m² about its axis) still needs the
+/// regularising armature and its compensation: along the poly7 move (flexible, default
+/// settings, friction off) the largest coupling residual is 3.7e-6 rad with the +-3
+/// kg·m² pair and 3.2e-4 rad without (armature 0; measured), and the rigid-limit error
+/// of joint 2 (implicit, K x 1e4) 0.07 % against 3.7 %. Asserted: the pair keeps the
+/// residual below 1e-5 rad and at least 10 times below the run without it. The
+/// massless pivot of earlier URDFs, with the pair: 2.2e-6 rad.
+#[test]
+fn the_light_pivot_still_needs_its_armature() {
+    let desc = common::palletizer();
+    let drives = common::drives(&desc);
+    let plan = Poly7::new(&START, &GOAL, DURATION).unwrap();
+    let residual = |armature: f64| {
+        let s = VpmSettings {
+            regularisation_armature: armature,
+            ..no_friction()
+        };
+        let mut vpm = VirtualPrototype::new(&desc, &drives, &s).unwrap();
+        assert_eq!(
+            vpm.regularisation().joints,
+            vec!["parallel_arm_pivot_joint".to_string()]
+        );
+        let rec = vpm
+            .simulate(&plan, &DriveMode::PrescribedMotor, DURATION + 0.2)
+            .unwrap();
+        rec.summary.max_coupling_residual
+    };
+    let (with, without) = (residual(3.0), residual(0.0));
+    println!(
+        "max coupling residual: {with:.2e} rad with the +-3 kg·m² pair, {without:.2e} without"
+    );
+    assert!(with < 1e-5, "{with:e}");
+    assert!(without > 10.0 * with, "{with:e} {without:e}");
+    let light = massless_pivot();
+    let s = VpmSettings::default();
+    let v = VirtualPrototype::new(&light, &drives, &s).unwrap();
+    assert_eq!(
+        v.regularisation().joints,
+        vec!["parallel_arm_pivot_joint".to_string()]
+    );
 }
 
 /// The massless pivot's coordinate enters the compensation squared (`-a c^2 / c_i^2`):

@@ -1,7 +1,7 @@
 //! [`VirtualPrototype::new`]: URDF description => rapier multibody, in named stages.
 
 use super::model::{BodyInfo, CouplingInfo, DofInfo, DriveParams, Model, Vector3};
-use super::regularisation::CompensationStatus;
+use super::regularisation::{CompensationStatus, LIGHT_AXIAL_INERTIA};
 use super::world::{World, m3, to_pose, v3};
 use super::{VirtualPrototype, VpmError, VpmSettings};
 use crate::description::{Description, JointKind};
@@ -355,8 +355,9 @@ fn collapse_root(
     Ok(mb)
 }
 
-// bodies without mass => armature per DoF (`regularisation_armature` on theirs), the
-// regularised DoFs
+// bodies without mass, and mimic followers' bodies light about their own joint axis
+// (below `LIGHT_AXIAL_INERTIA`) => armature per DoF (`regularisation_armature` on
+// theirs), the regularised DoFs
 fn regularise(
     settings: &VpmSettings,
     desc: &Description,
@@ -369,13 +370,25 @@ fn regularise(
     for i in 0..dofs.len() {
         let d = &dofs[i];
         let b = layout.link_body[desc.joints[d.joint].child].0;
-        if body_info[b].mass <= 0.0 {
+        let joint = &desc.joints[d.joint];
+        let light = joint.mimic.is_some()
+            && axial_inertia(&body_info[b], &joint.axis) < LIGHT_AXIAL_INERTIA;
+        if body_info[b].mass <= 0.0 || light {
             let a = settings.regularisation_armature;
             armature[i] += a;
             regularised.push(i);
         }
     }
     (armature, regularised)
+}
+
+// body, unit joint axis (body frame, through its origin) => the body's moment of
+// inertia about that axis, kg·m²
+fn axial_inertia(b: &BodyInfo, axis: &Vector3) -> f64 {
+    let r = b.com;
+    let about_origin =
+        b.inertia + (Matrix3::identity() * r.norm_squared() - r * r.transpose()) * b.mass;
+    axis.dot(&(about_origin * axis))
 }
 
 // armature per DoF => multibody with rapier's default joint damping (0.1 on every

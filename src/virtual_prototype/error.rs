@@ -63,7 +63,7 @@ pub enum VpmError {
     /// Servo gains or commands are unusable (too short, wrong period, not finite).
     #[error("servo commands: {0}")]
     Commands(CommandError),
-    /// The massless-pivot compensation ([`super::VpmSettings::compensate_regularisation`]) cannot
+    /// The light-pivot compensation ([`super::VpmSettings::compensate_regularisation`]) cannot
     /// be applied at the representative configuration `theta`: `joint` is the DoF that
     /// failed (the regularised one, or the compensating one whose softening is largest).
     #[error(
@@ -158,7 +158,7 @@ pub enum CommandError {
     },
 }
 
-/// Why the massless-pivot compensation cannot be applied ([`VpmError::Compensation`]).
+/// Why the light-pivot compensation cannot be applied ([`VpmError::Compensation`]).
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum CompensationFailure {
     /// The tree mass matrix (with armature) has no inverse.

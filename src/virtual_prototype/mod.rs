@@ -23,9 +23,12 @@
 //!   steps), otherwise the first step slips by it (a start-up transient). A drift that is
 //!   not finite or beyond `max_coupling_residual` is not preloaded: the run starts with
 //!   exact couplings and its summary records a [`VpmWarning::PreloadDropped`].
-//! * **Regularisation.** A DoF whose body has no mass (the shipped `parallel_arm_pivot`,
-//!   whose rotation duplicates the parallel arm's own joint) makes the joint-space mass
-//!   matrix singular. It gets an armature `a` ([`VpmSettings::regularisation_armature`],
+//! * **Regularisation.** A DoF whose body has no mass makes the joint-space mass matrix
+//!   singular; a mimic follower whose body is light about its axis (below
+//!   [`LIGHT_AXIAL_INERTIA`]: the shipped `parallel_arm_pivot`, 0.01 kg·m² of pin and
+//!   bearings, whose rotation duplicates the parallel arm's own joint) leaves it nearly
+//!   so, and PGS then holds the couplings poorly. Either gets an armature `a`
+//!   ([`VpmSettings::regularisation_armature`],
 //!   a pure generalized inertia, no gravity). Its effect on the active coordinates,
 //!   `Delta M = S^T diag(armature) S` (`+a` on `M33` here), is cancelled exactly
 //!   ([`VpmSettings::compensate_regularisation`]) by a negative armature `-a` on the DoF
@@ -170,7 +173,9 @@ pub use energy::{DriveEnergy, GridEnergy};
 pub use equilibrium::MOVING_START_SPEED;
 pub use error::{CommandError, CompensationFailure, Divergence, VpmError, VpmWarning};
 pub use record::{LimitEvent, VpmRecord, VpmSample, VpmSummary};
-pub use regularisation::{COMPENSATION_BOUND, CompensationStatus, Regularisation};
+pub use regularisation::{
+    COMPENSATION_BOUND, CompensationStatus, LIGHT_AXIAL_INERTIA, Regularisation,
+};
 pub use servo::{ServoCommands, ServoGains};
 pub use settings::{DriveMode, SpringScheme, VpmSettings};
 

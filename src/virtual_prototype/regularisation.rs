@@ -6,6 +6,16 @@ use super::error::CompensationFailure;
 use super::{VirtualPrototype, VpmError};
 use nalgebra::DMatrix;
 
+/// A mimic follower whose own body's moment of inertia about the follower's axis is
+/// below this, kg·m², is regularised like a massless body. The shipped pivot
+/// `parallel_arm_pivot` has 0.01 kg·m² (its pin and bearings), in series with the
+/// parallel arm on the same axis; the next lightest follower (`elbow_level`) has
+/// 0.21 kg·m². A follower that light makes the coupling rows nearly dependent, and
+/// rapier's PGS then holds the couplings poorly: without the armature the shipped
+/// robot's coupling residual and rigid-limit error grow several times (measured in
+/// `tests/virtual_prototype.rs`).
+pub const LIGHT_AXIAL_INERTIA: f64 = 0.05;
+
 /// Largest softening bound `sum_i |d_i| (M^-1)_ii` of the compensation: the tree mass
 /// matrix `M + diag(d)` then stays positive definite (softened at most by a factor 2).
 pub const COMPENSATION_BOUND: f64 = 0.5;

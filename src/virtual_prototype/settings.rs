@@ -31,8 +31,10 @@ pub struct VpmSettings {
     /// Simulate the drive file's motor friction (viscous + Coulomb, motor side; default
     /// on).
     pub friction: bool,
-    /// Armature, kg·m², given to every DoF whose body has no mass of its own (so that the
-    /// mass matrix stays regular; default 3). Its exact effect:
+    /// Armature, kg·m², given to every DoF whose body has no mass of its own, and to every
+    /// mimic follower whose body is lighter about its axis than
+    /// [`super::LIGHT_AXIAL_INERTIA`] (so that the mass matrix stays regular and the
+    /// couplings well conditioned; default 3). Its exact effect:
     /// [`VirtualPrototype::regularisation`].
     ///
     /// [`VirtualPrototype::regularisation`]: super::VirtualPrototype::regularisation
