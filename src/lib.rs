@@ -26,6 +26,7 @@
 //! | [`csv`] | CSV tables column by column | |
 //! | [`output`] | atomic output files (temporary name, renamed when complete) | |
 //! | [`rng`] | the seeded generator of the trials and tests | |
+//! | [`interrupt`] | the process's stop request (Ctrl-C), polled inside long loops | |
 //!
 //! The layers: description and drives (the robot as data), kinematics and dynamics
 //! (with the paper's Table 1 and the palletizer design beside them), rfcdm, trajectory,
@@ -44,6 +45,7 @@ pub mod drives;
 pub mod dynamics;
 pub mod energy_optimal;
 pub mod experiments;
+pub mod interrupt;
 pub mod kinematics;
 pub mod measured;
 pub mod output;

@@ -15,6 +15,9 @@
 //!
 //! In the rigid limit `K -> infinity`: `D -> 0`, `theta_m = I theta_l` and
 //! `T_m = J_m I ddtheta_l + tau / I` (tested).
+//!
+//! Both forms poll [`crate::interrupt`] once per output sample and stop with
+//! [`RfcdmError::Interrupted`] when a stop was asked for.
 
 use crate::drives::Drives;
 use crate::dynamics::core::RigidCore;
@@ -67,6 +70,9 @@ pub enum RfcdmError {
     /// at least 1 and at least `min_iterations`.
     #[error("RFCDM static solve settings out of range: {0:?}")]
     Solve(StaticSolve),
+    /// A stop was asked for ([`crate::interrupt`]); polled once per output sample.
+    #[error("RFCDM interrupted at t = {time:.4} s")]
+    Interrupted { time: f64 },
 }
 
 /// Most samples one RFCDM run may record (as the virtual prototype's limit).
@@ -359,6 +365,9 @@ pub fn forward_with(
     let mut a4 = vec![0.0; n];
     for i in 0..n_out {
         let t = i as f64 * output_dt;
+        if crate::interrupt::requested() {
+            return Err(RfcdmError::Interrupted { time: t });
+        }
         // record
         let (qm, dqm, ddqm) = motor(t);
         spring(drives, &q, &dq, &qm, &dqm, &mut tl);
@@ -444,6 +453,9 @@ pub fn inverse(
     let mut states = Vec::with_capacity(n_out);
     for i in 0..n_out {
         let t = i as f64 * output_dt;
+        if crate::interrupt::requested() {
+            return Err(RfcdmError::Interrupted { time: t });
+        }
         let (q, dq, ddq) = plan.at(t);
         core.inverse_dynamics_into(&mut ws, &q, &dq, &ddq, 1.0, &mut tau);
         taus.push(tau.clone());

@@ -388,6 +388,25 @@ fn ctrl_c_in_the_rfcdm_stage_writes_nothing_and_a_new_set_replaces_the_old() {
     let _ = std::fs::remove_dir_all(&out);
 }
 
+/// Ctrl-C inside the last model's RFCDM integration: no stage check follows it (the
+/// models are checked before each begins), so only the integration's own poll of the
+/// stop request stops it; without that poll the run would finish and write its outputs.
+#[test]
+fn ctrl_c_inside_the_last_rfcdm_integration_stops_it() {
+    let out = std::env::temp_dir().join(format!("pe-int-rf-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let scn = repo("scenarios/door_velocity.toml");
+    let args = [scn.to_str().unwrap(), "--out", out.to_str().unwrap(), "-q"];
+    let (code, err) = interrupt_at("model rfcdm_paper", &args);
+    assert_eq!(code, 130, "{err}");
+    assert!(err.contains("nothing written"), "{err}");
+    assert!(
+        !out.join("timeseries.csv").exists() && !out.join("summary.json").exists(),
+        "an interrupted run wrote outputs"
+    );
+    let _ = std::fs::remove_dir_all(&out);
+}
+
 #[test]
 fn out_of_range_values_exit_2_naming_file_key_and_line() {
     // (base scenario, line to replace, replacement, key the error must name)

@@ -22,8 +22,6 @@ use palletizer_energy::recording::write_rrd;
 use palletizer_energy::scenario::{ExperimentConfig, Scenario};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
 
 #[derive(Parser, Debug)]
 #[command(
@@ -88,11 +86,11 @@ fn fail(msg: impl std::fmt::Display) -> ExitCode {
     ExitCode::from(2)
 }
 
-/// The progress bar on stderr, and the Ctrl-C flag.
+/// The progress bar on stderr (Ctrl-C raises the library's stop request,
+/// `palletizer_energy::interrupt`, which every stage and the loops inside them poll).
 struct Bar {
     bar: ProgressBar,
     name: String,
-    interrupted: Arc<AtomicBool>,
     /// Stage messages tick the bar (runs without a measure of their work).
     tick: bool,
 }
@@ -125,23 +123,19 @@ impl Progress for Bar {
         self.bar.set_position((f * 1000.0) as u64);
     }
     fn stopped(&self) -> bool {
-        self.interrupted.load(Ordering::SeqCst)
+        palletizer_energy::interrupt::requested()
     }
 }
 
 fn main() -> ExitCode {
     let args = Args::parse();
-    let interrupted = Arc::new(AtomicBool::new(false));
-    {
-        let flag = interrupted.clone();
-        // the first Ctrl-C asks every stage to stop (exit 130 when it has); a second one
-        // exits at once
-        let _ = ctrlc::set_handler(move || {
-            if flag.swap(true, Ordering::SeqCst) {
-                std::process::exit(130);
-            }
-        });
-    }
+    // the first Ctrl-C asks every stage to stop (exit 130 when it has); a second one
+    // exits at once
+    let _ = ctrlc::set_handler(move || {
+        if palletizer_energy::interrupt::request() {
+            std::process::exit(130);
+        }
+    });
     let scn = match Scenario::from_file(&args.scenario) {
         Ok(s) => s,
         Err(e) => return fail(e),
@@ -163,7 +157,6 @@ fn main() -> ExitCode {
             b
         },
         name: scn.name().to_string(),
-        interrupted,
         tick: false,
     };
     let ctx = Ctx {

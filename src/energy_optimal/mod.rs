@@ -327,6 +327,13 @@ pub enum PlanError {
         needed: f64,
         limit: f64,
     },
+    /// A stop was asked for ([`crate::interrupt`]); the solvers poll it once per
+    /// iteration.
+    #[error("{method} interrupted after {iterations} iterations")]
+    Interrupted {
+        method: &'static str,
+        iterations: usize,
+    },
     #[error("{method}: the state became non-finite at t = {time:.4} s")]
     Diverged { method: &'static str, time: f64 },
     #[error("{method}: singular matrix ({what})")]

@@ -79,10 +79,29 @@ impl RunError {
             e => RunError::Vpm(e),
         }
     }
+
+    /// A planner error, prefixed by `context`; an interrupted solve is an interruption.
+    pub fn plan(context: &str, e: crate::energy_optimal::PlanError) -> Self {
+        match e {
+            crate::energy_optimal::PlanError::Interrupted { .. } => RunError::Interrupted,
+            e => RunError::Model(format!("{context}: {e}")),
+        }
+    }
+
+    /// An RFCDM error, prefixed by `context`; an interrupted integration is an
+    /// interruption.
+    pub fn rfcdm(context: &str, e: crate::rfcdm::RfcdmError) -> Self {
+        match e {
+            crate::rfcdm::RfcdmError::Interrupted { .. } => RunError::Interrupted,
+            e => RunError::Model(format!("{context}: {e}")),
+        }
+    }
 }
 
 /// How a run reports progress and learns that it should stop (Ctrl-C). Every method
-/// has a do-nothing default; `stopped` is polled by every stage.
+/// has a do-nothing default; `stopped` is polled by every stage (by default it is the
+/// process's stop request, [`crate::interrupt`], which the loops inside the stages
+/// poll too).
 pub trait Progress: Sync {
     /// A named stage begins.
     fn stage(&self, _name: &str) {}
@@ -94,11 +113,12 @@ pub trait Progress: Sync {
     fn fraction(&self, _f: f64) {}
     /// The user asked to stop.
     fn stopped(&self) -> bool {
-        false
+        crate::interrupt::requested()
     }
 }
 
-/// A [`Progress`] that reports nothing and never stops.
+/// A [`Progress`] that reports nothing and stops only when a stop is asked for through
+/// [`crate::interrupt`] (which the library never does).
 pub struct Silent;
 impl Progress for Silent {}
 

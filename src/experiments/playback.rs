@@ -42,7 +42,8 @@ pub fn servo_gains(nominal: &Rdm, nominal_drives: &Drives, theta0: &[f64]) -> Se
 /// position loop on the motors, its torque clipped to the drives' torque-speed curves
 /// (saturation reported), commands and feedforward from the nominal rigid model
 /// `nominal` / `nominal_drives`, for the plan's duration plus `settle`. `desc` and
-/// `drives` are the simulated (possibly perturbed) robot.
+/// `drives` are the simulated (possibly perturbed) robot. A stop asked for through
+/// [`crate::interrupt`] ends it with [`VpmError::Cancelled`].
 pub fn play_servo(
     plan: &dyn Trajectory,
     desc: &Description,
@@ -60,7 +61,10 @@ pub fn play_servo(
     let commands =
         ServoCommands::from_plan(plan, nominal_drives, nominal, settings.output_dt, t_end)?;
     let mut vpm = VirtualPrototype::new(desc, drives, settings)?;
-    vpm.simulate(plan, &DriveMode::Servo { gains, commands }, t_end)
+    // a stop asked for (Ctrl-C) ends the run at the next output sample
+    let mut go_on = |_: f64, _: f64| !crate::interrupt::requested();
+    let mode = DriveMode::Servo { gains, commands };
+    vpm.simulate_with(plan, &mode, t_end, Some(&mut go_on))
 }
 
 /// A planned trajectory of joints 1-3 with joint 4 held: the 4-joint trajectory the
@@ -109,7 +113,7 @@ impl Clone for Box<dyn TrajectoryClone> {
     }
 }
 
-/// The prototype's regularisation of its massless DoFs and its warnings, as
+/// The prototype's regularisation of its massless or light DoFs and its warnings, as
 /// `summary.json` states them (what the prototype adds to, or drops from, the model).
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct PrototypeNotes {

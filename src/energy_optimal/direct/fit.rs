@@ -126,6 +126,12 @@ pub fn solve_coefficients<M: PlanningModel>(
     let mut violation = None;
     loop {
         fit.levenberg_marquardt(&mut st, &pen, lambda0, opt);
+        if crate::interrupt::requested() {
+            return Err(PlanError::Interrupted {
+                method: "direct",
+                iterations: st.total_iter,
+            });
+        }
         if fit.constraint_blocks() == 0 {
             break;
         }
@@ -213,6 +219,10 @@ impl<M: PlanningModel> Fit<'_, M> {
         st.last_j = a.j;
         let mut small_step = false;
         for _ in 0..opt.max_iterations {
+            // a stop asked for (crate::interrupt) ends the solve in `solve_coefficients`
+            if crate::interrupt::requested() {
+                break;
+            }
             match self.lm_iteration(st, &mut lm, pen, opt.tolerance) {
                 Step::Continue => {}
                 Step::Small => {

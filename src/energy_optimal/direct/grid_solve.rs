@@ -88,11 +88,17 @@ pub fn solve_grid<M: PlanningModel>(
         rho0: 10.0 * e0.abs().max(1.0),
         initial_inverse_hessian: gauss_newton_inverse(&fit, &nlp.traj, model),
     };
-    let s = minimise(&mut nlp, &x0, &nopt).map_err(|f| PlanError::NlpNoConvergence {
-        method: METHOD,
-        iterations: f.iterations,
-        gradient: f.gradient,
-        violation: f.violation,
+    let s = minimise(&mut nlp, &x0, &nopt).map_err(|f| match f.interrupted {
+        true => PlanError::Interrupted {
+            method: METHOD,
+            iterations: f.iterations,
+        },
+        false => PlanError::NlpNoConvergence {
+            method: METHOD,
+            iterations: f.iterations,
+            gradient: f.gradient,
+            violation: f.violation,
+        },
     })?;
     nlp.traj.coeffs.copy_from_slice(&s.x);
     let j = nlp.j();

@@ -20,6 +20,9 @@
 //! never returned as an optimum. The constraints are expected to be scaled (e.g.
 //! `|T| / L - 1`), the objective in its own units.
 //!
+//! Both loops poll [`crate::interrupt`] once per iteration; a stop asked for ends the
+//! solve with an [`NlpFailure`] that says so.
+//!
 //! The method is tested on problems with known optima (`tests` below).
 
 /// A problem: sizes, objective with gradient, constraints with gradients.
@@ -80,6 +83,8 @@ pub(crate) struct NlpFailure {
     pub violation: f64,
     /// The objective or the constraints became non-finite.
     pub not_finite: bool,
+    /// Stopped because a stop was asked for ([`crate::interrupt`]).
+    pub interrupted: bool,
 }
 
 /// `L_A` and its gradient at `x`.
@@ -131,6 +136,7 @@ pub(crate) fn minimise(
         gradient,
         violation,
         not_finite,
+        interrupted: false,
     };
     let mut hess = Hessian::new(n, opt);
     for _round in 0..opt.max_outer {
@@ -138,6 +144,12 @@ pub(crate) fn minimise(
             p, &mut x, &mu, rho, opt, &mut hess, &mut g, &mut w, &mut grad,
         );
         iterations += inner.iterations;
+        if crate::interrupt::requested() {
+            return Err(NlpFailure {
+                interrupted: true,
+                ..fail(iterations, f64::NAN, f64::NAN, false)
+            });
+        }
         if inner.not_finite {
             return Err(fail(iterations, f64::NAN, f64::NAN, true));
         }
@@ -234,6 +246,9 @@ fn bfgs(
         return not_finite(it);
     }
     while it < opt.max_inner {
+        if crate::interrupt::requested() {
+            break;
+        }
         let gn = inf_norm(grad);
         if gn <= opt.gradient_tolerance {
             return Inner {

@@ -293,7 +293,8 @@ impl<'a, M: PlanningModel> Shooting<'a, M> {
     // half, or the line search fails with an old one). Converged means the largest
     // shooting residual is at most `tolerance (1 + max |z|)`; anything else (out of
     // iterations, or no decreasing step along the Newton direction of a fresh
-    // Jacobian) is `NoConvergence` with the residual at the last iterate.
+    // Jacobian) is `NoConvergence` with the residual at the last iterate. A stop asked
+    // for (crate::interrupt) is `Interrupted`, polled once per iteration.
     fn newton(&self, opt: &IndirectOptions, z: Vec<f64>) -> Result<Newton, PlanError> {
         let mut nt = self.newton_start(z)?;
         let no_convergence = |nt: &Newton| PlanError::NoConvergence {
@@ -304,6 +305,12 @@ impl<'a, M: PlanningModel> Shooting<'a, M> {
         while nt.rnorm > opt.tolerance * scale(&nt.z) {
             if nt.iterations >= opt.max_iterations {
                 return Err(no_convergence(&nt));
+            }
+            if crate::interrupt::requested() {
+                return Err(PlanError::Interrupted {
+                    method: "indirect",
+                    iterations: nt.iterations,
+                });
             }
             nt.iterations += 1;
             let Some(step) = nt.lu.solve(&(-&nt.r)) else {

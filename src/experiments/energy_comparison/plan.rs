@@ -27,7 +27,7 @@ pub struct Method {
 }
 
 fn plan_err(e: PlanError) -> RunError {
-    RunError::Model(format!("energy-optimal planning failed: {e}"))
+    RunError::plan("energy-optimal planning failed", e)
 }
 
 /// Solve `problem`; the solution and the planner's report (with the check's result).
@@ -156,7 +156,7 @@ pub fn solve_grid(
             &opt(big),
             Some(&start),
         )
-        .map_err(|e| RunError::Model(format!("grid-energy certificate re-solve failed: {e}")))?;
+        .map_err(|e| RunError::plan("grid-energy certificate re-solve failed", e))?;
         objectives.push(c.solution.objective);
     }
     let best = objectives.iter().cloned().fold(f64::INFINITY, f64::min);

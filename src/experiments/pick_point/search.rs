@@ -255,6 +255,10 @@ impl Context<'_> {
             out.push(self.candidate(e, f, alpha, self.grid.beta(f), &mut warm));
             progress.advance(self.boxes.len() as u64);
         }
+        // a stop during the last candidate cut its solve short: the row is incomplete
+        if progress.stopped() {
+            return None;
+        }
         Some(out)
     }
 

@@ -206,7 +206,7 @@ fn feedforward(
                 .map_err(|e| RunError::Model(e.to_string()))?;
             // one more sample than the commands need covers their last tick
             let r = rfcdm::inverse(&core, drives, plan, c.period, t_end + c.period)
-                .map_err(|e| RunError::Model(format!("RFCDM feedforward: {e}")))?;
+                .map_err(|e| RunError::rfcdm("RFCDM feedforward", e))?;
             let n = c.torque_ff.len();
             if r.t_m.len() < n {
                 return Err(RunError::Model(format!(
@@ -437,7 +437,7 @@ fn model_run(
         }
         ModelKind::Rfcdm => {
             let r = rfcdm::forward(&core, drives, plan, rfcdm_step, dt, s.t[s.t.len() - 1])
-                .map_err(|e| RunError::Model(format!("model '{name}': {e}")))?;
+                .map_err(|e| RunError::rfcdm(&format!("model '{name}'"), e))?;
             (r.tau_link, r.t_m)
         }
     };
