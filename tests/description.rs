@@ -3,7 +3,9 @@
 
 mod common;
 use common::*;
-use palletizer_energy::description::{Description, DescriptionError, JointKind, LoopClosure};
+use palletizer_energy::description::{
+    Description, DescriptionError, InertialError, JointKind, LoopClosure,
+};
 use palletizer_energy::dynamics::rnea::{DynamicsError, Rdm};
 use palletizer_energy::kinematics::closure_errors;
 use palletizer_energy::rng::SplitMix64;
@@ -215,6 +217,58 @@ fn malformed_descriptions_give_errors_naming_file_and_element() {
 
     let e = Description::from_file("/nonexistent/robot.urdf").unwrap_err();
     assert!(e.to_string().contains("/nonexistent/robot.urdf"));
+}
+
+/// Magnitudes far beyond any robot (found by the mutation suite: a mass of 1e300 kg or
+/// an origin 1e300 m away loaded) are refused where the URDF is read, naming the link
+/// or joint: mass above 1e6 kg, inertia above 1e8 kg·m², a centre of mass, joint origin
+/// or shape origin beyond 100 m, a shape larger than 100 m.
+#[test]
+fn magnitudes_beyond_the_accepted_ranges_are_refused() {
+    let link = |mass: &str, com: &str, ixx: &str| {
+        format!(
+            r#"<robot name="r"><link name="a"><inertial><origin xyz="{com}"/><mass value="{mass}"/><inertia ixx="{ixx}" ixy="0" ixz="0" iyy="{ixx}" iyz="0" izz="{ixx}"/></inertial></link></robot>"#
+        )
+    };
+    assert!(Description::from_urdf_str(&link("1e6", "99 0 0", "1e8"), "ok.urdf").is_ok());
+    for (mass, com, ixx, what) in [
+        ("1e300", "0 0 0", "1", "mass"),
+        ("2e6", "0 0 0", "1", "mass"),
+        ("1", "0 0 101", "1", "centre of mass"),
+        ("1", "0 0 0", "1e300", "inertia"),
+    ] {
+        let e = expect_err(&link(mass, com, ixx));
+        assert!(
+            matches!(e, DescriptionError::InvalidInertial { ref link, reason: InertialError::OutOfRange { .. }, .. } if link == "a"),
+            "{mass} {com} {ixx}: {e}"
+        );
+        assert!(
+            e.to_string().contains(what) && e.to_string().contains("bad.urdf"),
+            "{e}"
+        );
+    }
+    let far_joint = format!(
+        r#"<robot name="r"><link name="a"/><link name="b">{LINK}</link>
+        <joint name="j" type="revolute"><parent link="a"/><child link="b"/><origin xyz="0 1e300 0"/>
+        <axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>"#
+    );
+    let e = expect_err(&far_joint);
+    assert!(
+        matches!(e, DescriptionError::OutOfRange { ref joint, .. } if joint == "j"),
+        "{e}"
+    );
+    for shape in [
+        r#"<visual><origin xyz="1e300 0 0"/><geometry><box size="1 1 1"/></geometry></visual>"#,
+        r#"<collision><geometry><sphere radius="1e9"/></geometry></collision>"#,
+    ] {
+        let e = expect_err(&format!(
+            r#"<robot name="r"><link name="a">{LINK}{shape}</link></robot>"#
+        ));
+        assert!(
+            matches!(e, DescriptionError::BadGeometry { ref link, .. } if link == "a"),
+            "{e}"
+        );
+    }
 }
 
 #[test]

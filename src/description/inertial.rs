@@ -1,6 +1,7 @@
 //! Mass properties of a link ([`Inertial`]) and their physical validity
 //! ([`InertialError`]): finite, non-negative mass, symmetric positive semi-definite
-//! inertia whose principal moments satisfy the triangle inequality.
+//! inertia whose principal moments satisfy the triangle inequality, and magnitudes
+//! within the ranges below (far beyond any robot, so that no product of them overflows).
 
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
 use thiserror::Error;
@@ -16,6 +17,14 @@ pub struct Inertial {
     pub inertia: Matrix3<f64>,
 }
 
+/// Largest accepted link mass, kg.
+pub const MAX_MASS: f64 = 1e6;
+/// Largest accepted distance of a centre of mass from its link frame (and of a joint or
+/// shape origin from its parent frame), m.
+pub const MAX_LENGTH: f64 = 100.0;
+/// Largest accepted inertia entry, kg·m².
+pub const MAX_INERTIA: f64 = 1e8;
+
 /// Why an [`Inertial`] is not physically valid (the `reason` of
 /// [`DescriptionError::InvalidInertial`](super::DescriptionError::InvalidInertial)).
 ///
@@ -27,6 +36,13 @@ pub enum InertialError {
     NotFinite,
     #[error("negative mass {0}")]
     NegativeMass(f64),
+    /// A magnitude beyond [`MAX_MASS`], [`MAX_LENGTH`] or [`MAX_INERTIA`].
+    #[error("{what} {value:e} is beyond the accepted {limit:e}")]
+    OutOfRange {
+        what: &'static str,
+        value: f64,
+        limit: f64,
+    },
     #[error("inertia matrix is not symmetric")]
     NotSymmetric,
     #[error("zero mass with a non-zero inertia")]
@@ -56,7 +72,9 @@ impl Inertial {
     }
 
     /// Check physical validity: finite, mass >= 0, inertia symmetric positive
-    /// semi-definite with principal moments satisfying the triangle inequality.
+    /// semi-definite with principal moments satisfying the triangle inequality, mass,
+    /// centre-of-mass distance and inertia within [`MAX_MASS`], [`MAX_LENGTH`],
+    /// [`MAX_INERTIA`].
     pub fn check(&self) -> Result<(), InertialError> {
         let finite = self.mass.is_finite()
             && self.com.iter().all(|x| x.is_finite())
@@ -66,6 +84,20 @@ impl Inertial {
         }
         if self.mass < 0.0 {
             return Err(InertialError::NegativeMass(self.mass));
+        }
+        let ranges = [
+            ("mass (kg)", self.mass, MAX_MASS),
+            ("centre of mass distance (m)", self.com.norm(), MAX_LENGTH),
+            (
+                "inertia entry (kg m^2)",
+                self.inertia.abs().max(),
+                MAX_INERTIA,
+            ),
+        ];
+        for (what, value, limit) in ranges {
+            if value > limit {
+                return Err(InertialError::OutOfRange { what, value, limit });
+            }
         }
         let i = &self.inertia;
         let scale = i.abs().max().max(1e-300);

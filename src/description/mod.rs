@@ -21,7 +21,7 @@ mod inertial;
 mod loops;
 mod urdf;
 
-pub use inertial::{Inertial, InertialError};
+pub use inertial::{Inertial, InertialError, MAX_INERTIA, MAX_LENGTH, MAX_MASS};
 pub use loops::{CombinedLimit, LoopClosure, LoopSidecar, default_sidecar_path};
 
 use nalgebra::{Isometry3, Vector3};
@@ -80,6 +80,15 @@ pub enum DescriptionError {
         joint: String,
         what: &'static str,
     },
+    /// A joint origin beyond [`MAX_LENGTH`].
+    #[error("{file}: joint '{joint}': {what} {value:e} is beyond the accepted {limit:e}")]
+    OutOfRange {
+        file: String,
+        joint: String,
+        what: &'static str,
+        value: f64,
+        limit: f64,
+    },
     #[error("{file}: joint '{joint}' has lower limit {lower} above upper limit {upper}")]
     BadLimits {
         file: String,
@@ -119,7 +128,9 @@ pub enum DescriptionError {
     NoSuchJoint { file: String, joint: String },
     #[error("{file}: {message}")]
     Sidecar { file: String, message: String },
-    #[error("{file}: link '{link}', {element}: {what} must be positive and finite, got {value}")]
+    #[error(
+        "{file}: link '{link}', {element}: {what} must be finite (sizes positive), at most {MAX_LENGTH} m, got {value}"
+    )]
     BadGeometry {
         file: String,
         link: String,

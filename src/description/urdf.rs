@@ -4,7 +4,7 @@
 //! in a fixed order, so a malformed file always gives the same error.
 
 use super::{Description, DescriptionError, Dof, Geometry, Inertial, Joint, JointKind, Link};
-use super::{Mimic, Shape};
+use super::{MAX_LENGTH, Mimic, Shape};
 use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};
 use std::collections::{HashMap, VecDeque};
 use std::path::Path;
@@ -96,13 +96,16 @@ fn convert_link(l: &urdf_rs::Link, file: &str) -> Result<Link, DescriptionError>
         |m: &Option<urdf_rs::Material>| m.as_ref().and_then(|m| m.color.as_ref()).map(|c| c.rgba.0);
     let shape = |origin: &urdf_rs::Pose, geometry: &urdf_rs::Geometry, rgba, element: String| {
         let geometry = convert_geometry(geometry);
-        check_geometry(&geometry).map_err(|(what, value)| DescriptionError::BadGeometry {
-            file: file.to_string(),
-            link: l.name.clone(),
-            element,
-            what,
-            value,
-        })?;
+        let far = origin.xyz.0.iter().chain(origin.rpy.0.iter());
+        let far = far.copied().find(|x| !(x.abs() <= MAX_LENGTH));
+        far.map_or(check_geometry(&geometry), |x| Err(("origin coordinate", x)))
+            .map_err(|(what, value)| DescriptionError::BadGeometry {
+                file: file.to_string(),
+                link: l.name.clone(),
+                element,
+                what,
+                value,
+            })?;
         Ok(Shape {
             origin: pose_to_iso(origin),
             geometry,
@@ -127,7 +130,8 @@ fn convert_link(l: &urdf_rs::Link, file: &str) -> Result<Link, DescriptionError>
     })
 }
 
-// a primitive's sizes must be positive and finite: Err((attribute, value)) otherwise
+// a primitive's sizes must be positive, finite and at most MAX_LENGTH: Err((attribute,
+// value)) otherwise
 fn check_geometry(g: &Geometry) -> Result<(), (&'static str, f64)> {
     let sizes: Vec<(&'static str, f64)> = match g {
         Geometry::Box { size } => size.iter().map(|&s| ("box size", s)).collect(),
@@ -142,7 +146,7 @@ fn check_geometry(g: &Geometry) -> Result<(), (&'static str, f64)> {
     };
     match sizes
         .into_iter()
-        .find(|(_, s)| !(s.is_finite() && *s > 0.0))
+        .find(|(_, s)| !(s.is_finite() && *s > 0.0 && *s <= MAX_LENGTH))
     {
         Some(bad) => Err(bad),
         None => Ok(()),
@@ -203,6 +207,15 @@ fn convert_joint(
             file: file.to_string(),
             joint: j.name.clone(),
             what: "the origin",
+        });
+    }
+    if let Some(&x) = j.origin.xyz.0.iter().find(|x| x.abs() > MAX_LENGTH) {
+        return Err(DescriptionError::OutOfRange {
+            file: file.to_string(),
+            joint: j.name.clone(),
+            what: "origin coordinate (m)",
+            value: x,
+            limit: MAX_LENGTH,
         });
     }
     let axis = joint_axis(j, kind, file)?;
