@@ -175,7 +175,7 @@ fn bad_scenarios_exit_2_naming_file_key_and_line() {
 #[test]
 fn a_violated_bound_exits_1_and_outputs_are_complete() {
     let p = write_variant("tight", |t| {
-        t.replace("bound = [4.7, 20.1, 10.9]", "bound = [0.1, 20.1, 10.9]")
+        t.replace("bound = [6.47, 25.7, 14.5]", "bound = [0.1, 25.7, 14.5]")
     });
     let out = p.parent().unwrap().join("out");
     let (code, stdout, err) = validate(&[
@@ -385,6 +385,25 @@ fn ctrl_c_in_the_rfcdm_stage_writes_nothing_and_a_new_set_replaces_the_old() {
     assert_eq!(code, 0, "{err}");
     assert!(out.join("timeseries.csv").exists() && out.join("summary.json").exists());
     assert!(!out.join("door_velocity.rrd").exists(), "stale recording");
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+/// Ctrl-C inside the last model's RFCDM integration: no stage check follows it (the
+/// models are checked before each begins), so only the integration's own poll of the
+/// stop request stops it; without that poll the run would finish and write its outputs.
+#[test]
+fn ctrl_c_inside_the_last_rfcdm_integration_stops_it() {
+    let out = std::env::temp_dir().join(format!("pe-int-rf-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let scn = repo("scenarios/door_velocity.toml");
+    let args = [scn.to_str().unwrap(), "--out", out.to_str().unwrap(), "-q"];
+    let (code, err) = interrupt_at("model rfcdm_paper", &args);
+    assert_eq!(code, 130, "{err}");
+    assert!(err.contains("nothing written"), "{err}");
+    assert!(
+        !out.join("timeseries.csv").exists() && !out.join("summary.json").exists(),
+        "an interrupted run wrote outputs"
+    );
     let _ = std::fs::remove_dir_all(&out);
 }
 

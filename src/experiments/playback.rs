@@ -68,7 +68,7 @@ pub fn apply_feedforward(
                 .map_err(|e| RunError::Model(e.to_string()))?;
             // one more sample than the commands need covers their last tick
             let r = rfcdm::inverse(&core, nominal_drives, plan, c.period, t_end + c.period)
-                .map_err(|e| RunError::Model(format!("RFCDM feedforward: {e}")))?;
+                .map_err(|e| RunError::rfcdm("RFCDM feedforward", e))?;
             let n = c.torque_ff.len();
             if r.t_m.len() < n {
                 return Err(RunError::Model(format!(
@@ -89,7 +89,8 @@ pub fn apply_feedforward(
 /// (saturation reported), gains and commands from the nominal rigid model
 /// `nominal` / `nominal_drives` with the feedforward `ff` ([`apply_feedforward`]), for
 /// the plan's duration plus `settle`. `desc` and `drives` are the simulated (possibly
-/// perturbed) robot.
+/// perturbed) robot. A stop asked for through [`crate::interrupt`] ends it with
+/// [`crate::virtual_prototype::VpmError::Cancelled`].
 #[allow(clippy::too_many_arguments)]
 pub fn play_servo(
     plan: &dyn Trajectory,
@@ -111,7 +112,10 @@ pub fn play_servo(
             .map_err(RunError::vpm)?;
     apply_feedforward(&mut commands, ff, nominal, nominal_drives, plan, t_end)?;
     let mut vpm = VirtualPrototype::new(desc, drives, settings).map_err(RunError::vpm)?;
-    vpm.simulate(plan, &DriveMode::Servo { gains, commands }, t_end)
+    // a stop asked for (Ctrl-C) ends the run at the next output sample
+    let mut go_on = |_: f64, _: f64| !crate::interrupt::requested();
+    let mode = DriveMode::Servo { gains, commands };
+    vpm.simulate_with(plan, &mode, t_end, Some(&mut go_on))
         .map_err(RunError::vpm)
 }
 
@@ -161,7 +165,7 @@ impl Clone for Box<dyn TrajectoryClone> {
     }
 }
 
-/// The prototype's regularisation of its massless DoFs and its warnings, as
+/// The prototype's regularisation of its massless or light DoFs and its warnings, as
 /// `summary.json` states them (what the prototype adds to, or drops from, the model).
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct PrototypeNotes {

@@ -402,7 +402,7 @@ fn model_run(
         }
         ModelKind::Rfcdm => {
             let r = rfcdm::forward(&core, drives, plan, rfcdm_step, dt, s.t[s.t.len() - 1])
-                .map_err(|e| RunError::Model(format!("model '{name}': {e}")))?;
+                .map_err(|e| RunError::rfcdm(&format!("model '{name}'"), e))?;
             (r.tau_link, r.t_m)
         }
     };
