@@ -106,11 +106,7 @@ fn compare(
     let core = planning::reduced_core(core_kind, &rdm)?;
     let drives = robot.drives.clone();
     let model = RobotModel::palletizer(&core, &drives, pick[3]);
-    let limits = [
-        drives[0].torque_limit(),
-        drives[1].torque_limit(),
-        drives[2].torque_limit(),
-    ];
+    let limits = [0, 1, 2].map(|k| drives[k].torque_limit());
     let use_limits = planning::torque_limits(p);
     let problem = Problem {
         model: &model,

@@ -83,52 +83,7 @@ pub fn run(job: Job, robot: &Robot, progress: &dyn Progress) -> Result<SearchOut
     let core = planning::reduced_core(core_kind, &rdm)?;
     let model = RobotModel::palletizer(&core, &robot.drives, 0.0);
     let boundary = planning::boundary(p, defaults::jerk_penalty::PICK_POINT);
-    let limits: Vec<f64> = robot
-        .drives
-        .iter()
-        .take(3)
-        .map(|d| d.torque_limit())
-        .collect();
-    let basis = planning::basis(p, defaults::basis::PICK_POINT);
-    let se = &cfg.search;
-    let ctx = Context {
-        model: &model,
-        kin: &kin,
-        stack: stack.clone(),
-        boxes: boxes.clone(),
-        box_theta,
-        grid: Grid {
-            elevations: *se.elevations.get_ref() as usize,
-            azimuths: *se.azimuths.get_ref() as usize,
-            d_min: *se.d_min.get_ref(),
-        },
-        mean_speed: *se.mean_speed.get_ref(),
-        boundary,
-        limits: planning::torque_limits(p).then(|| limits.clone()),
-        speed_limits: Some(planning::speed_limits(&robot.desc, &robot.drives)),
-        options: DirectOptions {
-            basis,
-            // 2 nb Gauss points: J within 1e-7 of 3 nb points (measured)
-            quadrature: 2 * basis,
-            max_iterations: 40,
-            // relative decrease of the objective at which LM stops: J to about 1e-7
-            tolerance: 1e-8,
-            limit_points: CHECK_POINTS,
-            output_dt: 1e-3,
-        },
-        clearance: value_or(&se.clearance, STACK_CLEARANCE),
-        joint_limits: (0..3).map(|k| (kin.lower[k], kin.upper[k])).collect(),
-        objective: match p.and_then(|p| p.objective).unwrap_or(ObjectiveKind::J) {
-            ObjectiveKind::J => Objective::J,
-            ObjectiveKind::GridEnergy => Objective::GridEnergy(planning::joint_limits(
-                &robot.desc,
-                &robot.drives,
-                3,
-                planning::torque_limits(p),
-            )),
-        },
-        grid_model: GridModel::new(&robot.drives, 3, robot.drives.bus().regeneration()),
-    };
+    let ctx = context(cfg, robot, &model, &kin, &stack, box_theta);
     // context  =>  candidates (searched, or merged from shards)
     progress.stage("search");
     let t0 = std::time::Instant::now();
@@ -288,4 +243,63 @@ fn finish(
         }
     }
     Ok(())
+}
+
+/// `[search]`, `[planning]`  =>  everything a candidate evaluation needs.
+fn context<'a>(
+    cfg: &Config,
+    robot: &Robot,
+    model: &'a RobotModel<'a>,
+    kin: &'a PalletizerKinematics,
+    stack: &Stack,
+    box_theta: Vec<[f64; 4]>,
+) -> Context<'a> {
+    let p = cfg.planning.as_ref();
+    let boundary = planning::boundary(p, defaults::jerk_penalty::PICK_POINT);
+    let limits: Vec<f64> = robot
+        .drives
+        .iter()
+        .take(3)
+        .map(|d| d.torque_limit())
+        .collect();
+    let basis = planning::basis(p, defaults::basis::PICK_POINT);
+    let se = &cfg.search;
+    Context {
+        model,
+        kin,
+        stack: stack.clone(),
+        boxes: stack.boxes(),
+        box_theta,
+        grid: Grid {
+            elevations: *se.elevations.get_ref() as usize,
+            azimuths: *se.azimuths.get_ref() as usize,
+            d_min: *se.d_min.get_ref(),
+        },
+        mean_speed: *se.mean_speed.get_ref(),
+        boundary,
+        limits: planning::torque_limits(p).then_some(limits),
+        speed_limits: Some(planning::speed_limits(&robot.desc, &robot.drives)),
+        options: DirectOptions {
+            basis,
+            // 2 nb Gauss points: J within 1e-7 of 3 nb points (measured)
+            quadrature: 2 * basis,
+            max_iterations: 40,
+            // relative decrease of the objective at which LM stops: J to about 1e-7
+            tolerance: 1e-8,
+            limit_points: CHECK_POINTS,
+            output_dt: 1e-3,
+        },
+        clearance: value_or(&se.clearance, STACK_CLEARANCE),
+        joint_limits: (0..3).map(|k| (kin.lower[k], kin.upper[k])).collect(),
+        objective: match p.and_then(|p| p.objective).unwrap_or(ObjectiveKind::J) {
+            ObjectiveKind::J => Objective::J,
+            ObjectiveKind::GridEnergy => Objective::GridEnergy(planning::joint_limits(
+                &robot.desc,
+                &robot.drives,
+                3,
+                planning::torque_limits(p),
+            )),
+        },
+        grid_model: GridModel::new(&robot.drives, 3, robot.drives.bus().regeneration()),
+    }
 }
