@@ -352,6 +352,24 @@ impl PalletizerKinematics {
         Ok(th)
     }
 
+    /// Inverse kinematics with theta4 computed from theta1 so that the flange and the box
+    /// it carries have the yaw `yaw` (rad, about the vertical, world frame):
+    /// `theta4 = yaw - theta1` ([`flange_yaw`]), checked against joint 4's limits.
+    pub fn inverse_yaw(&self, point: [f64; 3], yaw: f64) -> Result<[f64; 4], IkError> {
+        let mut th = self.inverse(point, 0.0)?;
+        th[3] = yaw - th[0];
+        if !(th[3] >= self.lower[3] - 1e-12 && th[3] <= self.upper[3] + 1e-12) {
+            return Err(IkError::JointLimit {
+                point,
+                joint: self.joint_names[3].clone(),
+                value: th[3],
+                lower: self.lower[3],
+                upper: self.upper[3],
+            });
+        }
+        Ok(th)
+    }
+
     /// Check the combined limits; on violation return (name, value, lower, upper).
     pub fn check_combined(&self, th: &[f64]) -> Result<(), (String, f64, f64, f64)> {
         for (name, w, lo, hi) in &self.combined {
@@ -362,6 +380,15 @@ impl PalletizerKinematics {
         }
         Ok(())
     }
+}
+
+/// Yaw of the flange and of the box it carries about the vertical (rad, world frame):
+/// `theta1 + theta4`. Joints 1 and 4 both turn about vertical axes (the subsidiary
+/// parallelogram keeps the flange level), so their angles add; at theta1 = theta4 = 0
+/// the flange's axes are the world's (tests/kinematics.rs checks it against the
+/// payload link's forward kinematics).
+pub fn flange_yaw(theta: &[f64]) -> f64 {
+    theta[0] + theta[3]
 }
 
 /// Shift an angle by multiples of 2 pi into [lower, upper] when possible; otherwise

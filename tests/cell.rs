@@ -47,6 +47,33 @@ fn box_box_distance_matches_the_closed_form() {
     assert!(signed_distance(&at(0.0, 0.0, 0.0), &a, &at(2.0, 0.0, 0.0), &b, 1.0).is_none());
 }
 
+/// A box (0.35 x 0.35 x 0.2 m, the carried box) against the floor (a half-space, top at
+/// z = 0), in both argument orders: above it the gap, resting on it 0, sunk into it
+/// minus the overlap. parry3d-f64 0.31's `contact(box, half-space)` alone gave minus
+/// the box's height (0.2 m) for a box resting on the floor.
+#[test]
+fn box_on_the_floor_touches_and_penetrates_by_its_overlap() {
+    let b = Cuboid::new(DVec3::new(0.175, 0.175, 0.1));
+    let floor = parry3d_f64::shape::HalfSpace::new(DVec3::Z);
+    for (z, want) in [
+        (0.15, 0.05),
+        (0.1, 0.0),
+        (0.1 - 1e-12, -1e-12),
+        (0.09, -0.01),
+    ] {
+        let p = signed_distance(&at(1.5, 0.0, z), &b, &at(0.0, 0.0, 0.0), &floor, 1.0).unwrap();
+        assert!((p.distance - want).abs() < 1e-9, "z = {z}: {p:?}");
+        // the witness points: the box's lowest point and the floor's point below it
+        assert!((p.point1[2] - p.point2[2] - want).abs() < 1e-9, "{p:?}");
+        let q = signed_distance(&at(0.0, 0.0, 0.0), &floor, &at(1.5, 0.0, z), &b, 1.0).unwrap();
+        assert!(
+            (q.distance - want).abs() < 1e-9,
+            "z = {z}, floor first: {q:?}"
+        );
+        assert!((q.point2[2] - q.point1[2] - want).abs() < 1e-9, "{q:?}");
+    }
+}
+
 /// A sphere and a box: outside, |c - clamp(c)| - r; centre inside, -(r + depth of the
 /// centre below the nearest face).
 #[test]

@@ -38,10 +38,11 @@ fn summary(out: &std::path::Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap()
 }
 
-/// The shipped move keeps clear of the floor and the four boxes placed before it: its
-/// closest approach is the neighbour (1, 2, 1), 5 mm (the stack's gap) at the end,
-/// where the carried box stands 0.1 m above its place beside it; the gap follows from
-/// the layout (pitch 0.355 m, box 0.35 m), not from the code under test.
+/// The shipped move keeps clear of the floor and the four boxes placed before it until
+/// it sets the carried box down: its closest approach is the floor, 0 (resting
+/// contact) at the end, where the box stands on its place (tool point, the box's top
+/// face, at z = 0.2 m = the box's height: from the layout, not from the code under
+/// test); it comes below the safety distance first next to the neighbour (1, 2, 1).
 #[test]
 fn door_velocity_is_collision_free_and_reports_its_clearance() {
     let out = std::env::temp_dir().join(format!("pe-cell-{}-dv", std::process::id()));
@@ -57,9 +58,11 @@ fn door_velocity_is_collision_free_and_reports_its_clearance() {
     let c = &s["checks"]["clearance"];
     assert_eq!(c["collides"], false);
     let min = c["min_clearance_m"].as_f64().unwrap();
-    assert!((min - 0.005).abs() < 1e-6, "min clearance {min}");
+    assert!(min.abs() < 1e-9, "min clearance {min}");
     assert_eq!(c["min_clearance_pair"][0], "payload");
-    assert_eq!(c["min_clearance_pair"][1], "stack: box (1, 2, 1)");
+    assert_eq!(c["min_clearance_pair"][1], "floor");
+    assert_eq!(c["min_clearance_time_s"], 1.5);
+    assert_eq!(c["first_below_safety"]["pair"][1], "stack: box (1, 2, 1)");
     assert!(s["checks"]["limit_hits"].as_array().unwrap().is_empty());
     // the prototype's measured angles are checked too (and hit nothing here)
     assert!((s["checks"]["measured_limit_hits"].as_array().unwrap()).is_empty());
@@ -88,9 +91,12 @@ fn door_velocity_is_collision_free_and_reports_its_clearance() {
 /// energy_optimal_vs_poly7 against layers 1-4 of its stack (36 boxes, no gap): issue 11
 /// measured with an independent collision library that the energy-optimal trajectory's
 /// carried box penetrates the layer-4 box centred at (1.50, 0.35, 0.70) m by about
-/// 6 cm at t = 0.67 s, while poly7 and the trapezoid only touch at the place. Here: the
-/// same box, 5-7 cm deep, at 0.66-0.68 s; the baselines no deeper than 1 um (resting
-/// contact). The run completes, exits 1 and says so.
+/// 6 cm at t = 0.67 s, while poly7 and the trapezoid only touch at the place. That was
+/// the plan with theta4 held; with theta4 following theta1 (the box keeps its yaw, the
+/// shipped scenario since issue 11 phase 4) the plan differs a little: measured
+/// 5.13 cm at 0.694 s (6.02 cm at 0.668 s before). Here: the same box, 5-7 cm deep,
+/// at 0.66-0.70 s; the baselines no deeper than 1 um (resting contact). The run
+/// completes, exits 1 and says so.
 #[test]
 fn a_colliding_energy_comparison_exits_1_and_says_so() {
     let cell = "\n[cell]\nsafety_distance = 0.05\n\n[cell.stack]\nbox_size = [0.35, 0.35, 0.2]\ncounts = [3, 3, 10]\ncenter = [1.5, 0.0, 1.0]\ngap = 0.0\nplaced = 36\n";
@@ -122,7 +128,7 @@ fn a_colliding_energy_comparison_exits_1_and_says_so() {
     let depth = -c["min_clearance_m"].as_f64().unwrap();
     let t = c["min_clearance_time_s"].as_f64().unwrap();
     assert!((0.05..0.07).contains(&depth), "depth {depth}");
-    assert!((0.66..0.68).contains(&t), "time {t}");
+    assert!((0.66..0.70).contains(&t), "time {t}");
     assert_eq!(c["min_clearance_pair"][1], "stack: box (2, 3, 4)");
     for n in ["poly7", "trapezoid"] {
         let b = by_name(n);

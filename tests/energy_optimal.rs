@@ -325,3 +325,85 @@ fn indirect_solution_satisfies_its_euler_lagrange_equations() {
     );
     eprintln!("EL residual {worst:.3e} of {scale:.3e}; poly7 {worst7:.3e} of {scale7:.3e}");
 }
+
+/// Joint 4 following joint 1 (`theta4 = yaw - theta1`, the carried box keeps its yaw):
+/// the model's motor torques are those of the URDF RNEA (not the closed form the
+/// planner uses) on all four joints with theta4, its rate and acceleration fed
+/// explicitly; its closed-form Jacobian (chain rule through theta4) matches dual
+/// numbers through the model. Physically: with theta4 following, the flange and the box
+/// do not turn about the vertical, so joint 1's torque is the held model's minus the
+/// distal bodies' vertical inertia times ddtheta1 (checked against the held model at
+/// rest, dq = 0: the difference is exactly proportional to ddtheta1 and independent of
+/// theta2, theta3, as the inertia about the vertical axis through the flange is; joints
+/// 2 and 3 see no difference).
+#[test]
+fn theta4_following_theta1_matches_the_rnea_and_its_jacobian_dual_numbers() {
+    use palletizer_energy::energy_optimal::{
+        PlanningModel, torque_jacobians, torque_jacobians_dual,
+    };
+    let (d, dr) = palletizer_problem();
+    let urdf = RigidCore::new(CoreKind::Urdf, Rdm::new(&d).unwrap()).unwrap();
+    let fast = urdf.clone().reduced().unwrap();
+    let yaw = 0.4;
+    let model = RobotModel::palletizer_keeping_yaw(&fast, &dr, yaw);
+    let mut s = model.scratch::<num_dual::Dual64>();
+    let mut sf = model.scratch::<f64>();
+    let mut rng = palletizer_energy::rng::SplitMix64::new(23);
+    let mut inertia = Vec::new();
+    for _ in 0..50 {
+        let th = random_config(&mut rng, &d);
+        let q = [th[0], th[1], th[2]];
+        let dq: Vec<f64> = (0..3).map(|_| rng.range(-2.0, 2.0)).collect();
+        let ddq: Vec<f64> = (0..3).map(|_| rng.range(-8.0, 8.0)).collect();
+        // the URDF RNEA on four joints
+        let q4 = [q[0], q[1], q[2], yaw - q[0]];
+        let dq4 = [dq[0], dq[1], dq[2], -dq[0]];
+        let ddq4 = [ddq[0], ddq[1], ddq[2], -ddq[0]];
+        let tau = urdf.inverse_dynamics(&q4, &dq4, &ddq4);
+        let mut tm = [0.0; 3];
+        model.motor_torques(&mut sf, &q, &dq, &ddq, &mut tm);
+        for k in 0..3 {
+            let want = dr[k].rotor_inertia() * dr[k].ratio() * ddq[k] + tau[k] / dr[k].ratio();
+            assert!(
+                (tm[k] - want).abs() < 1e-9 * (1.0 + want.abs()),
+                "joint {k}: {} vs {want}",
+                tm[k]
+            );
+        }
+        assert!(model.torque_jacobian_closed_form(&q, &dq, &ddq).is_some());
+        let a = torque_jacobians(&model, &mut s, &q, &dq, &ddq);
+        let b = torque_jacobians_dual(&model, &mut s, &q, &dq, &ddq);
+        for i in 0..3 {
+            assert!((a.t[i] - b.t[i]).abs() < 1e-9 * (1.0 + b.t[i].abs()));
+            for k in 0..3 {
+                for (x, y) in [
+                    (a.jq[i][k], b.jq[i][k]),
+                    (a.jdq[i][k], b.jdq[i][k]),
+                    (a.jddq[i][k], b.jddq[i][k]),
+                ] {
+                    assert!((x - y).abs() < 1e-9 * (1.0 + y.abs()), "{x} vs {y}");
+                }
+            }
+        }
+        // against the held model, at rest (dq = 0)
+        let held = RobotModel::palletizer(&fast, &dr, yaw - q[0]);
+        let (mut a1, mut a2) = ([0.0; 3], [0.0; 3]);
+        let z = [0.0; 3];
+        model.motor_torques(&mut sf, &q, &z, &ddq, &mut a1);
+        let mut sh = held.scratch::<f64>();
+        held.motor_torques(&mut sh, &q, &z, &ddq, &mut a2);
+        assert!((a1[1] - a2[1]).abs() < 1e-9 * (1.0 + a2[1].abs()));
+        assert!((a1[2] - a2[2]).abs() < 1e-9 * (1.0 + a2[2].abs()));
+        // link side: (held - following) * I = I_zz,distal * ddtheta1
+        inertia.push((a2[0] - a1[0]) * dr[0].ratio() / ddq[0]);
+    }
+    let (lo, hi) = inertia
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+            (a.min(*x), b.max(*x))
+        });
+    assert!(
+        lo > 0.5 && hi - lo < 1e-6 * hi,
+        "distal vertical inertia {lo}..{hi} kg m^2"
+    );
+}

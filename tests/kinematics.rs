@@ -125,3 +125,36 @@ fn ik_errors_are_distinct_and_name_the_point() {
         "{e}"
     );
 }
+
+/// The flange's yaw is theta1 + theta4 (`kinematics::flange_yaw`): the payload link's x
+/// axis from the full forward kinematics points at that angle in the horizontal plane
+/// and its z axis stays vertical, over random configurations; `inverse_yaw` returns
+/// theta4 = yaw - theta1 with the same tool point as `inverse`, and refuses a yaw that
+/// puts theta4 beyond its limits, naming the joint.
+#[test]
+fn the_flange_yaw_is_theta1_plus_theta4() {
+    use palletizer_energy::kinematics::{IkError, PalletizerKinematics, flange_yaw, link_poses};
+    let d = palletizer();
+    let l = loops(&d);
+    let payload = d.link_index("payload").unwrap();
+    let mut rng = palletizer_energy::rng::SplitMix64::new(5);
+    for _ in 0..100 {
+        let th = random_config(&mut rng, &d);
+        let r = link_poses(&d, &th)[payload].rotation;
+        let x = r * nalgebra::Vector3::x();
+        let z = r * nalgebra::Vector3::z();
+        assert!((z.z - 1.0).abs() < 1e-9, "flange not level: {z:?}");
+        let yaw = flange_yaw(&th);
+        assert!((x.x - yaw.cos()).abs() < 1e-9 && (x.y - yaw.sin()).abs() < 1e-9);
+    }
+    let kin = PalletizerKinematics::from_description(&d, "tcp", &l.combined_limit).unwrap();
+    let p = [1.2, 0.8, 0.9];
+    let a = kin.inverse(p, 0.0).unwrap();
+    let b = kin.inverse_yaw(p, 0.25).unwrap();
+    assert_eq!(&a[..3], &b[..3]);
+    assert!((b[3] - (0.25 - a[0])).abs() < 1e-15 && (flange_yaw(&b) - 0.25).abs() < 1e-15);
+    match kin.inverse_yaw(p, a[0] + 5.5) {
+        Err(IkError::JointLimit { joint, .. }) => assert_eq!(joint, "joint4"),
+        other => panic!("{other:?}"),
+    }
+}

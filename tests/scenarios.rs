@@ -152,7 +152,7 @@ fn bad_scenarios_exit_2_naming_file_key_and_line() {
     );
     // unreachable goal: names the point
     let p = write_variant("unreachable", |t| {
-        t.replace("point = [1.5, 0.0, 0.3]", "point = [4.5, 0.0, 0.3]")
+        t.replace("point = [1.5, 0.0, 0.2]", "point = [4.5, 0.0, 0.2]")
     });
     let (code, _, err) = validate(&[p.to_str().unwrap(), "-q"]);
     assert_eq!(code, 2);
@@ -160,6 +160,19 @@ fn bad_scenarios_exit_2_naming_file_key_and_line() {
         err.contains("4.5000")
             && err.contains("unreachable")
             && err.contains("trajectory.goal.point"),
+        "{err}"
+    );
+    // theta4 and the box's yaw both given: names the key
+    let p = write_variant("yaw_and_theta4", |t| {
+        t.replace(
+            "goal = { point = [1.5, 0.0, 0.2], theta4 = 0.0 }",
+            "goal = { point = [1.5, 0.0, 0.2], theta4 = 0.0, yaw = 0.1 }",
+        )
+    });
+    let (code, _, err) = validate(&[p.to_str().unwrap(), "-q"]);
+    assert_eq!(code, 2);
+    assert!(
+        err.contains("trajectory.goal") && err.contains("yaw") && err.contains("scenario.toml:"),
         "{err}"
     );
     // missing robot file
@@ -175,7 +188,7 @@ fn bad_scenarios_exit_2_naming_file_key_and_line() {
 #[test]
 fn a_violated_bound_exits_1_and_outputs_are_complete() {
     let p = write_variant("tight", |t| {
-        t.replace("bound = [4.7, 20.1, 10.9]", "bound = [0.1, 20.1, 10.9]")
+        t.replace("bound = [4.8, 22.3, 12.7]", "bound = [0.1, 22.3, 12.7]")
     });
     let out = p.parent().unwrap().join("out");
     let (code, stdout, err) = validate(&[

@@ -6,7 +6,7 @@ use super::convert::to_array;
 use parry3d_f64::bounding_volume::Aabb;
 use parry3d_f64::math::Pose;
 use parry3d_f64::query::{self, ClosestPoints};
-use parry3d_f64::shape::Shape;
+use parry3d_f64::shape::{HalfSpace, Shape};
 
 /// A signed distance with its witness points (world, m).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -46,7 +46,21 @@ pub fn signed_distance(
 }
 
 /// Overlapping (or touching) shapes: minus the penetration depth, from `contact`.
+///
+/// With a half-space second, parry3d-f64 0.31's `contact(shape, half-space)` measures
+/// the depth from the shape's far side (a 0.2 m box resting on the floor came out
+/// 0.2 m deep; `contact(half-space, shape)` gives 0): the pair is then queried with
+/// the half-space first and the points swapped back (tests/cell.rs,
+/// `box_on_the_floor_touches_and_penetrates_by_its_overlap`).
 fn penetration(pos1: &Pose, s1: &dyn Shape, pos2: &Pose, s2: &dyn Shape) -> Proximity {
+    if s2.as_shape::<HalfSpace>().is_some() && s1.as_shape::<HalfSpace>().is_none() {
+        let p = penetration(pos2, s2, pos1, s1);
+        return Proximity {
+            point1: p.point2,
+            point2: p.point1,
+            ..p
+        };
+    }
     match query::contact(pos1, s1, pos2, s2, 1e-9) {
         Ok(Some(c)) => Proximity {
             distance: c.dist.min(0.0),

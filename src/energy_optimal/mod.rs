@@ -5,9 +5,11 @@
 //! J = integral_0^T  T_m^T T_m  dt,   T_m = J_m I ddtheta + tau(theta, dtheta, ddtheta) / I
 //! ```
 //!
-//! (motor-side torques of the rigid model with rotor inertia, joints 1-3; theta4 is held
-//! at its start value), subject to the boundary conditions of eq. (12) and, in the
-//! direct method, the motor torque limits of eq. (11).
+//! (motor-side torques of the rigid model with rotor inertia, joints 1-3; theta4 is either
+//! held at its start value, [`RobotModel::palletizer`], or planned from theta1 so that the
+//! carried box keeps its yaw, `theta4 = yaw - theta1`, [`RobotModel::palletizer_keeping_yaw`]),
+//! subject to the boundary conditions of eq. (12) and, in the direct method, the motor
+//! torque limits of eq. (11).
 //!
 //! Two methods solve the same problems and are checked against each other:
 //! * [`indirect`]: the Euler-Lagrange equations of eq. (13)-(15) for `F = T_m^T T_m` as a
@@ -85,13 +87,17 @@ pub struct Scratch<T> {
 
 /// The palletizer's planning model: a rigid core with the drives' rotor inertia and
 /// reduction, `T_m = J_m I ddtheta + tau / I` for joints `0..planned`; the remaining
-/// joints are held at `held` (at rest).
+/// joints are held at `held` (at rest), or, with `keep_yaw = Some(yaw)` (and `held`
+/// empty, 3 planned joints of 4), joint 4 follows joint 1 as `theta4 = yaw - theta1`.
 #[derive(Debug, Clone)]
 pub struct RobotModel<'a> {
     pub core: &'a RigidCore,
     pub drives: &'a Drives,
     pub planned: usize,
     pub held: Vec<f64>,
+    /// The carried box's yaw `theta1 + theta4` (rad) kept along the motion, when joint 4
+    /// follows joint 1.
+    pub keep_yaw: Option<f64>,
 }
 
 impl<'a> RobotModel<'a> {
@@ -102,7 +108,32 @@ impl<'a> RobotModel<'a> {
             drives,
             planned: 3,
             held: vec![theta4],
+            keep_yaw: None,
         }
+    }
+
+    /// Plan joints 1-3 of a 4-joint robot with joint 4 following joint 1,
+    /// `theta4 = yaw - theta1`, so that the flange and the carried box keep the yaw
+    /// `theta1 + theta4 = yaw` (rad) all the way: the box leaves the conveyor and reaches
+    /// the stack's grid with the same yaw. The constraint is holonomic, so the model
+    /// stays autonomous; J (eq. (10)) stays that of joints 1-3 (joint 4 carries no
+    /// load but its rotor's inertia and friction: its flange does not turn about the
+    /// vertical).
+    pub fn palletizer_keeping_yaw(core: &'a RigidCore, drives: &'a Drives, yaw: f64) -> Self {
+        RobotModel {
+            core,
+            drives,
+            planned: 3,
+            held: Vec::new(),
+            keep_yaw: Some(yaw),
+        }
+    }
+
+    /// The fourth joint's value, rate and acceleration for planned joints `q`, `dq`,
+    /// `ddq` (only with `keep_yaw`).
+    fn follower<T: Scalar>(&self, q: &[T], dq: &[T], ddq: &[T]) -> Option<[T; 3]> {
+        self.keep_yaw
+            .map(|yaw| [c::<T>(yaw) - q[0], -dq[0], -ddq[0]])
     }
 }
 
@@ -142,6 +173,9 @@ impl PlanningModel for RobotModel<'_> {
             s.dq[p + j] = z;
             s.ddq[p + j] = z;
         }
+        if let Some([a, b, cc]) = self.follower(q, dq, ddq) {
+            (s.q[p], s.dq[p], s.ddq[p]) = (a, b, cc);
+        }
         let ws = s.ws.as_mut().expect("robot scratch has a workspace");
         self.core
             .inverse_dynamics_into(ws, &s.q, &s.dq, &s.ddq, 1.0, &mut s.tau);
@@ -162,7 +196,8 @@ impl PlanningModel for RobotModel<'_> {
         let RigidCore::Reduced { model, .. } = self.core else {
             return None;
         };
-        if self.planned + self.held.len() != 4 {
+        let follows = usize::from(self.keep_yaw.is_some());
+        if self.planned + self.held.len() + follows != 4 {
             return None;
         }
         let p = self.planned;
@@ -176,7 +211,18 @@ impl PlanningModel for RobotModel<'_> {
         for (j, h) in self.held.iter().enumerate() {
             qq[p + j] = c(*h);
         }
-        let (tau, jq, jv, ja) = model.inverse_dynamics_jacobian(&qq, &vv, &aa);
+        if let Some([a, b, cc]) = self.follower(q, dq, ddq) {
+            (qq[p], vv[p], aa[p]) = (a, b, cc);
+        }
+        let (tau, mut jq, mut jv, mut ja) = model.inverse_dynamics_jacobian(&qq, &vv, &aa);
+        if follows == 1 {
+            // chain rule through theta4 = yaw - theta1: d/dx1 picks up -d/dx4
+            for i in 0..p {
+                jq[i][0] = jq[i][0] - jq[i][p];
+                jv[i][0] = jv[i][0] - jv[i][p];
+                ja[i][0] = ja[i][0] - ja[i][p];
+            }
+        }
         let mut r = TorqueJacobian::<T>::zero();
         for i in 0..p {
             let d = &self.drives[i];

@@ -37,7 +37,8 @@ impl Robot {
 }
 
 /// A trajectory end: joint angles (paper coordinates, rad) or a tool point (m) with
-/// theta4 (rad) through the inverse kinematics.
+/// theta4 (rad), or with the carried box's yaw (rad about the vertical, world frame;
+/// theta4 = yaw - theta1), through the inverse kinematics.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct EndPoint {
@@ -47,6 +48,8 @@ pub struct EndPoint {
     pub point: Option<Spanned<Vec<f64>>>,
     #[serde(default)]
     pub theta4: Option<f64>,
+    #[serde(default)]
+    pub yaw: Option<f64>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, serde::Serialize)]

@@ -63,12 +63,15 @@ pub fn play_servo(
     vpm.simulate(plan, &DriveMode::Servo { gains, commands }, t_end)
 }
 
-/// A planned trajectory of joints 1-3 with joint 4 held: the 4-joint trajectory the
-/// prototype plays.
+/// A planned trajectory of joints 1-3 with joint 4 held (`held`), or following joint 1
+/// as `theta4 = yaw - theta1` (`keep_yaw = Some(yaw)`, `held` empty: the carried box
+/// keeps its yaw, as in `RobotModel::palletizer_keeping_yaw`): the 4-joint trajectory
+/// the prototype plays.
 #[derive(Debug, Clone)]
 pub struct WithHeld {
     pub inner: Sampled,
     pub held: Vec<f64>,
+    pub keep_yaw: Option<f64>,
 }
 
 impl Trajectory for WithHeld {
@@ -76,7 +79,7 @@ impl Trajectory for WithHeld {
         self.inner.duration()
     }
     fn n(&self) -> usize {
-        self.inner.n() + self.held.len()
+        self.inner.n() + self.held.len() + usize::from(self.keep_yaw.is_some())
     }
     fn name(&self) -> &str {
         self.inner.name()
@@ -88,6 +91,11 @@ impl Trajectory for WithHeld {
             q[p + j] = *h;
             dq[p + j] = 0.0;
             ddq[p + j] = 0.0;
+        }
+        if let Some(yaw) = self.keep_yaw {
+            q[p] = yaw - q[0];
+            dq[p] = -dq[0];
+            ddq[p] = -ddq[0];
         }
     }
 }

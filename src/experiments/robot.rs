@@ -55,8 +55,11 @@ pub fn endpoint(
         Ok(th)
     } else if let Some(p) = &ep.point {
         let v = p.get_ref();
-        kin.inverse([v[0], v[1], v[2]], ep.theta4.unwrap_or(0.0))
-            .map_err(|err| RunError::input(format!("{key}.point"), p, err.to_string()))
+        match ep.yaw {
+            Some(yaw) => kin.inverse_yaw([v[0], v[1], v[2]], yaw),
+            None => kin.inverse([v[0], v[1], v[2]], ep.theta4.unwrap_or(0.0)),
+        }
+        .map_err(|err| RunError::input(format!("{key}.point"), p, err.to_string()))
     } else {
         Err(RunError::input(key, e, "give 'joints' or 'point'"))
     }

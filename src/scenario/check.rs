@@ -133,8 +133,8 @@ fn endpoint(s: &Scenario, key: &str, e: &Spanned<EndPoint>) -> Result<(), Scenar
                     "give 4 finite joint angles (rad)",
                 ));
             }
-            if ep.theta4.is_some() {
-                return Err(s.err(key, e, "theta4 goes with 'point', not 'joints'"));
+            if ep.theta4.is_some() || ep.yaw.is_some() {
+                return Err(s.err(key, e, "theta4 and yaw go with 'point', not 'joints'"));
             }
         }
         (None, Some(p)) => {
@@ -143,6 +143,16 @@ fn endpoint(s: &Scenario, key: &str, e: &Spanned<EndPoint>) -> Result<(), Scenar
             }
             if ep.theta4.is_some_and(|t| !t.is_finite()) {
                 return Err(s.err(key, e, "theta4 must be a finite angle (rad)"));
+            }
+            if ep.yaw.is_some_and(|t| !t.is_finite()) {
+                return Err(s.err(key, e, "yaw must be a finite angle (rad)"));
+            }
+            if ep.theta4.is_some() && ep.yaw.is_some() {
+                return Err(s.err(
+                    key,
+                    e,
+                    "give theta4 or yaw (the box's yaw, theta4 = yaw - theta1), not both",
+                ));
             }
         }
         _ => return Err(s.err(key, e, "give exactly one of 'joints' or 'point'")),

@@ -20,29 +20,40 @@ use crate::experiments::playback::{TrajectoryClone, WithHeld, play_servo, vpm_se
 use crate::experiments::robot::{endpoint, kinematics, rdm};
 use crate::experiments::stats::{mean_std, reduction};
 use crate::experiments::{Progress, RunError, planning};
-use crate::kinematics::PalletizerKinematics;
+use crate::kinematics::{PalletizerKinematics, flange_yaw};
 use crate::trajectory::{Poly7, Trapezoid};
 use crate::virtual_prototype::{VpmRecord, VpmSettings};
 
-/// The task's ends, tool-point distance (m) and running time (s).
+/// The task's ends, tool-point distance (m) and running time (s), and how the planner
+/// treats theta4: held (`keep_yaw` None), or following theta1 so that the box keeps
+/// the yaw `theta1 + theta4` it has at both ends (`keep_yaw = Some(yaw)`).
 struct Task {
     pick: [f64; 4],
     place: [f64; 4],
     distance: f64,
     duration: f64,
+    keep_yaw: Option<f64>,
 }
 
 /// `[task]`  =>  joint-space ends, distance, running time (given, or eq. (11)).
 fn task(t: &TaskSection, kin: &PalletizerKinematics) -> Result<Task, RunError> {
     let pick = endpoint("task.pick", &t.pick, kin)?;
     let place = endpoint("task.place", &t.place, kin)?;
-    if (pick[3] - place[3]).abs() > 1e-12 {
+    let (yaw_pick, yaw_place) = (flange_yaw(&pick), flange_yaw(&place));
+    let keep_yaw = if (pick[3] - place[3]).abs() <= 1e-12 {
+        None
+    } else if (yaw_pick - yaw_place).abs() <= 1e-12 {
+        Some(yaw_pick)
+    } else {
         return Err(RunError::input(
-            "task.place.theta4",
+            "task.place",
             &t.place,
-            "the planner holds theta4: give the same theta4 for pick and place",
+            format!(
+                "the planner holds theta4 or keeps the box's yaw theta1 + theta4: give the same theta4, or the same yaw, for pick and place (got theta4 {:.4} and {:.4} rad, yaw {yaw_pick:.4} and {yaw_place:.4} rad)",
+                pick[3], place[3]
+            ),
         ));
-    }
+    };
     let p_pick = kin.tool_position(&pick);
     let p_place = kin.tool_position(&place);
     let distance = ((0..3)
@@ -65,6 +76,7 @@ fn task(t: &TaskSection, kin: &PalletizerKinematics) -> Result<Task, RunError> {
         place,
         distance,
         duration,
+        keep_yaw,
     })
 }
 
@@ -103,7 +115,10 @@ fn compare(
     let rdm = rdm(robot)?;
     let core = planning::reduced_core(core_kind, &rdm)?;
     let drives = robot.drives.clone();
-    let model = RobotModel::palletizer(&core, &drives, pick[3]);
+    let model = match tk.keep_yaw {
+        Some(yaw) => RobotModel::palletizer_keeping_yaw(&core, &drives, yaw),
+        None => RobotModel::palletizer(&core, &drives, pick[3]),
+    };
     let limits = [
         drives[0].torque_limit(),
         drives[1].torque_limit(),
@@ -250,7 +265,12 @@ fn trajectories(tk: &Task, sol: &Solution, gsol: &Solution, af: f64) -> Result<F
             s.name = name.into();
             s
         },
-        held: vec![tk.pick[3]],
+        held: if tk.keep_yaw.is_some() {
+            vec![]
+        } else {
+            vec![tk.pick[3]]
+        },
+        keep_yaw: tk.keep_yaw,
     };
     let opt = held(sol, NAMES[2]);
     let gopt = held(gsol, NAMES[3]);

@@ -7,6 +7,7 @@
 //! limits and the combined (parallelogram) limits (`experiments::clearance`), each hit
 //! reported with the task.
 
+use super::GRID_YAW;
 use super::search::Context;
 use crate::drives::Regeneration;
 use crate::dynamics::rnea::Rdm;
@@ -48,7 +49,7 @@ pub struct StackComparison {
     /// Limit hits of the prototype's measured link angles: (trajectory and box, hit).
     pub measured_limit_hits: Vec<(String, LimitHit)>,
     /// The energy-optimal task trajectories from the optimum, box by box (joints 1-3;
-    /// joint 4 at 0), for playback.
+    /// joint 4 follows as `theta4 = GRID_YAW - theta1`), for playback.
     #[serde(skip)]
     pub tasks: Vec<BasisTrajectory>,
 }
@@ -71,7 +72,7 @@ pub fn whole_stack(
     let model_err = |m: String| RunError::Model(m);
     let pick = ctx
         .kin
-        .inverse(point, 0.0)
+        .inverse_yaw(point, GRID_YAW)
         .map_err(|e| model_err(e.to_string()))?;
     // pick  =>  energy-optimal tasks, box by box, each warm-started from the last
     let mut tasks = Vec::new();
@@ -152,7 +153,8 @@ pub fn whole_stack(
             .iter()
             .map(|t| WithHeld {
                 inner: t.traj.sample("energy_optimal", 1e-3),
-                held: vec![0.0],
+                held: vec![],
+                keep_yaw: Some(GRID_YAW),
             })
             .collect();
         let ro: Result<Vec<Played>, RunError> = opt.par_iter().map(|t| play(t)).collect();

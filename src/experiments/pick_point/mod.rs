@@ -32,6 +32,12 @@ pub use search::{CHECK_POINTS, Candidate, Context, TaskResult, best};
 pub use stack::{Grid, Stack, StackBox};
 pub use table::{candidates_csv, parse_candidates_csv};
 
+/// Yaw of the boxes (rad about the vertical, world frame) on the conveyor and in the
+/// stack: the stack's grid is the world's axes, and the conveyor delivers the boxes
+/// with their edges along them. Every task keeps it: theta4 = GRID_YAW - theta1 along
+/// the motion (`RobotModel::palletizer_keeping_yaw`).
+pub const GRID_YAW: f64 = 0.0;
+
 use super::config::Robot;
 use super::{Experiment, OutputFile, RunError, Verdict};
 use crate::dynamics::core::CoreKind;

@@ -3,12 +3,12 @@
 //! complete search, the clearance certification (with a `[cell]`), the refinement, the
 //! workspace-edge point and the whole-stack comparison.
 
-use super::SearchOutcome;
 use super::clearance::{Mode, SearchCell};
 use super::compare::{self, Bench};
 use super::config::{Config, PlaceKind, vec3};
 use super::search::{CHECK_POINTS, Candidate, Context, best};
 use super::stack::{Grid, Stack};
+use super::{GRID_YAW, SearchOutcome};
 use crate::dynamics::rnea::Rdm;
 use crate::energy_optimal::RobotModel;
 use crate::energy_optimal::direct::DirectOptions;
@@ -46,7 +46,7 @@ fn stack(cfg: &Config, kin: &PalletizerKinematics) -> Result<(Stack, Vec<[f64; 4
     let mut box_theta = Vec::with_capacity(boxes.len());
     let mut bad = Vec::new();
     for b in &boxes {
-        match kin.inverse(b.place, 0.0) {
+        match kin.inverse_yaw(b.place, GRID_YAW) {
             Ok(t) => box_theta.push(t),
             Err(e) => bad.push(format!("box {:?}: {e}", b.index)),
         }
@@ -80,7 +80,9 @@ pub fn run(job: Job, robot: &Robot, progress: &dyn Progress) -> Result<SearchOut
     let core_kind = planning::core_kind(p);
     let rdm = rdm(robot)?;
     let core = planning::reduced_core(core_kind, &rdm)?;
-    let model = RobotModel::palletizer(&core, &robot.drives, 0.0);
+    // theta4 follows theta1 so that the box keeps the grid's yaw from the conveyor (its
+    // edges along the grid's) to the place
+    let model = RobotModel::palletizer_keeping_yaw(&core, &robot.drives, GRID_YAW);
     let boundary = planning::boundary(p, defaults::jerk_penalty::PICK_POINT);
     let limits: Vec<f64> = robot
         .drives
