@@ -12,8 +12,8 @@ use rapier3d_f64::dynamics::{Multibody, MultibodyDofCoupling};
 use rapier3d_f64::glamx::{DQuat, DVec3};
 use rapier3d_f64::math::Pose;
 use rapier3d_f64::prelude::{
-    ColliderSet, GenericJointBuilder, IntegrationParameters, JointAxesMask, MassProperties,
-    MultibodyIndex, MultibodyJointSet, RigidBodyBuilder, RigidBodySet,
+    ColliderSet, GenericJointBuilder, IntegrationParameters, JointAxesMask, JointAxis,
+    MassProperties, MultibodyIndex, MultibodyJointSet, RigidBodyBuilder, RigidBodySet,
 };
 
 /// Description links merged into rapier bodies: the root and everything fixed to it is
@@ -47,8 +47,13 @@ impl VirtualPrototype {
         let inertials = merged_inertials(desc, &layout);
         let (mut bodies, mut body_info, colliders) = insert_bodies(&inertials);
         let mut multibody_joints = MultibodyJointSet::new();
-        let (mut dofs, joint_dof) =
-            insert_joints(desc, &layout, &body_info, &mut multibody_joints)?;
+        let (mut dofs, joint_dof) = insert_joints(
+            desc,
+            &layout,
+            &body_info,
+            &mut multibody_joints,
+            settings.joint_limits,
+        )?;
         let mb = collapse_root(
             desc,
             &mut bodies,
@@ -79,6 +84,7 @@ impl VirtualPrototype {
             armature,
             regularised,
             compensation: CompensationStatus::NotNeeded,
+            position_limits: position_limits(desc, settings.joint_limits),
         };
         let world = World::new(
             bodies,
@@ -236,12 +242,32 @@ fn insert_bodies(params: &[InertialParams]) -> (RigidBodySet, Vec<BodyInfo>, Col
 // order (the bodies were created in that order); the DoFs (link and assembly ids still
 // unset) and description joint -> DoF
 #[allow(clippy::type_complexity)]
+/// Per active joint, the URDF position limits the prototype enforces (`enforce`): a
+/// revolute joint's finite `[lower, upper]`; None for continuous joints, unlimited
+/// ones, or when not enforced.
+fn position_limits(desc: &Description, enforce: bool) -> Vec<Option<[f64; 2]>> {
+    desc.active
+        .iter()
+        .map(|&k| {
+            let j = &desc.joints[k];
+            let limited = enforce
+                && j.kind == JointKind::Revolute
+                && j.lower.is_finite()
+                && j.upper.is_finite()
+                && j.lower < j.upper;
+            limited.then_some([j.lower, j.upper])
+        })
+        .collect()
+}
+
 fn insert_joints(
     desc: &Description,
     layout: &Layout,
     body_info: &[BodyInfo],
     multibody_joints: &mut MultibodyJointSet,
+    enforce_limits: bool,
 ) -> Result<(Vec<DofInfo>, Vec<Option<usize>>), VpmError> {
+    let limits = position_limits(desc, enforce_limits);
     let file = &desc.file;
     let n = desc.n_active();
     let mut joint_dof = vec![None; desc.joints.len()];
@@ -253,11 +279,16 @@ fn insert_joints(
         let j = &desc.joints[k];
         let axis = DVec3::new(j.axis.x, j.axis.y, j.axis.z).normalize();
         let basis = Pose::from_rotation(DQuat::from_rotation_arc(DVec3::X, axis));
-        let joint = GenericJointBuilder::new(JointAxesMask::LOCKED_REVOLUTE_AXES)
+        let mut builder = GenericJointBuilder::new(JointAxesMask::LOCKED_REVOLUTE_AXES)
             .local_frame1(to_pose(&frame) * basis)
             .local_frame2(basis)
-            .contacts_enabled(false)
-            .build();
+            .contacts_enabled(false);
+        // an active joint's URDF limits, on rapier's (unwrapped) angle about the joint
+        // axis, which is the URDF joint value (frames coincide at q = 0)
+        if let Some(Some(lim)) = desc.active.iter().position(|&a| a == k).map(|i| limits[i]) {
+            builder = builder.limits(JointAxis::AngX, lim);
+        }
+        let joint = builder.build();
         let parent = body_info[pb].handle;
         let child = body_info[b].handle;
         if multibody_joints

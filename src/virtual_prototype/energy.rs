@@ -78,6 +78,11 @@ pub struct DriveEnergy {
     pub grid: Vec<GridEnergy>,
     /// Sum of the absolute motor work of the steps (the balance's scale), J.
     pub gross_motor_work: f64,
+    /// Whether an enforced joint limit acted during the run
+    /// ([`super::VpmSummary::position_limit_hits`]). The limit's constraint does work
+    /// (an inelastic stop) that no term measures, so the balance residual then includes
+    /// it: the balance does not close by construction and must be read so.
+    pub limits_hit: bool,
 }
 
 impl DriveEnergy {
@@ -108,6 +113,7 @@ impl DriveEnergy {
                 })
                 .collect(),
             gross_motor_work: 0.0,
+            limits_hit: false,
         }
     }
 

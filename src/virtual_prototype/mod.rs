@@ -13,7 +13,13 @@
 //!   tool point, loop-closure frames) are merged into their parent body with their
 //!   inertias composed (the payload rides on the flange body); links fixed to the root
 //!   join the fixed base. Gravity `-GRAVITY` along world z ([`crate::dynamics::rnea::GRAVITY`]). No
-//!   colliders. URDF position limits are not enforced (check [`VpmSample::theta_l`]).
+//!   colliders. The active joints' URDF position limits are enforced by rapier joint
+//!   limits ([`VpmSettings::joint_limits`], default on): rapier adds a one-sided velocity
+//!   row with a position bias once a joint's angle has crossed its limit, so a stopped
+//!   joint sits a little beyond it; every sample beyond a limit is a hit
+//!   ([`VpmSummary::position_limit_hits`]), and the energy balance then says that the
+//!   limit's work is not measured ([`DriveEnergy::limits_hit`]). The passive mimic joints
+//!   follow their leaders (their URDF limits are placeholders, not enforced).
 //! * **Mimic joints** become `MultibodyDofCoupling`s `q_f = multiplier q_leader + offset`
 //!   with the URDF's direct leader. rapier enforces them as velocity constraints with a
 //!   position (Baumgarte) bias, solved by PGS cold-started every step, so they hold only

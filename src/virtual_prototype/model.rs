@@ -109,6 +109,9 @@ pub(super) struct Model {
     pub(super) regularised: Vec<usize>,
     /// Whether the regularisation is compensated (set once by `new`).
     pub(super) compensation: CompensationStatus,
+    /// Per active joint, its URDF position limits `[lower, upper]` (rad) when the
+    /// prototype enforces them (rapier joint limits), else None.
+    pub(super) position_limits: Vec<Option<[f64; 2]>>,
 }
 
 impl Model {

@@ -88,6 +88,12 @@ pub struct VpmSummary {
     /// Intervals where the motor speed exceeded its limit (peak |dtheta_m|, rad/s),
     /// found at the samples.
     pub speed_exceeded: Vec<LimitEvent>,
+    /// Hits of the enforced position limits ([`super::VpmSettings::joint_limits`]):
+    /// intervals of samples whose link angle is beyond an active joint's URDF limit
+    /// (rapier enforces a limit once the angle has crossed it, pushing it back), found
+    /// at the samples from the joint's measured angle; `peak`: the largest excursion
+    /// beyond the limit (rad), `limit`: that limit (rad).
+    pub position_limit_hits: Vec<LimitEvent>,
     /// Peak `|T_m|`, N·m, motor side, per joint.
     pub peak_motor_torque: Vec<f64>,
     /// Peak `|T_l|`, N·m, link side, per joint.
@@ -210,6 +216,7 @@ impl VpmSummary {
             energy: DriveEnergy::new(n),
             saturation: Vec::new(),
             speed_exceeded: Vec::new(),
+            position_limit_hits: Vec::new(),
             peak_motor_torque: vec![0.0; n],
             peak_spring_torque: vec![0.0; n],
             peak_deflection: vec![0.0; n],

@@ -6,7 +6,9 @@ use super::drive::{RunState, StepInputs};
 use super::energy::Stored;
 use super::equilibrium::MOVING_START_SPEED;
 use super::error::{Divergence, VpmWarning};
-use super::record::{OpenEvents, Pending, VpmRecord, VpmSample, VpmSummary, close_event};
+use super::record::{
+    OpenEvents, Pending, VpmRecord, VpmSample, VpmSummary, close_event, track_event,
+};
 use super::{DriveMode, MAX_SAMPLES, SpringScheme, VirtualPrototype, VpmError, servo};
 use crate::trajectory::Trajectory;
 use std::time::Instant;
@@ -65,6 +67,8 @@ struct Recorder {
     /// Open saturation and speed-limit intervals per joint.
     saturation_open: OpenEvents,
     speed_open: OpenEvents,
+    /// Open position-limit hits per joint.
+    limit_open: OpenEvents,
 }
 
 impl VirtualPrototype {
@@ -234,6 +238,7 @@ impl VirtualPrototype {
             pending: None,
             saturation_open: vec![None; n],
             speed_open: vec![None; n],
+            limit_open: vec![None; n],
         }
     }
 
@@ -273,6 +278,7 @@ impl VirtualPrototype {
         let drives = &self.model.drives;
         rec.summary
             .absorb(&s, first, run.out_dt, run.passive, drives, open);
+        self.track_limit_hits(&s, rec);
         let ts = s.time;
         rec.samples.push(s);
         Ok(Some(ts))
@@ -392,6 +398,23 @@ impl VirtualPrototype {
         }
     }
 
+    // a sample => the enforced position limits' hits extended or closed (a hit: the
+    // link angle beyond the limit, where rapier's limit constraint acts)
+    fn track_limit_hits(&self, s: &VpmSample, rec: &mut Recorder) {
+        for (j, lim) in self.model.position_limits.iter().enumerate() {
+            let Some([lo, hi]) = *lim else { continue };
+            let th = s.theta_l[j];
+            let (beyond, limit) = if th - hi >= lo - th {
+                (th - hi, hi)
+            } else {
+                (lo - th, lo)
+            };
+            let open = &mut rec.limit_open;
+            let done = &mut rec.summary.position_limit_hits;
+            track_event(open, done, j, s.time, beyond > 0.0, beyond, limit);
+        }
+    }
+
     // samples and summary => the record (energy totals, balance, open limit intervals
     // closed, wall time)
     fn finish_record(&self, mut rec: Recorder, wall: Instant) -> VpmRecord {
@@ -399,7 +422,9 @@ impl VirtualPrototype {
         for j in 0..self.model.active_names.len() {
             close_event(&mut rec.saturation_open, &mut rec.summary.saturation, j);
             close_event(&mut rec.speed_open, &mut rec.summary.speed_exceeded, j);
+            close_event(&mut rec.limit_open, &mut rec.summary.position_limit_hits, j);
         }
+        rec.summary.energy.limits_hit = !rec.summary.position_limit_hits.is_empty();
         if let (Some(first), Some(last)) = (rec.samples.first(), rec.samples.last()) {
             let stored = |s: &VpmSample| Stored {
                 potential: s.potential_energy,

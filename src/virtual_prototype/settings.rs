@@ -53,6 +53,13 @@ pub struct VpmSettings {
     /// Divergence threshold on any reducer deflection `|theta_m / I - theta_l|`, rad
     /// (default 0.05, about 100x the static deflection of the shipped drives).
     pub max_deflection: f64,
+    /// Enforce the active joints' URDF position limits with rapier joint limits
+    /// (default on): a joint that reaches its limit stops there, the hit is reported
+    /// ([`super::VpmSummary::position_limit_hits`]) and the energy balance says that the
+    /// limit's work is not measured ([`super::DriveEnergy::limits_hit`]). The passive
+    /// (mimic) joints follow their leaders; their URDF limits are placeholders and are
+    /// not enforced.
+    pub joint_limits: bool,
 }
 
 impl Default for VpmSettings {
@@ -67,6 +74,7 @@ impl Default for VpmSettings {
             compensate_regularisation: true,
             max_coupling_residual: 0.05,
             max_deflection: 0.05,
+            joint_limits: true,
         }
     }
 }

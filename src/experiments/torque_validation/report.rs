@@ -289,6 +289,21 @@ pub struct VpmSummaryJson {
     pub real_time_factor: f64,
     /// The prototype's regularisation and warnings.
     pub notes: Option<PrototypeNotes>,
+    /// Hits of the enforced joint limits (joint, first sample beyond the limit, s,
+    /// duration, s, the limit, rad, the largest excursion beyond it, rad), and whether
+    /// the energy balance therefore leaves the limit's work unmeasured.
+    pub joint_limit_hits: Vec<JointLimitHitJson>,
+    pub limit_work_unmeasured: bool,
+}
+
+/// One hit of an enforced joint limit in the prototype.
+#[derive(Debug, Serialize)]
+pub struct JointLimitHitJson {
+    pub joint: String,
+    pub time_s: f64,
+    pub duration_s: f64,
+    pub limit_rad: f64,
+    pub beyond_rad: f64,
 }
 
 #[derive(Debug, Serialize)]
@@ -355,6 +370,18 @@ pub fn summary(v: &TorqueValidation) -> Summary<'_> {
                 .unwrap_or_default(),
             energy_signed_j: s.energy_signed,
             energy_positive_j: s.energy_positive,
+            joint_limit_hits: s
+                .position_limit_hits
+                .iter()
+                .map(|x| JointLimitHitJson {
+                    joint: v.active_names[x.joint].clone(),
+                    time_s: x.start,
+                    duration_s: x.duration,
+                    limit_rad: x.limit,
+                    beyond_rad: x.peak,
+                })
+                .collect(),
+            limit_work_unmeasured: s.energy.limits_hit,
             wall_time_s: s.wall_time,
             real_time_factor: if s.wall_time > 0.0 {
                 t_end / s.wall_time
@@ -429,6 +456,26 @@ fn drive_train(s: &mut String, v: &TorqueValidation) {
             s,
             "motor speed limit: {} from t = {:.3} s for {:.3} s, peak {:.1} rad/s against {:.1} rad/s",
             v.active_names[x.joint], x.start, x.duration, x.peak, x.limit
+        );
+    }
+    position_limits(s, v);
+}
+
+// the prototype's enforced joint limits: every hit, and what it does to the balance
+fn position_limits(s: &mut String, v: &TorqueValidation) {
+    let hits = &v.vpm.summary.position_limit_hits;
+    for x in hits {
+        let _ = writeln!(
+            s,
+            "joint limit (prototype, enforced): {} at its limit {:.4} rad from t = {:.3} s for {:.3} s, at most {:.2e} rad beyond it",
+            v.active_names[x.joint], x.limit, x.start, x.duration, x.peak
+        );
+    }
+    if v.vpm.summary.energy.limits_hit {
+        let _ = writeln!(
+            s,
+            "energy balance: a joint limit acted ({} hits); the limit's work is not measured, so the residual above includes it",
+            hits.len()
         );
     }
 }
