@@ -1,8 +1,9 @@
 //! Speed of the pick-point search's unit of work: one candidate pick point over the
-//! paper's 90-box stack (90 energy-optimal task solves), warm-started from a neighbour
-//! 1 cm away as in a grid row, and cold. The paper-scale search (100 x 100 candidates)
-//! is timed by `validate scenarios/pick_point_search.toml` itself (target: < 60 s on 2
-//! cores); this bench gives the time per solve on one core. `search_with_cell` times the
+//! shipped scenario's 63-box stack (3 x 3 x 7, gripper on the top face; 63
+//! energy-optimal task solves, joint 4 keeping the grid's yaw), warm-started from a
+//! neighbour 1 cm away as in a grid row, and cold. The paper-scale search (100 x 100
+//! candidates) is timed by `validate scenarios/pick_point_search.toml` itself (target:
+//! < 60 s on 2 cores); this bench gives the time per solve on one core. `search_with_cell` times the
 //! whole search of `tests/data/pick_point_cell.toml` (30 candidates, 8 boxes, a
 //! `[cell]`) lazily certified and with `--clearance all`.
 
@@ -29,18 +30,18 @@ fn bench(c: &mut Criterion) {
         .unwrap()
         .reduced()
         .unwrap();
-    let model = RobotModel::palletizer(&core, &setup.drives, 0.0);
+    let model = RobotModel::palletizer_keeping_yaw(&core, &setup.drives, 0.0);
     let stack = Stack {
         box_size: [0.35, 0.35, 0.2],
-        counts: [3, 3, 10],
-        center: [1.45, 0.0, 1.0],
-        place: PlaceKind::Center,
+        counts: [3, 3, 7],
+        center: [1.5, 0.0, 0.7],
+        place: PlaceKind::Top,
         tool_offset: [0.0; 3],
     };
     let boxes = stack.boxes();
     let box_theta = boxes
         .iter()
-        .map(|b| kin.inverse(b.place, 0.0).unwrap())
+        .map(|b| kin.inverse_yaw(b.place, 0.0).unwrap())
         .collect();
     let ctx = Context {
         model: &model,
@@ -67,12 +68,12 @@ fn bench(c: &mut Criterion) {
         clearance: 0.1,
         joint_limits: (0..3).map(|k| (kin.lower[k], kin.upper[k])).collect(),
     };
-    // near the optimum of the shipped search
-    let p0 = [0.83, -0.78, 0.90];
-    let p1 = [0.84, -0.79, 0.90];
+    // near the optimum of the shipped search, (0.8436, -0.6677, 0.3489) m
+    let p0 = [0.84, -0.67, 0.35];
+    let p1 = [0.85, -0.67, 0.35];
     let mut warm = vec![None; boxes.len()];
     ctx.evaluate(p0, &mut warm).unwrap();
-    let mut g = c.benchmark_group("pick_point_candidate_90_solves");
+    let mut g = c.benchmark_group("pick_point_candidate_63_solves");
     g.sample_size(10);
     g.bench_function("warm", |b| {
         b.iter(|| {

@@ -166,7 +166,8 @@ fn warm_started_search_equals_cold_exhaustive_evaluation() {
     .unwrap()
     .reduced()
     .unwrap();
-    let model = RobotModel::palletizer(&core, &setup.drives, 0.0);
+    // the search's model: joint 4 follows joint 1, the box keeping the grid's yaw
+    let model = RobotModel::palletizer_keeping_yaw(&core, &setup.drives, pick_point::GRID_YAW);
     let stack = pick_point::Stack {
         box_size: [0.35, 0.35, 0.2],
         counts: [2, 2, 2],
@@ -177,7 +178,7 @@ fn warm_started_search_equals_cold_exhaustive_evaluation() {
     let boxes = stack.boxes();
     let box_theta = boxes
         .iter()
-        .map(|b| kin.inverse(b.place, 0.0).unwrap())
+        .map(|b| kin.inverse_yaw(b.place, pick_point::GRID_YAW).unwrap())
         .collect();
     let ctx = pick_point::Context {
         model: &model,

@@ -9,7 +9,8 @@ use super::{
     BoundsResult, EnergyComparison, LimitInterval, PlannerReport, PolicyValues, SpeedExcess,
     TrajectoryMetrics, Trial,
 };
-use crate::drives::Regeneration;
+use crate::drives::{Drives, Regeneration};
+use crate::dynamics::core::RigidCore;
 use crate::energy_optimal::direct::JointLimits;
 use crate::energy_optimal::grid::{GridModel, grid_energy_of};
 use crate::energy_optimal::{Problem, RobotModel, Solution, energy_metrics};
@@ -115,10 +116,7 @@ fn compare(
     let rdm = rdm(robot)?;
     let core = planning::reduced_core(core_kind, &rdm)?;
     let drives = robot.drives.clone();
-    let model = match tk.keep_yaw {
-        Some(yaw) => RobotModel::palletizer_keeping_yaw(&core, &drives, yaw),
-        None => RobotModel::palletizer(&core, &drives, pick[3]),
-    };
+    let model = planning_model(&tk, &core, &drives);
     let limits = [
         drives[0].torque_limit(),
         drives[1].torque_limit(),
@@ -221,6 +219,15 @@ fn compare(
         checks: Vec::new(),
         cell: Vec::new(),
     })
+}
+
+/// The planning model of the task: joint 4 held at the pick's theta4, or following
+/// joint 1 so that the box keeps its yaw.
+fn planning_model<'a>(tk: &Task, core: &'a RigidCore, drives: &'a Drives) -> RobotModel<'a> {
+    match tk.keep_yaw {
+        Some(yaw) => RobotModel::palletizer_keeping_yaw(core, drives, yaw),
+        None => RobotModel::palletizer(core, drives, tk.pick[3]),
+    }
 }
 
 /// Link speed limits of joints 1-3, min(URDF, motor limit / I): a constraint of every

@@ -80,8 +80,6 @@ pub fn run(job: Job, robot: &Robot, progress: &dyn Progress) -> Result<SearchOut
     let core_kind = planning::core_kind(p);
     let rdm = rdm(robot)?;
     let core = planning::reduced_core(core_kind, &rdm)?;
-    // theta4 follows theta1 so that the box keeps the grid's yaw from the conveyor (its
-    // edges along the grid's) to the place
     let model = RobotModel::palletizer_keeping_yaw(&core, &robot.drives, GRID_YAW);
     let boundary = planning::boundary(p, defaults::jerk_penalty::PICK_POINT);
     let limits: Vec<f64> = robot
