@@ -447,12 +447,13 @@ fn out_of_range_values_exit_2_naming_file_key_and_line() {
             "d_min = 1e9",
             "search.d_min",
         ),
-        // the whole-stack comparison at a 10 us output period: 2 x 90 tasks of up to
-        // 2.245 m / 1.5 m/s (269 s), 2.7e7 samples x 4 substeps = 1.1e8 > 1e8 steps
+        // the whole-stack comparison at a 10 us output period: 2 x 63 tasks of up to
+        // (1 m + the stack's half diagonal 1.020 m) / 1.5 m/s + 0.1 s settle (182.3 s),
+        // 1.82e7 samples x 6 substeps = 1.09e8 > 1e8 steps
         (
             "pick_point_search",
             "friction = true",
-            "friction = true\noutput_dt = 1e-5\nsubsteps = 4",
+            "friction = true\noutput_dt = 1e-5\nsubsteps = 6",
             "search.mean_speed",
         ),
         (

@@ -308,8 +308,11 @@ fn free_swing_conserves_energy() {
         rate: vec![0.5, 0.0, 0.0, 1.0],
     };
     let swing = |substeps: usize| {
+        // the limits off: the free swing falls onto them, and a stop at a limit is an
+        // inelastic impact (tests/joint_limits.rs)
         let s = VpmSettings {
             substeps,
+            joint_limits: false,
             ..no_friction()
         };
         let mut vpm = VirtualPrototype::new(&desc, &drives, &s).unwrap();
