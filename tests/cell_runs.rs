@@ -93,9 +93,9 @@ fn door_velocity_is_collision_free_and_reports_its_clearance() {
 /// carried box penetrates the layer-4 box centred at (1.50, 0.35, 0.70) m by about
 /// 6 cm at t = 0.67 s, while poly7 and the trapezoid only touch at the place. That was
 /// the plan with theta4 held; with theta4 following theta1 (the box keeps its yaw, the
-/// shipped scenario since issue 11 phase 4) the plan differs a little: measured
-/// 5.13 cm at 0.694 s (6.02 cm at 0.668 s before). Here: the same box, 5-7 cm deep,
-/// at 0.66-0.70 s; the baselines no deeper than 1 um (resting contact). The run
+/// shipped scenario since issue 11 phase 4) and the pivot's 1 kg estimate in the URDF
+/// the plan differs a little: measured 4.94 cm at 0.694 s (5.13 cm before the pivot's mass; 6.02 cm
+/// at 0.668 s with theta4 held). Here: the same box, 4-7 cm deep, at 0.66-0.70 s; the baselines no deeper than 1 um (resting contact). The run
 /// completes, exits 1 and says so.
 #[test]
 fn a_colliding_energy_comparison_exits_1_and_says_so() {
@@ -127,8 +127,8 @@ fn a_colliding_energy_comparison_exits_1_and_says_so() {
     let c = &opt["clearance"];
     let depth = -c["min_clearance_m"].as_f64().unwrap();
     let t = c["min_clearance_time_s"].as_f64().unwrap();
-    assert!((0.05..0.07).contains(&depth), "depth {depth}");
-    assert!((0.66..0.70).contains(&t), "time {t}");
+    assert!((0.04..0.07).contains(&depth), "depth {depth}");
+    assert!((0.66..0.70).contains(&t), "time {t} (depth {depth})");
     assert_eq!(c["min_clearance_pair"][1], "stack: box (2, 3, 4)");
     for n in ["poly7", "trapezoid"] {
         let b = by_name(n);
