@@ -152,7 +152,7 @@ fn bad_scenarios_exit_2_naming_file_key_and_line() {
     );
     // unreachable goal: names the point
     let p = write_variant("unreachable", |t| {
-        t.replace("point = [1.5, 0.0, 0.3]", "point = [4.5, 0.0, 0.3]")
+        t.replace("point = [1.5, 0.0, 0.2]", "point = [4.5, 0.0, 0.2]")
     });
     let (code, _, err) = validate(&[p.to_str().unwrap(), "-q"]);
     assert_eq!(code, 2);
@@ -160,6 +160,19 @@ fn bad_scenarios_exit_2_naming_file_key_and_line() {
         err.contains("4.5000")
             && err.contains("unreachable")
             && err.contains("trajectory.goal.point"),
+        "{err}"
+    );
+    // theta4 and the box's yaw both given: names the key
+    let p = write_variant("yaw_and_theta4", |t| {
+        t.replace(
+            "goal = { point = [1.5, 0.0, 0.2], theta4 = 0.0 }",
+            "goal = { point = [1.5, 0.0, 0.2], theta4 = 0.0, yaw = 0.1 }",
+        )
+    });
+    let (code, _, err) = validate(&[p.to_str().unwrap(), "-q"]);
+    assert_eq!(code, 2);
+    assert!(
+        err.contains("trajectory.goal") && err.contains("yaw") && err.contains("scenario.toml:"),
         "{err}"
     );
     // missing robot file
@@ -175,7 +188,7 @@ fn bad_scenarios_exit_2_naming_file_key_and_line() {
 #[test]
 fn a_violated_bound_exits_1_and_outputs_are_complete() {
     let p = write_variant("tight", |t| {
-        t.replace("bound = [6.47, 25.7, 14.5]", "bound = [0.1, 25.7, 14.5]")
+        t.replace("bound = [6.63, 28.6, 17.3]", "bound = [0.1, 28.6, 17.3]")
     });
     let out = p.parent().unwrap().join("out");
     let (code, stdout, err) = validate(&[
@@ -453,12 +466,13 @@ fn out_of_range_values_exit_2_naming_file_key_and_line() {
             "d_min = 1e9",
             "search.d_min",
         ),
-        // the whole-stack comparison at a 10 us output period: 2 x 90 tasks of up to
-        // 2.245 m / 1.5 m/s (269 s), 2.7e7 samples x 4 substeps = 1.1e8 > 1e8 steps
+        // the whole-stack comparison at a 10 us output period: 2 x 63 tasks of up to
+        // (1 m + the stack's half diagonal 1.020 m) / 1.5 m/s + 0.1 s settle (182.3 s),
+        // 1.82e7 samples x 6 substeps = 1.09e8 > 1e8 steps
         (
             "pick_point_search",
             "friction = true",
-            "friction = true\noutput_dt = 1e-5\nsubsteps = 4",
+            "friction = true\noutput_dt = 1e-5\nsubsteps = 6",
             "search.mean_speed",
         ),
         (
