@@ -515,7 +515,7 @@ fn bad_collision_geometry_in_a_urdf_is_a_typed_error() {
     use palletizer_energy::description::{Description, DescriptionError};
     let e = Description::from_urdf_str(&urdf("<box size=\"0.1 0 0.2\"/>"), "r.urdf").unwrap_err();
     assert!(
-        matches!(&e, DescriptionError::BadGeometry { file, link, element, what, .. }
+        matches!(e.unlocated(), DescriptionError::BadGeometry { file, link, element, what, .. }
             if file == "r.urdf" && link == "b" && element == "<collision> 0" && *what == "box size"),
         "{e}"
     );

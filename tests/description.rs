@@ -171,7 +171,10 @@ fn malformed_descriptions_give_errors_naming_file_and_element() {
         r#"<robot name="r"><link name="a">{LINK}</link><link name="b">{LINK}</link></robot>"#
     );
     let e = expect_err(&two_roots);
-    assert!(matches!(e, DescriptionError::Roots { .. }), "{e}");
+    assert!(
+        matches!(e.unlocated(), DescriptionError::Roots { .. }),
+        "{e}"
+    );
     assert!(e.to_string().contains("bad.urdf"));
 
     let missing_leader = format!(
@@ -181,7 +184,7 @@ fn malformed_descriptions_give_errors_naming_file_and_element() {
     );
     let e = expect_err(&missing_leader);
     assert!(
-        matches!(e, DescriptionError::MimicLeaderMissing { ref joint, ref leader, .. } if joint == "j" && leader == "nope"),
+        matches!(e.unlocated(), DescriptionError::MimicLeaderMissing { joint, leader, .. } if joint == "j" && leader == "nope"),
         "{e}"
     );
 
@@ -197,7 +200,7 @@ fn malformed_descriptions_give_errors_naming_file_and_element() {
         <inertia ixx="1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial></link></robot>"#;
     let e = expect_err(bad_inertia);
     assert!(
-        matches!(e, DescriptionError::InvalidInertial { ref link, .. } if link == "a"),
+        matches!(e.unlocated(), DescriptionError::InvalidInertial { link, .. } if link == "a"),
         "{e}"
     );
     assert!(e.to_string().contains("triangle"), "{e}");
@@ -210,10 +213,16 @@ fn malformed_descriptions_give_errors_naming_file_and_element() {
         <limit lower="-1" upper="1" effort="1" velocity="1"/><mimic joint="j1"/></joint></robot>"#
     );
     let e = expect_err(&mimic_cycle);
-    assert!(matches!(e, DescriptionError::MimicCycle { .. }), "{e}");
+    assert!(
+        matches!(e.unlocated(), DescriptionError::MimicCycle { .. }),
+        "{e}"
+    );
 
     let e = expect_err("<robot name=\"r\"><link name=\"a\"></robot>");
-    assert!(matches!(e, DescriptionError::Parse { .. }), "{e}");
+    assert!(
+        matches!(e.unlocated(), DescriptionError::Parse { .. }),
+        "{e}"
+    );
 
     let e = Description::from_file("/nonexistent/robot.urdf").unwrap_err();
     assert!(e.to_string().contains("/nonexistent/robot.urdf"));
@@ -239,7 +248,7 @@ fn magnitudes_beyond_the_accepted_ranges_are_refused() {
     ] {
         let e = expect_err(&link(mass, com, ixx));
         assert!(
-            matches!(e, DescriptionError::InvalidInertial { ref link, reason: InertialError::OutOfRange { .. }, .. } if link == "a"),
+            matches!(e.unlocated(), DescriptionError::InvalidInertial { link, reason: InertialError::OutOfRange { .. }, .. } if link == "a"),
             "{mass} {com} {ixx}: {e}"
         );
         assert!(
@@ -254,7 +263,7 @@ fn magnitudes_beyond_the_accepted_ranges_are_refused() {
     );
     let e = expect_err(&far_joint);
     assert!(
-        matches!(e, DescriptionError::OutOfRange { ref joint, .. } if joint == "j"),
+        matches!(e.unlocated(), DescriptionError::OutOfRange { joint, .. } if joint == "j"),
         "{e}"
     );
     for shape in [
@@ -265,7 +274,7 @@ fn magnitudes_beyond_the_accepted_ranges_are_refused() {
             r#"<robot name="r"><link name="a">{LINK}{shape}</link></robot>"#
         ));
         assert!(
-            matches!(e, DescriptionError::BadGeometry { ref link, .. } if link == "a"),
+            matches!(e.unlocated(), DescriptionError::BadGeometry { link, .. } if link == "a"),
             "{e}"
         );
     }
@@ -281,4 +290,67 @@ fn payload_mass_change_scales_the_payload_link() {
     assert!((p.inertia[(0, 0)] - 55.0 * (0.35f64.powi(2) + 0.2f64.powi(2)) / 12.0).abs() < 1e-9);
     assert!(d.set_link_mass("payload", -1.0).is_err());
     assert!(d.set_link_mass("no_such_link", 1.0).is_err());
+}
+
+/// URDF errors about one element name the line where it starts (issue 13: errors name
+/// the file, key and line): a joint defined twice names the second definition, a bad
+/// inertial its link, a mimic of an unknown joint the follower. Lines counted here from
+/// the text the test writes.
+#[test]
+fn urdf_errors_name_the_line_of_their_element() {
+    let base = [
+        "<robot name=\"r\">",
+        "  <link name=\"a\"/>",
+        "  <link name=\"b\">",
+        "    <inertial><mass value=\"1\"/><inertia ixx=\"1\" iyy=\"1\" izz=\"1\" ixy=\"0\" ixz=\"0\" iyz=\"0\"/></inertial>",
+        "  </link>",
+        "  <joint name=\"j\" type=\"revolute\">",
+        "    <parent link=\"a\"/><child link=\"b\"/><axis xyz=\"0 0 1\"/>",
+        "    <limit lower=\"-1\" upper=\"1\" effort=\"1\" velocity=\"1\"/>",
+        "  </joint>",
+        "</robot>",
+    ];
+    let line_of = |lines: &[String], needle: &str, nth: usize| {
+        lines
+            .iter()
+            .enumerate()
+            .filter(|(_, l)| l.contains(needle))
+            .nth(nth)
+            .map(|(i, _)| i + 1)
+            .unwrap()
+    };
+    let check = |lines: Vec<String>, needle: &str, nth: usize| {
+        let text = lines.join("\n");
+        let e = Description::from_urdf_str(&text, "r.urdf").unwrap_err();
+        let want = line_of(&lines, needle, nth);
+        assert!(
+            matches!(e, DescriptionError::Located { line, .. } if line == want),
+            "{e} (want line {want})"
+        );
+        assert!(e.to_string().ends_with(&format!("(line {want})")), "{e}");
+    };
+    let owned = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+    // a joint defined twice: the second definition
+    let mut l = owned(&base);
+    let joint: Vec<String> = owned(&base[5..9]);
+    for (k, x) in joint.into_iter().enumerate() {
+        l.insert(9 + k, x);
+    }
+    check(l, "<joint name=\"j\"", 1);
+    // an inertia that breaks the triangle inequality: its link
+    let l = owned(&base)
+        .into_iter()
+        .map(|s| s.replace("izz=\"1\"", "izz=\"5\""))
+        .collect();
+    check(l, "<link name=\"b\"", 0);
+    // a mimic of an unknown joint: the follower
+    let mut l = owned(&base);
+    l.insert(9, "  <link name=\"c\"/>".into());
+    l.insert(
+        10,
+        "  <joint name=\"m\" type=\"revolute\"><parent link=\"b\"/><child link=\"c\"/><axis xyz=\"0 0 1\"/>\
+         <limit lower=\"-1\" upper=\"1\" effort=\"1\" velocity=\"1\"/><mimic joint=\"nope\"/></joint>"
+            .into(),
+    );
+    check(l, "<joint name=\"m\"", 0);
 }

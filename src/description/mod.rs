@@ -140,6 +140,86 @@ pub enum DescriptionError {
         what: &'static str,
         value: f64,
     },
+    /// An error about one element of the file, with the line where that element starts.
+    #[error("{inner} (line {line})")]
+    Located {
+        line: usize,
+        inner: Box<DescriptionError>,
+    },
+}
+
+impl DescriptionError {
+    /// The element of the file this error is about: its tag (`link` or `joint`), name,
+    /// and which of the elements of that name (0-based; a duplicate names the second).
+    fn element(&self) -> Option<(&'static str, &str, usize)> {
+        use DescriptionError as E;
+        match self {
+            E::DuplicateLink { link, .. } => Some(("link", link, 1)),
+            E::DuplicateJoint { joint, .. } => Some(("joint", joint, 1)),
+            E::TwoParents { second, .. } => Some(("joint", second, 0)),
+            E::Cycle { link, .. }
+            | E::InvalidInertial { link, .. }
+            | E::BadGeometry { link, .. } => Some(("link", link, 0)),
+            E::UnknownLink { joint, .. }
+            | E::UnsupportedJoint { joint, .. }
+            | E::BadAxis { joint, .. }
+            | E::NotFinite { joint, .. }
+            | E::OutOfRange { joint, .. }
+            | E::BadLimits { joint, .. }
+            | E::MimicLeaderMissing { joint, .. }
+            | E::MimicOfFixed { joint, .. }
+            | E::FixedMimic { joint, .. }
+            | E::MimicCycle { joint, .. } => Some(("joint", joint, 0)),
+            _ => None,
+        }
+    }
+
+    /// The error itself, without the line [`Self::located`] may have added.
+    pub fn unlocated(&self) -> &DescriptionError {
+        match self {
+            DescriptionError::Located { inner, .. } => inner,
+            e => e,
+        }
+    }
+
+    /// This error with the line of the element it is about in the file's `text`
+    /// (unchanged when it is about no single element, or the element is not found).
+    pub fn located(self, text: &str) -> Self {
+        let line = self
+            .element()
+            .and_then(|(tag, name, nth)| element_line(text, tag, name, nth));
+        match line {
+            Some(line) => DescriptionError::Located {
+                line,
+                inner: Box::new(self),
+            },
+            None => self,
+        }
+    }
+}
+
+/// The 1-based line where the `nth` (0-based) `<tag ... name="name" ...>` element of
+/// `text` starts.
+fn element_line(text: &str, tag: &str, name: &str, nth: usize) -> Option<usize> {
+    let open = format!("<{tag}");
+    let (dq, sq) = (format!("name=\"{name}\""), format!("name='{name}'"));
+    let mut seen = 0;
+    let mut pos = 0;
+    while let Some(i) = text[pos..].find(&open) {
+        let start = pos + i;
+        let after = &text[start + open.len()..];
+        if after.starts_with(char::is_whitespace) {
+            let head = &after[..after.find('>').unwrap_or(after.len())];
+            if head.contains(&dq) || head.contains(&sq) {
+                if seen == nth {
+                    return Some(text[..start].matches('\n').count() + 1);
+                }
+                seen += 1;
+            }
+        }
+        pos = start + open.len();
+    }
+    None
 }
 
 /// Joint type (the URDF types this project supports).

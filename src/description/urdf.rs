@@ -30,7 +30,7 @@ impl Description {
             file: file.to_string(),
             message: e.to_string(),
         })?;
-        Self::from_urdf(&robot, file)
+        Self::from_urdf(&robot, file).map_err(|e| e.located(xml))
     }
 
     /// Validate an already parsed `urdf_rs::Robot`.
