@@ -57,10 +57,7 @@ fn bench(c: &mut Criterion) {
         mean_speed: 1.5,
         boundary: palletizer_energy::energy_optimal::Boundary::Full { jerk_penalty: 1e-2 },
         limits: Some(vec![100.0, 70.0, 70.0]),
-        speed_limits: Some(palletizer_energy::experiments::planning::speed_limits(
-            &setup.desc,
-            &setup.drives,
-        )),
+        speed_limits: None,
         options: DirectOptions {
             basis: 8,
             quadrature: 16,

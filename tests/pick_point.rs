@@ -196,10 +196,7 @@ fn warm_started_search_equals_cold_exhaustive_evaluation() {
         mean_speed: 1.5,
         boundary: palletizer_energy::energy_optimal::Boundary::Full { jerk_penalty: 1e-2 },
         limits: Some(vec![100.0, 70.0, 70.0]),
-        speed_limits: Some(palletizer_energy::experiments::planning::speed_limits(
-            &setup.desc,
-            &setup.drives,
-        )),
+        speed_limits: None,
         options: palletizer_energy::energy_optimal::direct::DirectOptions {
             basis: 6,
             quadrature: 12,

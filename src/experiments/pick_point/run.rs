@@ -278,7 +278,10 @@ fn context<'a>(
         mean_speed: *se.mean_speed.get_ref(),
         boundary,
         limits: planning::torque_limits(p).then_some(limits),
-        speed_limits: Some(planning::speed_limits(&robot.desc, &robot.drives)),
+        // not with the J objective yet: with the speed rows the J solve was 9x slower and
+        // lost half the feasible candidates to torque-limit failures (20 x 20 grid: 141 ->
+        // 62 feasible); the grid objective keeps its speed limits (its JointLimits)
+        speed_limits: None,
         options: DirectOptions {
             basis,
             // 2 nb Gauss points: J within 1e-7 of 3 nb points (measured)

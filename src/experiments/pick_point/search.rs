@@ -69,7 +69,8 @@ pub struct Context<'a> {
     pub mean_speed: f64,
     pub boundary: Boundary,
     pub limits: Option<Vec<f64>>,
-    /// Link speed limits of joints 1-3 (rad/s), constraints of every task (None: none).
+    /// Link speed limits of joints 1-3 (rad/s) of the J objective's tasks (None: none; the
+    /// grid objective's are in its `JointLimits`).
     pub speed_limits: Option<Vec<f64>>,
     pub options: DirectOptions,
     pub clearance: f64,
