@@ -324,10 +324,18 @@ pub fn report(s: &mut String, checks: &[TrajectoryChecks]) {
     for c in checks {
         if let Some(cl) = &c.clearance {
             let m = &cl.minimum;
+            // within the contact tolerance of zero: touching (a resting box), not a collision
+            let touching = m.clearance_m.abs() <= crate::cell::sweep::CONTACT_TOLERANCE;
             let _ = writeln!(
                 s,
-                "clearance {}: min {:.4} m at t = {:.3} s between {} and {} (safety distance {:.3} m)",
-                c.trajectory, m.clearance_m, m.time_s, m.pair[0], m.pair[1], cl.safety_distance_m
+                "clearance {}: min {:.4} m{} at t = {:.3} s between {} and {} (safety distance {:.3} m)",
+                c.trajectory,
+                if touching { 0.0 } else { m.clearance_m },
+                if touching { " (in contact)" } else { "" },
+                m.time_s,
+                m.pair[0],
+                m.pair[1],
+                cl.safety_distance_m
             );
             if let Some(e) = &cl.first_below_safety {
                 let _ = writeln!(
