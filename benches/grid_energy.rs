@@ -10,27 +10,11 @@ use palletizer_energy::description::{Description, LoopSidecar};
 use palletizer_energy::drives::{Drives, Regeneration};
 use palletizer_energy::dynamics::core::{CoreKind, RigidCore};
 use palletizer_energy::dynamics::rnea::Rdm;
-use palletizer_energy::energy_optimal::direct::{self, DirectOptions, JointLimits};
+use palletizer_energy::energy_optimal::direct::{self, DirectOptions};
 use palletizer_energy::energy_optimal::grid::GridModel;
 use palletizer_energy::energy_optimal::{Boundary, Problem, RobotModel};
 use palletizer_energy::kinematics::PalletizerKinematics;
 use std::path::Path;
-
-fn limits(d: &Description, dr: &Drives) -> Vec<JointLimits> {
-    (0..3)
-        .map(|k| {
-            let s = dr[k].spec();
-            JointLimits {
-                peak: s.torque_limit,
-                corner: s.corner_speed,
-                slope: (s.torque_at_speed_limit - s.torque_limit)
-                    / (s.speed_limit - s.corner_speed),
-                speed: d.joints[d.active[k]].velocity.min(s.speed_limit / s.ratio),
-                torque: true,
-            }
-        })
-        .collect()
-}
 
 fn bench(c: &mut Criterion) {
     let root = env!("CARGO_MANIFEST_DIR");
@@ -52,7 +36,7 @@ fn bench(c: &mut Criterion) {
         .unwrap();
     let model = RobotModel::palletizer(&core, &dr, 0.0);
     let grid = GridModel::new(&dr, 3, Regeneration::BrakeResistor);
-    let jl = limits(&d, &dr);
+    let jl = palletizer_energy::experiments::planning::joint_limits(&d, &dr, 3, true);
     let problem = |a: [f64; 3], b: [f64; 3], penalty: f64| {
         let a = kin.inverse(a, 0.0).unwrap();
         let b = kin.inverse(b, 0.0).unwrap();

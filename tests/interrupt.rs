@@ -15,7 +15,7 @@ use palletizer_energy::drives::Regeneration;
 use palletizer_energy::dynamics::core::{CoreKind, RigidCore};
 use palletizer_energy::dynamics::rnea::Rdm;
 use palletizer_energy::dynamics::scalar::Scalar;
-use palletizer_energy::energy_optimal::direct::{self, DirectOptions, JointLimits};
+use palletizer_energy::energy_optimal::direct::{self, DirectOptions};
 use palletizer_energy::energy_optimal::grid::GridModel;
 use palletizer_energy::energy_optimal::indirect::{self, IndirectOptions};
 use palletizer_energy::energy_optimal::{
@@ -267,19 +267,7 @@ fn the_planners_stop_within_an_iteration() {
     interrupt::clear();
 
     let grid = GridModel::new(&dr, 3, Regeneration::BrakeResistor);
-    let limits: Vec<JointLimits> = (0..3)
-        .map(|k| {
-            let s = dr[k].spec();
-            JointLimits {
-                peak: s.torque_limit,
-                corner: s.corner_speed,
-                slope: (s.torque_at_speed_limit - s.torque_limit)
-                    / (s.speed_limit - s.corner_speed),
-                speed: s.speed_limit / s.ratio,
-                torque: true,
-            }
-        })
-        .collect();
+    let limits = palletizer_energy::experiments::planning::joint_limits(&d, &dr, 3, true);
     let never = raising(usize::MAX);
     let full = direct::solve_grid(&problem(&never), &grid, &limits, &dopt, None).unwrap();
     let full_calls = never.calls();

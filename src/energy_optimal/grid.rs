@@ -13,7 +13,10 @@
 //! E_grid = integral P_grid dt
 //! ```
 //!
-//! Joints the planner holds (joint 4) draw nothing but their share of the standby. The
+//! Joint 4 (held, or following joint 1 to keep the box's yaw) is not among the planned
+//! joints: its drive draws nothing here but its share of the standby, so a moving joint 4's
+//! copper, inverter and mechanical power are left out of the model (the prototype measures
+//! them; they are part of its model-prototype difference). The
 //! planner's objective smooths three kinks ([`Smoothing`]): `max(P_bus, 0)` of the
 //! policy (width `bus` W), `|i|` as `sqrt(i^2 + current^2)`, and `sgn(w)` as
 //! `tanh(w / coulomb_speed)`; the exact value of a sampled trajectory

@@ -43,9 +43,11 @@ pub struct Candidate {
     pub j_s: f64,
     /// Sum of E over the stack, J (NaN when infeasible).
     pub e_s: f64,
-    /// Sum of the model's grid energy over the stack (drive model with the friction
-    /// estimate, the drive file's policy, trapezoidal rule at the check points), J (NaN
-    /// when infeasible).
+    /// Sum of the model's grid energy over the stack, J (NaN when infeasible): over each
+    /// task's duration, joints 1-3's mechanical power with the friction estimate, copper
+    /// and inverter losses, through the bus under the drive file's policy with supply
+    /// losses and the standby (trapezoidal rule at the check points; joint 4 left out, see
+    /// `energy_optimal::grid`).
     pub e_grid_s: f64,
     /// What the search ranks by: `j_s` (objective `j`) or `e_grid_s` (`grid_energy`).
     pub score: f64,
