@@ -1,4 +1,5 @@
-//! The loaded robot as the experiments use it: its rigid-body dynamics, the
+//! The loaded robot as the experiments use it: its rigid-body dynamics (and those of its
+//! empty gripper, for return moves), the
 //! closed-form kinematics of its tool frame, and trajectory ends resolved to joint angles (checked against the joint and
 //! combined limits, or through the inverse kinematics).
 
@@ -21,6 +22,18 @@ pub fn kinematics(robot: &Robot) -> Result<PalletizerKinematics, RunError> {
 /// The rigid-body dynamics of the robot (the RNEA on its URDF).
 pub fn rdm(robot: &Robot) -> Result<Rdm, RunError> {
     Rdm::new(&robot.desc).map_err(|e| RunError::Model(e.to_string()))
+}
+
+/// The robot with an empty gripper, for the return moves: the payload link's mass set to
+/// zero, and with it its inertia (`Description::set_link_mass` scales the inertia with
+/// the mass). Drives, loops and tool frame are the loaded robot's.
+pub fn empty_gripper(robot: &Robot) -> Result<Robot, RunError> {
+    let mut r = robot.clone();
+    r.desc
+        .set_link_mass(&robot.payload_link, 0.0)
+        .map_err(|e| RunError::Model(e.to_string()))?;
+    r.payload_mass = 0.0;
+    Ok(r)
 }
 
 /// Resolve a trajectory end to joint angles (through the IK for points).
