@@ -190,7 +190,7 @@ pub fn text(s: &mut String, v: &EnergyComparison) {
     limits(s, v);
 }
 
-// the speed limits the plans exceed and the servo's saturation
+// the speed limits the plans exceed, the servo's saturation and the prototype's joint-limit hits
 fn limits(s: &mut String, v: &EnergyComparison) {
     for m in &v.metrics {
         for e in &m.speed_exceeded {
@@ -205,6 +205,20 @@ fn limits(s: &mut String, v: &EnergyComparison) {
                 s,
                 "saturation: {} joint {} from t = {:.3} s for {:.3} s, demanded {:.1} N m against {:.1} N m",
                 m.name, e.joint, e.start_s, e.duration_s, e.peak_nm, e.limit_nm
+            );
+        }
+        for x in &m.joint_limit_hits {
+            let _ = writeln!(
+                s,
+                "joint limit (prototype, enforced): {} joint {} at its limit {:.4} rad from t = {:.3} s for {:.3} s, at most {:.2e} rad beyond it",
+                m.name, x.joint, x.limit_rad, x.start_s, x.duration_s, x.beyond_rad
+            );
+        }
+        if m.limit_work_unmeasured {
+            let _ = writeln!(
+                s,
+                "energy balance: {}: a joint limit acted; the limit's work is not measured, so its balance residual includes it",
+                m.name
             );
         }
     }

@@ -67,6 +67,23 @@ pub struct TrajectoryMetrics {
     pub saturation: Vec<LimitInterval>,
     /// Planned link speeds above `min(URDF speed, motor limit / I)`: per joint the peak.
     pub speed_exceeded: Vec<SpeedExcess>,
+    /// The prototype's enforced joint limits (rapier), every hit.
+    pub joint_limit_hits: Vec<JointLimitHit>,
+    /// A joint limit acted, so the energy balance's residual includes the limit's work,
+    /// which is not measured.
+    pub limit_work_unmeasured: bool,
+}
+
+/// A hit of an enforced joint limit in the prototype.
+#[derive(Debug, Clone, Serialize)]
+pub struct JointLimitHit {
+    /// 1-based.
+    pub joint: usize,
+    pub start_s: f64,
+    pub duration_s: f64,
+    /// The limit, rad, and how far beyond it the joint went at most, rad.
+    pub limit_rad: f64,
+    pub beyond_rad: f64,
 }
 
 /// One value per regeneration policy.

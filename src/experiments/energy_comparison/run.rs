@@ -6,8 +6,8 @@ use super::config::{Config, EnergyBounds, TaskSection};
 use super::plan::{self, Method};
 use super::trials::{self, Bench, TrialSettings};
 use super::{
-    BoundsResult, EnergyComparison, LimitInterval, PlannerReport, PolicyValues, SpeedExcess,
-    TrajectoryMetrics, Trial,
+    BoundsResult, EnergyComparison, JointLimitHit, LimitInterval, PlannerReport, PolicyValues,
+    SpeedExcess, TrajectoryMetrics, Trial,
 };
 use crate::drives::{Drives, Regeneration};
 use crate::dynamics::core::RigidCore;
@@ -365,6 +365,19 @@ fn measure(
         saturation_s: saturation.iter().fold(0.0, |a, s| a + s.duration_s),
         saturation,
         speed_exceeded: speed_excess(tr, how.speed),
+        joint_limit_hits: rec
+            .summary
+            .position_limit_hits
+            .iter()
+            .map(|x| JointLimitHit {
+                joint: x.joint + 1,
+                start_s: x.start,
+                duration_s: x.duration,
+                limit_rad: x.limit,
+                beyond_rad: x.peak,
+            })
+            .collect(),
+        limit_work_unmeasured: rec.summary.energy.limits_hit,
     };
     Ok((m, rec))
 }
