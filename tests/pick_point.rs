@@ -107,6 +107,15 @@ fn bits(c: &[Candidate]) -> Vec<Bits> {
 }
 
 fn run(p: &std::path::Path, shard: (usize, usize), threads: usize) -> Vec<Candidate> {
+    run_job(p, shard, threads, None)
+}
+
+fn run_job(
+    p: &std::path::Path,
+    shard: (usize, usize),
+    threads: usize,
+    merged: Option<Vec<Candidate>>,
+) -> Vec<Candidate> {
     let scn = Scenario::from_file(p).unwrap();
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
@@ -119,7 +128,7 @@ fn run(p: &std::path::Path, shard: (usize, usize), threads: usize) -> Vec<Candid
     let job = Job {
         config,
         shard,
-        merged: None,
+        merged,
         clearance: pick_point::ClearanceMode::Lazy,
     };
     pool.install(|| pick_point::run(job, &robot, &Silent))
@@ -133,14 +142,17 @@ fn thread_count_and_sharding_do_not_change_the_result() {
     let one = run(&p, (0, 1), 1);
     let many = run(&p, (0, 1), 3);
     assert_eq!(bits(&one), bits(&many));
-    let mut merged: Vec<Candidate> = (0..3).flat_map(|k| run(&p, (k, 3), 2)).collect();
-    merged.sort_by_key(|c| (c.e, c.f));
-    assert_eq!(bits(&one), bits(&merged));
-    // and through the CSV the shards are exchanged with (merge step)
-    let csv = pick_point::candidates_csv(&merged);
+    let mut shards: Vec<Candidate> = (0..3).flat_map(|k| run(&p, (k, 3), 2)).collect();
+    shards.sort_by_key(|c| (c.e, c.f));
+    // shards are not certified (that needs every candidate); the merge step is, through
+    // the CSV the shards are exchanged with
+    let csv = pick_point::candidates_csv(&shards);
     let back = pick_point::parse_candidates_csv(&csv, "test.csv").unwrap();
+    assert_eq!(bits(&back), bits(&shards));
+    let merged = run_job(&p, (0, 1), 2, Some(back.clone()));
+    assert_eq!(bits(&one), bits(&merged));
     assert_eq!(back.len(), one.len());
-    for (a, b) in back.iter().zip(&one) {
+    for (a, b) in back.iter().zip(&shards) {
         assert_eq!(
             (a.e, a.f, a.feasible, &a.reason),
             (b.e, b.f, b.feasible, &b.reason)
@@ -182,6 +194,7 @@ fn warm_started_search_equals_cold_exhaustive_evaluation() {
         .iter()
         .map(|b| kin.inverse_yaw(b.place, pick_point::GRID_YAW).unwrap())
         .collect();
+    let speed = palletizer_energy::experiments::planning::speed_limits(&setup.desc, &setup.drives);
     let ctx = pick_point::Context {
         model: &model,
         kin: &kin,
@@ -196,6 +209,7 @@ fn warm_started_search_equals_cold_exhaustive_evaluation() {
         mean_speed: 1.5,
         boundary: palletizer_energy::energy_optimal::Boundary::Full { jerk_penalty: 1e-2 },
         limits: Some(vec![100.0, 70.0, 70.0]),
+        // the grid stage's: no speed rows (the certification re-plans with them)
         speed_limits: None,
         options: palletizer_energy::energy_optimal::direct::DirectOptions {
             basis: 6,
@@ -214,9 +228,23 @@ fn warm_started_search_equals_cold_exhaustive_evaluation() {
             setup.drives.bus().regeneration(),
         ),
     };
+    let limited = pick_point::Context {
+        speed_limits: Some(speed.clone()),
+        ..ctx.clone()
+    };
     let mut best_cold: Option<(f64, (usize, usize))> = None;
     for c in &cands {
         let mut warm = vec![None; boxes.len()];
+        if c.clearance == pick_point::clearance::CHECKED {
+            // certified: re-planned cold with the speed limits, bit for bit
+            let cert = limited.evaluate(c.point, &mut warm);
+            assert_eq!(cert.is_ok(), c.feasible, "{:?}: {cert:?}", (c.e, c.f));
+            if let Ok(v) = cert {
+                assert_eq!(v.j_s.to_bits(), c.j_s.to_bits(), "{:?}", (c.e, c.f));
+                keeps_speed_limits(&limited, c, &speed);
+            }
+            continue;
+        }
         let cold = ctx.evaluate(c.point, &mut warm);
         assert_eq!(
             cold.is_ok(),
@@ -241,8 +269,117 @@ fn warm_started_search_equals_cold_exhaustive_evaluation() {
             }
         }
     }
+    // the certificate: the optimum is certified, and no candidate left unchecked has a
+    // grid-stage J_S (a lower bound of its speed-limited J_S) below it (1e-5 for the
+    // warm-cold difference above)
     let b = pick_point::best(&cands).unwrap();
-    assert_eq!(best_cold.unwrap().1, (b.e, b.f));
+    assert_eq!(b.clearance, pick_point::clearance::CHECKED);
+    if let Some((bound, at)) = best_cold {
+        assert!(
+            b.j_s <= bound * (1.0 + 1e-5),
+            "{at:?} has J_S {bound} below the certified {}",
+            b.j_s
+        );
+    }
+}
+
+/// Every task of a feasible candidate keeps the link speed limits at every 1 ms sample
+/// (the search checks them at its `CHECK_POINTS`; 1 % allowed between those, as for the
+/// torque peaks in `check_task`).
+fn keeps_speed_limits(ctx: &pick_point::Context, c: &Candidate, speed: &[f64]) {
+    let pick = ctx.kin.inverse(c.point, 0.0).unwrap();
+    let mut st = vec![[0.0; 4]; 3];
+    for b in 0..ctx.boxes.len() {
+        let r = ctx.task(&pick, b, None).unwrap();
+        let tt = r.traj.poly7.duration;
+        let n = (tt / 1e-3).ceil() as usize;
+        for i in 0..=n {
+            r.traj.state(tt * i as f64 / n as f64, &mut st);
+            for k in 0..3 {
+                assert!(
+                    st[k][1].abs() <= 1.01 * speed[k],
+                    "{:?} box {b} joint {}: {} rad/s against {}",
+                    (c.e, c.f),
+                    k + 1,
+                    st[k][1].abs(),
+                    speed[k]
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn the_certification_replans_with_the_speed_limits_at_or_above_the_grid_bound() {
+    // at 3 m/s mean tool speed (twice the shipped) many tasks' J optima exceed a link
+    // speed limit. The grid stage (a shard: not certified) gives the bounds; certifying
+    // every candidate (--clearance all) re-plans with the speed rows: no certified J_S
+    // is below its bound, and the limits change some (a higher J_S, or infeasible on a
+    // limit)
+    let p = scenario("fast", 0.8, 6, 8);
+    let text = std::fs::read_to_string(&p).unwrap().replace(
+        "mean_speed = 1.5",
+        &format!("mean_speed = {}", fast_speed()),
+    );
+    std::fs::write(&p, text).unwrap();
+    let mut bounds = run(&p, (0, 2), 2);
+    bounds.extend(run(&p, (1, 2), 2));
+    bounds.sort_by_key(|c| (c.e, c.f));
+    assert!(bounds.iter().all(|c| c.clearance.is_empty()));
+    let all = run_mode(&p, pick_point::ClearanceMode::All);
+    let mut changed = 0;
+    for (b, c) in bounds.iter().zip(&all) {
+        assert_eq!((b.e, b.f), (c.e, c.f));
+        if !b.feasible {
+            assert!(!c.feasible);
+            continue;
+        }
+        assert_eq!(c.clearance, pick_point::clearance::CHECKED);
+        if c.feasible {
+            // a bound up to the certification's margin: the warm grid solve and the cold
+            // re-plan are local optima to the solver's tolerance
+            assert!(
+                c.j_s >= b.j_s * (1.0 - pick_point::certify::BOUND_MARGIN),
+                "{:?}: {} < {}",
+                (c.e, c.f),
+                c.j_s,
+                b.j_s
+            );
+            changed += usize::from(c.j_s > 1.01 * b.j_s);
+        } else {
+            assert!(c.reason.contains("limit of joint"), "{}", c.reason);
+            changed += 1;
+        }
+    }
+    assert!(
+        changed > 0,
+        "the speed limits change nothing at {} m/s",
+        fast_speed()
+    );
+}
+
+/// A mean tool speed (m/s) at which the speed limits change 13 of the 6 x 8 grid's
+/// candidates here (at 2.5 and 3 m/s the torque limits already rule out the tasks
+/// the speed limits would change).
+fn fast_speed() -> f64 {
+    2.0
+}
+
+fn run_mode(p: &std::path::Path, mode: pick_point::ClearanceMode) -> Vec<Candidate> {
+    let scn = Scenario::from_file(p).unwrap();
+    let ExperimentConfig::PickPointSearch(config) = &scn.experiment else {
+        panic!("a pick-point search")
+    };
+    let robot = scn.load_robot().unwrap();
+    let job = Job {
+        config,
+        shard: (0, 1),
+        merged: None,
+        clearance: mode,
+    };
+    let mut c = pick_point::run(job, &robot, &Silent).unwrap().candidates;
+    c.sort_by_key(|c| (c.e, c.f));
+    c
 }
 
 #[test]

@@ -30,11 +30,9 @@
 //! the prototype's played angles are not checked here (the whole-stack comparison
 //! plays theta4 constant).
 //!
-//! Modes: lazy ([`Mode::Lazy`]) checks the feasible candidates in ascending J_S (ties
-//! in grid order) until one passes, the certified optimum; the candidates above it are
-//! `not checked: J_S above the certified optimum`. [`Mode::All`] checks every feasible
-//! candidate. A candidate that fails becomes infeasible, the reason naming the box and
-//! the link.
+//! Which candidates are checked, and in what order, is `super::certify`'s: the lazy mode
+//! in ascending score until the optimum is certified, or every feasible candidate. A
+//! candidate that fails becomes infeasible, the reason naming the box and the link.
 
 use super::config::Config;
 use super::infeasible::{Infeasible, TaskFailure};
@@ -43,7 +41,7 @@ use crate::cell::sweep::CONTACT_TOLERANCE;
 use crate::cell::{Checker, StackLayout};
 use crate::energy_optimal::PlanError;
 use crate::experiments::config::{Robot, value_or};
-use crate::experiments::{Progress, RunError, clearance};
+use crate::experiments::{RunError, clearance};
 use rayon::prelude::*;
 use serde::Serialize;
 
@@ -75,22 +73,6 @@ pub struct SearchCell {
     checkers: Vec<Checker>,
     pub safety_distance: f64,
     pub place_zone: f64,
-}
-
-/// What the check did.
-#[derive(Debug, Clone, Serialize)]
-pub struct Certification {
-    pub mode: Mode,
-    pub safety_distance_m: f64,
-    pub place_zone_m: f64,
-    /// Candidates checked, and of them failed.
-    pub checked: usize,
-    pub failed: usize,
-    /// Task checks (plans plus sweeps) and their wall time, s.
-    pub tasks: usize,
-    pub wall_s: f64,
-    /// The refined optimum's failure, when it failed (the grid optimum is used instead).
-    pub refined_failure: Option<String>,
 }
 
 impl SearchCell {
@@ -202,72 +184,5 @@ impl SearchCell {
             (c.e_grid_s, c.score) = (f64::NAN, f64::NAN);
         }
         c.clearance = CHECKED.to_string();
-    }
-
-    /// Certify the search's optimum (see the module doc for the modes).
-    pub fn certify(
-        &self,
-        ctx: &Context,
-        cands: &mut [Candidate],
-        mode: Mode,
-        progress: &dyn Progress,
-    ) -> Certification {
-        let t0 = std::time::Instant::now();
-        let mut order: Vec<usize> = (0..cands.len()).filter(|&i| cands[i].feasible).collect();
-        order.sort_by(|&a, &b| {
-            let (x, y) = (&cands[a], &cands[b]);
-            x.score
-                .total_cmp(&y.score)
-                .then((x.e, x.f).cmp(&(y.e, y.f)))
-        });
-        for c in cands.iter_mut() {
-            c.clearance = if c.feasible { STOPPED } else { INFEASIBLE }.to_string();
-        }
-        let mut checked = 0;
-        match mode {
-            Mode::Lazy => {
-                let mut certified = false;
-                for &i in &order {
-                    if certified {
-                        cands[i].clearance = ABOVE_OPTIMUM.to_string();
-                        continue;
-                    }
-                    if progress.stopped() {
-                        break;
-                    }
-                    self.apply(ctx, &mut cands[i]);
-                    checked += 1;
-                    certified = cands[i].feasible;
-                }
-            }
-            Mode::All => {
-                let done: Vec<Candidate> = (order.par_iter())
-                    .map(|&i| {
-                        let mut c = cands[i].clone();
-                        if !progress.stopped() {
-                            self.apply(ctx, &mut c);
-                        }
-                        c
-                    })
-                    .collect();
-                for (&i, c) in order.iter().zip(done) {
-                    checked += usize::from(c.clearance == CHECKED);
-                    cands[i] = c;
-                }
-            }
-        }
-        let failed = (order.iter())
-            .filter(|&&i| cands[i].clearance == CHECKED && !cands[i].feasible)
-            .count();
-        Certification {
-            mode,
-            safety_distance_m: self.safety_distance,
-            place_zone_m: self.place_zone,
-            checked,
-            failed,
-            tasks: checked * ctx.boxes.len(),
-            wall_s: t0.elapsed().as_secs_f64(),
-            refined_failure: None,
-        }
     }
 }

@@ -12,6 +12,7 @@
 //! `pick_points.csv`; [`clearance`] certifies the optimum clearance-feasible against a
 //! `[cell]`.
 
+pub mod certify;
 pub mod clearance;
 pub mod compare;
 pub mod config;
@@ -24,7 +25,8 @@ pub mod search;
 pub mod stack;
 pub mod table;
 
-pub use clearance::{Certification, Mode as ClearanceMode};
+pub use certify::Certification;
+pub use clearance::Mode as ClearanceMode;
 pub use compare::StackComparison;
 pub use config::Config;
 pub use run::{Job, run};

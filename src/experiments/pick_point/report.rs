@@ -115,28 +115,52 @@ fn reasons(s: &mut String, v: &SearchOutcome) {
     }
 }
 
-/// The clearance check of a `[cell]` (none without one, or for a shard).
+/// The certification of the optimum (none for a shard, or for the grid objective
+/// without a `[cell]`).
 fn clearance(s: &mut String, v: &SearchOutcome) {
     let Some(c) = &v.certification else { return };
+    let what = match (c.speed_limits, c.safety_distance_m) {
+        (true, Some(_)) => "re-planned cold with the link speed limits and swept at 1 ms",
+        (true, None) => "re-planned cold with the link speed limits",
+        (false, _) => "re-planned cold and swept at 1 ms",
+    };
     let _ = writeln!(
         s,
-        "clearance ({:?} mode): {} candidates checked ({} tasks, each re-planned cold and swept at 1 ms, in {:.1} s), {} failed; safety distance {} m, place zone {} m (within it: no penetration only). Not modelled: lift and approach moves, the conveyor; theta4 = -theta1 (the box keeps the grid's yaw).",
-        c.mode, c.checked, c.tasks, c.wall_s, c.failed, c.safety_distance_m, c.place_zone_m
+        "certification ({:?} mode): {} candidates checked ({} tasks, each {what}, in {:.1} s), {} failed ({} on a limit, {} on the clearance)",
+        c.mode,
+        c.checked,
+        c.tasks,
+        c.wall_s,
+        c.failed,
+        c.failed_limits,
+        c.failed - c.failed_limits
     );
+    if c.speed_limits {
+        let _ = writeln!(
+            s,
+            "  the grid stage planned without the link speed limits: its J_S is a lower bound of the speed-limited J_S, which the checked candidates carry"
+        );
+    }
+    if let (Some(d), Some(z)) = (c.safety_distance_m, c.place_zone_m) {
+        let _ = writeln!(
+            s,
+            "  clearance: safety distance {d} m, place zone {z} m (within it: no penetration only). Not modelled: lift and approach moves, the conveyor; theta4 = -theta1 (the box keeps the grid's yaw)."
+        );
+    }
     let unchecked = (v.candidates.iter())
         .filter(|x| x.clearance == super::clearance::ABOVE_OPTIMUM)
         .count();
     if unchecked > 0 {
         let _ = writeln!(
             s,
-            "  {unchecked} feasible candidates {} (counted feasible: their tasks' clearance is unknown)",
+            "  {unchecked} feasible candidates {} (counted feasible, with their grid-stage values: their certification is unknown)",
             super::clearance::ABOVE_OPTIMUM
         );
     }
     if let Some(r) = &c.refined_failure {
         let _ = writeln!(
             s,
-            "  the refined point fails the clearance check ({r}): the grid optimum stands"
+            "  the refined point fails the certification ({r}): the grid optimum stands"
         );
     }
 }

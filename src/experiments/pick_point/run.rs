@@ -3,6 +3,7 @@
 //! complete search, the clearance certification (with a `[cell]`), the refinement, the
 //! workspace-edge point and the whole-stack comparison.
 
+use super::certify;
 use super::clearance::{Mode, SearchCell};
 use super::compare::{self, Bench};
 use super::config::{Config, PlaceKind, vec3};
@@ -101,12 +102,22 @@ pub fn run(job: Job, robot: &Robot, progress: &dyn Progress) -> Result<SearchOut
     let complete =
         job.shard.1 == 1 && !progress.stopped() && complete_rows.len() == ctx.grid.elevations;
     let cell = SearchCell::new(cfg, robot, &ctx)?;
-    let certification = match (&cell, complete) {
-        (Some(cell), true) => {
-            progress.stage("clearance");
-            Some(cell.certify(&ctx, &mut candidates, job.clearance, progress))
-        }
-        _ => None,
+    // the certification and the last stages plan with the link speed limits
+    let ctx_limited = Context {
+        speed_limits: Some(planning::speed_limits(&robot.desc, &robot.drives)),
+        ..ctx.clone()
+    };
+    let certification = if complete {
+        progress.stage("certification");
+        certify::certify(
+            &ctx_limited,
+            cell.as_ref(),
+            &mut candidates,
+            job.clearance,
+            progress,
+        )
+    } else {
+        None
     };
     let mut out = SearchOutcome {
         scenario: cfg.name.clone(),
@@ -153,7 +164,15 @@ pub fn run(job: Job, robot: &Robot, progress: &dyn Progress) -> Result<SearchOut
     if !out.complete() {
         return Ok(out);
     }
-    finish(cfg, &ctx, cell.as_ref(), robot, &rdm, &mut out, progress)?;
+    finish(
+        cfg,
+        &ctx_limited,
+        cell.as_ref(),
+        robot,
+        &rdm,
+        &mut out,
+        progress,
+    )?;
     Ok(out)
 }
 
@@ -183,16 +202,21 @@ fn finish(
         (Some(b), false) => Some(b.clone()),
         (None, _) => None,
     };
-    // a refined point off the grid is checked too; if it fails, the certified grid
-    // optimum stands
-    let refined = match (cell, refined) {
-        (Some(cell), Some(mut r)) if r.clearance.is_empty() => {
-            cell.apply(ctx, &mut r);
-            if r.feasible {
+    // a refined point off the grid is certified too; if it fails, or certifies above
+    // the grid optimum, the certified grid optimum stands
+    let refined = match (out.certification.is_some(), refined) {
+        (true, Some(mut r)) if r.clearance.is_empty() => {
+            certify::apply(ctx, cell, &mut r);
+            let grid = out.grid_best.as_ref().map_or(f64::INFINITY, |g| g.score);
+            if r.feasible && r.score <= grid {
                 Some(r)
             } else {
                 if let Some(c) = out.certification.as_mut() {
-                    c.refined_failure = Some(r.reason.clone());
+                    c.refined_failure = Some(if r.feasible {
+                        format!("certified J_S {:.1} above the grid optimum's", r.j_s)
+                    } else {
+                        r.reason.clone()
+                    });
                 }
                 out.grid_best.clone()
             }
@@ -211,6 +235,7 @@ fn finish(
         let result = ctx.evaluate(point, &mut warm);
         let mut edge = Candidate::of(usize::MAX, usize::MAX, f64::NAN, f64::NAN, point, result);
         if let Some(cell) = cell.filter(|_| edge.feasible) {
+            // evaluated with the speed limits already (`ctx` has them)
             cell.apply(ctx, &mut edge);
         }
         out.edge = Some(edge);
@@ -278,9 +303,9 @@ fn context<'a>(
         mean_speed: *se.mean_speed.get_ref(),
         boundary,
         limits: planning::torque_limits(p).then_some(limits),
-        // not with the J objective yet: with the speed rows the J solve was 9x slower and
-        // lost half the feasible candidates to torque-limit failures (20 x 20 grid: 141 ->
-        // 62 feasible); the grid objective keeps its speed limits (its JointLimits)
+        // the grid stage: J without speed rows (a lower bound of the speed-limited J_S);
+        // the certification and the refinement re-plan with them (`Context::solve_j`);
+        // the grid objective has its speed limits in its JointLimits
         speed_limits: None,
         options: DirectOptions {
             basis,

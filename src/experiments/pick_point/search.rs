@@ -60,6 +60,7 @@ pub struct Candidate {
 }
 
 /// Everything a candidate evaluation needs.
+#[derive(Clone)]
 pub struct Context<'a> {
     pub model: &'a RobotModel<'a>,
     pub kin: &'a PalletizerKinematics,
@@ -133,7 +134,7 @@ impl Context<'_> {
         let duration = d / self.mean_speed;
         let index = self.boxes[b].index;
         let fail = |why| Infeasible::Task { index, why };
-        let p = Problem {
+        let mut p = Problem {
             model: self.model,
             start: pick[..3].to_vec(),
             goal: goal[..3].to_vec(),
@@ -143,9 +144,7 @@ impl Context<'_> {
             speed_limits: self.speed_limits.clone(),
         };
         let solved = match &self.objective {
-            Objective::J => {
-                direct::solve_coefficients(&p, &self.options, warm).map(|c| (c.traj, c.j))
-            }
+            Objective::J => self.solve_j(&mut p, warm),
             Objective::GridEnergy(limits) => {
                 direct::solve_grid(&p, &self.grid_model, limits, &self.options, warm)
                     .map(|g| (g.traj, g.solution.j))
@@ -188,6 +187,39 @@ impl Context<'_> {
             e_grid,
             peak,
         })
+    }
+
+    /// The J objective's task. With `speed_limits`, the speed rows are activated lazily:
+    /// the problem is solved without them first, and only when that optimum exceeds a
+    /// link speed limit (by more than [`direct::LIMIT_TOLERANCE`], relative, at the
+    /// `limit_points` check points) is it solved again with them, warm-started from the
+    /// first optimum. An optimum that keeps the limits without the rows is the constrained
+    /// optimum too (the rows are inactive there), so the result is that of solving with
+    /// them always, at one solve for the tasks that keep the limits. The grid stage of the
+    /// search runs without speed limits (its J_S a lower bound of the speed-limited one);
+    /// the certification (`super::clearance`) re-plans with them.
+    fn solve_j(
+        &self,
+        p: &mut Problem<'_, RobotModel<'_>>,
+        warm: Option<&[f64]>,
+    ) -> Result<(BasisTrajectory, f64), PlanError> {
+        let limits = p.speed_limits.take();
+        let c = direct::solve_coefficients(p, &self.options, warm)?;
+        let Some(v) = limits else {
+            return Ok((c.traj, c.j));
+        };
+        let n = self.options.limit_points.max(1);
+        let mut st = vec![[0.0; 4]; 3];
+        let exceeds = (0..=n).any(|i| {
+            c.traj.state(p.duration * i as f64 / n as f64, &mut st);
+            (0..3).any(|k| st[k][1].abs() > v[k] * (1.0 + direct::LIMIT_TOLERANCE))
+        });
+        if !exceeds {
+            return Ok((c.traj, c.j));
+        }
+        p.speed_limits = Some(v);
+        let first = c.traj.coeffs;
+        direct::solve_coefficients(p, &self.options, Some(&first)).map(|c| (c.traj, c.j))
     }
 
     /// Joint limits, torque peaks, E and the model's grid energy (trapezoidal rule) of a

@@ -1,0 +1,148 @@
+//! The certification of the search's optimum. The grid stage plans every task of the J
+//! objective without the link speed rows, so its J_S is a lower bound of the
+//! speed-limited J_S (a constraint cannot lower a minimum). Certification re-evaluates
+//! candidates, cold, with every limit (the speed rows activated lazily per task,
+//! `Context::solve_j`) and, with a `[cell]`, checks their tasks' clearance
+//! (`super::clearance`, on the same re-planned tasks).
+//!
+//! Modes: lazy ([`Mode::Lazy`]) takes the feasible candidates in ascending score (the
+//! grid stage's, ties in grid order) and stops when the next one's score is at least the
+//! best certified score times `1 +` [`BOUND_MARGIN`]: every candidate left has a bound
+//! above it, so none can beat it. (The margin covers the solver: a bound is a warm-started
+//! local optimum, and with active torque limits a cold re-plan of the same tasks was
+//! measured up to 0.15 % below it.) They are `not checked: J_S above the certified optimum` and keep their grid
+//! values (bounds). [`Mode::All`] certifies every feasible candidate. A candidate that
+//! fails becomes infeasible with the reason (the limit, or the box and the link).
+//!
+//! With the grid objective the tasks already carry their speed limits, so only the
+//! clearance is checked; without a `[cell]` there is then nothing to certify.
+
+use super::clearance::{ABOVE_OPTIMUM, CHECKED, INFEASIBLE, Mode, STOPPED, SearchCell};
+use super::search::{Candidate, Context, Objective};
+use crate::experiments::Progress;
+use rayon::prelude::*;
+use serde::Serialize;
+
+/// Relative margin of the lazy mode's stopping test (module doc): 0.5 %, about three
+/// times the largest warm-cold difference of a candidate's J_S measured with active
+/// torque limits (0.15 %, tests/pick_point.rs at 2 m/s).
+pub const BOUND_MARGIN: f64 = 5e-3;
+
+/// What the certification did.
+#[derive(Debug, Clone, Serialize)]
+pub struct Certification {
+    pub mode: Mode,
+    /// The J objective's tasks were re-planned with the link speed limits.
+    pub speed_limits: bool,
+    /// With a `[cell]`: the safety distance and the place zone, m.
+    pub safety_distance_m: Option<f64>,
+    pub place_zone_m: Option<f64>,
+    /// Candidates certified, and of them failed.
+    pub checked: usize,
+    pub failed: usize,
+    /// Of the failures, those that failed on a limit (the rest on the clearance).
+    pub failed_limits: usize,
+    /// Task evaluations (plans, and sweeps with a cell) and their wall time, s.
+    pub tasks: usize,
+    pub wall_s: f64,
+    /// The refined optimum's failure, when it failed (the grid optimum is used instead).
+    pub refined_failure: Option<String>,
+}
+
+/// Whether `ctx` re-plans the J objective's tasks with speed limits.
+pub fn replans(ctx: &Context) -> bool {
+    matches!(ctx.objective, Objective::J) && ctx.speed_limits.is_some()
+}
+
+/// Certify one candidate with `ctx` (speed limits) and `cell`, recording the result in it.
+pub fn apply(ctx: &Context, cell: Option<&SearchCell>, c: &mut Candidate) {
+    if replans(ctx) {
+        let mut warm = vec![None; ctx.boxes.len()];
+        let result = ctx.evaluate(c.point, &mut warm);
+        *c = Candidate::of(c.e, c.f, c.alpha, c.beta, c.point, result);
+    }
+    if let Some(cell) = cell.filter(|_| c.feasible) {
+        cell.apply(ctx, c);
+    }
+    c.clearance = CHECKED.to_string();
+}
+
+/// Certify the optimum of `cands` (see the module doc). None when there is nothing to
+/// certify (grid objective without a cell).
+pub fn certify(
+    ctx: &Context,
+    cell: Option<&SearchCell>,
+    cands: &mut [Candidate],
+    mode: Mode,
+    progress: &dyn Progress,
+) -> Option<Certification> {
+    if !replans(ctx) && cell.is_none() {
+        return None;
+    }
+    let t0 = std::time::Instant::now();
+    let mut order: Vec<usize> = (0..cands.len()).filter(|&i| cands[i].feasible).collect();
+    order.sort_by(|&a, &b| {
+        let (x, y) = (&cands[a], &cands[b]);
+        x.score
+            .total_cmp(&y.score)
+            .then((x.e, x.f).cmp(&(y.e, y.f)))
+    });
+    for c in cands.iter_mut() {
+        c.clearance = if c.feasible { STOPPED } else { INFEASIBLE }.to_string();
+    }
+    let mut checked = 0;
+    match mode {
+        Mode::Lazy => {
+            let mut best = f64::INFINITY;
+            for &i in &order {
+                if cands[i].score >= best * (1.0 + BOUND_MARGIN) {
+                    cands[i].clearance = ABOVE_OPTIMUM.to_string();
+                    continue;
+                }
+                if progress.stopped() {
+                    break;
+                }
+                apply(ctx, cell, &mut cands[i]);
+                checked += 1;
+                if cands[i].feasible {
+                    best = best.min(cands[i].score);
+                }
+            }
+        }
+        Mode::All => {
+            let done: Vec<Candidate> = (order.par_iter())
+                .map(|&i| {
+                    let mut c = cands[i].clone();
+                    if !progress.stopped() {
+                        apply(ctx, cell, &mut c);
+                    }
+                    c
+                })
+                .collect();
+            for (&i, c) in order.iter().zip(done) {
+                checked += usize::from(c.clearance == CHECKED);
+                cands[i] = c;
+            }
+        }
+    }
+    let failed: Vec<&Candidate> = (order.iter())
+        .map(|&i| &cands[i])
+        .filter(|c| c.clearance == CHECKED && !c.feasible)
+        .collect();
+    let failed_limits = failed
+        .iter()
+        .filter(|c| c.category != Some(super::infeasible::Category::Clearance))
+        .count();
+    Some(Certification {
+        mode,
+        speed_limits: replans(ctx),
+        safety_distance_m: cell.map(|c| c.safety_distance),
+        place_zone_m: cell.map(|c| c.place_zone),
+        checked,
+        failed: failed.len(),
+        failed_limits,
+        tasks: checked * ctx.boxes.len(),
+        wall_s: t0.elapsed().as_secs_f64(),
+        refined_failure: None,
+    })
+}
