@@ -6,13 +6,21 @@
 //! stack's boxes (one compound) take part one by one: parry3d-f64 0.31.1's compound
 //! `distance` (BVH branch and bound) returned a box that is not the closest in some
 //! poses (up to 3.7 cm too far, seen in tests/cell.rs's moves), so it is not used.
+//!
+//! With a [`ContactSet`] the same pass also finds the pose's margin, the minimum over
+//! pairs of `distance - required` (the rule of [`super::contacts`]): a pair's bound
+//! `lower - required` is at least `lower - s`, so the pass stops once `lower` exceeds
+//! both the closest distance and the smallest margin plus `s`.
 
 use super::acm::AllowedCollisions;
+use super::contacts::ContactSet;
 use super::model::Cell;
 use super::query::{Proximity, aabb_distance, signed_distance};
 use super::robot::RobotShapes;
+use super::sweep::CONTACT_TOLERANCE;
 use parry3d_f64::bounding_volume::Aabb;
 use parry3d_f64::math::Pose;
+use parry3d_f64::shape::Shape;
 
 /// What the closest pair is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -23,7 +31,28 @@ pub enum PairKind {
     SelfCollision,
 }
 
-/// The closest pair of a pose.
+/// A pair of bodies with its signed distance, what the rule requires of it, and its
+/// closest (or deepest) points.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PairWitness {
+    pub kind: PairKind,
+    /// The robot link.
+    pub body1: String,
+    /// The obstacle (with the stack box) or the other link.
+    pub body2: String,
+    /// Signed distance, m.
+    pub distance: f64,
+    /// Required distance, m: the safety distance, or `-CONTACT_TOLERANCE` for an
+    /// allowed contact ([`super::contacts`]).
+    pub required: f64,
+    /// Closest (or deepest) points on `body1` and `body2`, world, m.
+    pub point1: [f64; 3],
+    pub point2: [f64; 3],
+    /// Unit normal from `body2` towards `body1`, world (zero when undefined).
+    pub normal: [f64; 3],
+}
+
+/// The closest pair of a pose, and the pair of its margin.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PoseClearance {
     /// Signed distance (m): the smaller of `cell` and `self_collision`.
@@ -40,6 +69,14 @@ pub struct PoseClearance {
     /// Closest (or deepest) points on `body1` and `body2`, world, m.
     pub point1: [f64; 3],
     pub point2: [f64; 3],
+    /// The margin (m): min over pairs of `distance - required`, the smaller of
+    /// `cell_margin` and `self_margin`; the rule holds where it is at least 0.
+    pub margin: f64,
+    /// The same over the robot-cell pairs, and over the checked link pairs, m.
+    pub cell_margin: f64,
+    pub self_margin: f64,
+    /// The pair of the margin (None when nothing is checked).
+    pub margin_pair: Option<PairWitness>,
 }
 
 /// Robot, allowed-collision matrix and cell, ready for queries.
@@ -58,12 +95,55 @@ pub struct Checker {
     checked: Vec<bool>,
 }
 
-/// A closest pair found so far (shape-level).
-#[derive(Clone, Copy)]
-struct Best {
-    prox: Proximity,
-    a: usize,
-    b: usize,
+/// A pair found (shape-level): shape index `a`, obstacle or shape index `b`, and the
+/// pair's required distance.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Best {
+    pub prox: Proximity,
+    pub a: usize,
+    pub b: usize,
+    pub required: f64,
+}
+
+impl Best {
+    fn margin(&self) -> f64 {
+        self.prox.distance - self.required
+    }
+}
+
+/// Every active robot shape posed: (robot link, shape in link, world pose, world box).
+pub(super) type PosedShapes = Vec<(usize, usize, Pose, Aabb)>;
+
+/// What one pose's passes found.
+pub(super) struct Found {
+    pub shapes: PosedShapes,
+    /// Closest robot-cell pair, and the robot-cell pair of least margin.
+    pub cell: Option<Best>,
+    pub cell_margin: Option<Best>,
+    /// Closest checked link pair (its margin pair too: every link pair requires `s`).
+    pub selfc: Option<Best>,
+}
+
+impl Found {
+    /// The margin pair: (is a self pair, the pair).
+    pub fn margin_pair(&self) -> Option<(bool, Best)> {
+        let m = |b: &Option<Best>| b.map_or(f64::INFINITY, |b| b.margin());
+        match (self.cell_margin, self.selfc) {
+            (Some(c), _) if m(&self.cell_margin) <= m(&self.selfc) => Some((false, c)),
+            (_, Some(s)) => Some((true, s)),
+            _ => None,
+        }
+    }
+
+    /// The closest pair: (is a self pair, the pair).
+    pub fn closest_pair(&self) -> Option<(bool, Best)> {
+        let d = |b: &Option<Best>| b.map_or(f64::INFINITY, |b| b.prox.distance);
+        match (self.cell, self.selfc) {
+            (Some(c), _) if d(&self.cell) <= d(&self.selfc) => Some((false, c)),
+            (_, Some(s)) => Some((true, s)),
+            _ => None,
+        }
+    }
 }
 
 impl Checker {
@@ -113,11 +193,23 @@ impl Checker {
         self.carrying || !self.robot.links[l].payload
     }
 
-    /// Clearance at active coordinates `theta`.
+    /// Clearance at active coordinates `theta`, every pair keeping the safety distance
+    /// (no allowed contact).
     pub fn clearance(&self, theta: &[f64]) -> PoseClearance {
+        self.clearance_with(theta, &ContactSet::none())
+    }
+
+    /// Clearance and margin at active coordinates `theta` with the allowed contacts
+    /// `contacts` ([`super::contacts`]).
+    pub fn clearance_with(&self, theta: &[f64], contacts: &ContactSet) -> PoseClearance {
+        let found = self.find(theta, contacts);
+        self.report(&found)
+    }
+
+    /// Both passes at `theta`.
+    pub(super) fn find(&self, theta: &[f64], contacts: &ContactSet) -> Found {
         let poses = self.robot.link_poses(theta);
-        // world pose and box of every shape: (link, shape) -> index
-        let mut shapes: Vec<(usize, usize, Pose, Aabb)> = Vec::new();
+        let mut shapes: PosedShapes = Vec::new();
         for (l, link) in self.robot.links.iter().enumerate() {
             if !self.active(l) {
                 continue;
@@ -127,15 +219,35 @@ impl Checker {
                 shapes.push((l, s, p, sh.shape.compute_aabb(&p)));
             }
         }
-        let cell = self.cell_pass(&shapes);
+        let (cell, cell_margin) = self.cell_pass(&shapes, contacts);
         let selfc = self.self_pass(&shapes);
-        self.report(&shapes, cell, selfc)
+        Found {
+            shapes,
+            cell,
+            cell_margin,
+            selfc,
+        }
     }
 
-    // robot shapes against obstacles: the closest (shape index, obstacle), the part of
-    // a compound in the proximity. Candidates in ascending order of the distance to the
-    // obstacle's bounding box; a compound's parts (each on its own) likewise.
-    fn cell_pass(&self, shapes: &[(usize, usize, Pose, Aabb)]) -> Option<Best> {
+    /// Required distance of robot link `l` against obstacle `o`, part `p`, m.
+    fn required(&self, contacts: &ContactSet, l: usize, o: usize, p: u32) -> f64 {
+        if contacts.allows(l, o, p) {
+            -CONTACT_TOLERANCE
+        } else {
+            self.cell.safety_distance
+        }
+    }
+
+    // robot shapes against obstacles: the closest pair and the pair of least margin,
+    // each (shape index, obstacle) with the part of a compound in the proximity.
+    // Candidates in ascending order of the distance to the obstacle's bounding box; a
+    // compound's parts (each on its own) likewise.
+    fn cell_pass(
+        &self,
+        shapes: &PosedShapes,
+        contacts: &ContactSet,
+    ) -> (Option<Best>, Option<Best>) {
+        let s = self.cell.safety_distance;
         let mut cand = Vec::new();
         for (o, ob) in self.cell.obstacles.iter().enumerate() {
             for (i, (l, _, _, bb)) in shapes.iter().enumerate() {
@@ -146,54 +258,83 @@ impl Checker {
         }
         cand.sort_by(|x, y| x.0.total_cmp(&y.0));
         let mut best: Option<Best> = None;
+        let mut least: Option<Best> = None;
+        // (closest distance, least margin) so far
+        let cur = |best: &Option<Best>, least: &Option<Best>| {
+            (
+                best.map_or(f64::MAX, |b| b.prox.distance),
+                least.map_or(f64::MAX, |b| b.margin()),
+            )
+        };
         let mut parts: Vec<(f64, usize)> = Vec::new();
         for (lower, i, o) in cand {
-            let cur = best.map_or(f64::MAX, |b| b.prox.distance);
-            if lower > cur {
+            let (cd, cm) = cur(&best, &least);
+            if lower > cd && lower - s > cm {
                 break;
             }
-            let (l, s, pose, bb) = &shapes[i];
-            let sh = self.robot.links[*l].shapes[*s].shape.as_ref();
+            let (l, sh_i, pose, bb) = &shapes[i];
+            let sh = self.robot.links[*l].shapes[*sh_i].shape.as_ref();
             let ob = &self.cell.obstacles[o];
-            let (Some(c), Some(boxes)) = (ob.compound(), &self.part_aabbs[o]) else {
-                let prox = signed_distance(pose, sh, &ob.pose, ob.shape.as_ref(), cur);
-                if let Some(p) = prox.filter(|p| p.distance < cur) {
-                    best = Some(Best {
-                        prox: p,
-                        a: i,
-                        b: o,
-                    });
+            let visit = |lower: f64,
+                         part: u32,
+                         pose2: &Pose,
+                         s2: &dyn Shape,
+                         best: &mut Option<Best>,
+                         least: &mut Option<Best>| {
+                let (cd, cm) = cur(best, least);
+                let req = self.required(contacts, *l, o, part);
+                if lower > cd && lower - req > cm {
+                    return;
                 }
+                let Some(q) = signed_distance(pose, sh, pose2, s2, cd.max(cm + req)) else {
+                    return;
+                };
+                let found = Best {
+                    prox: Proximity { part2: part, ..q },
+                    a: i,
+                    b: o,
+                    required: req,
+                };
+                if q.distance < cd {
+                    *best = Some(found);
+                }
+                if q.distance - req < cm {
+                    *least = Some(found);
+                }
+            };
+            let (Some(c), Some(boxes)) = (ob.compound(), &self.part_aabbs[o]) else {
+                visit(lower, 0, &ob.pose, ob.shape.as_ref(), &mut best, &mut least);
                 continue;
             };
+            let reach = cd.max(cm + s);
             parts.clear();
             parts.extend(
                 (boxes.iter().enumerate())
                     .map(|(p, pb)| (aabb_distance(bb, pb), p))
-                    .filter(|(d, _)| *d <= cur),
+                    .filter(|(d, _)| *d <= reach),
             );
             parts.sort_by(|x, y| x.0.total_cmp(&y.0));
             for &(plower, p) in &parts {
-                let cur = best.map_or(f64::MAX, |b| b.prox.distance);
-                if plower > cur {
+                let (cd, cm) = cur(&best, &least);
+                if plower > cd && plower - s > cm {
                     break;
                 }
                 let (pp, ps) = &c.shapes()[p];
-                let prox = signed_distance(pose, sh, &(ob.pose * pp), ps.as_ref(), cur);
-                if let Some(q) = prox.filter(|q| q.distance < cur) {
-                    let prox = Proximity {
-                        part2: p as u32,
-                        ..q
-                    };
-                    best = Some(Best { prox, a: i, b: o });
-                }
+                visit(
+                    plower,
+                    p as u32,
+                    &(ob.pose * pp),
+                    ps.as_ref(),
+                    &mut best,
+                    &mut least,
+                );
             }
         }
-        best
+        (best, least)
     }
 
     // checked link pairs: the closest (shape index, shape index)
-    fn self_pass(&self, shapes: &[(usize, usize, Pose, Aabb)]) -> Option<Best> {
+    fn self_pass(&self, shapes: &PosedShapes) -> Option<Best> {
         let mut cand = Vec::new();
         for (i, (la, ..)) in shapes.iter().enumerate() {
             for (j, (lb, ..)) in shapes.iter().enumerate().skip(i + 1) {
@@ -218,39 +359,54 @@ impl Checker {
                     prox: p,
                     a: i,
                     b: j,
+                    required: self.cell.safety_distance,
                 });
             }
         }
         best
     }
 
-    fn report(
-        &self,
-        shapes: &[(usize, usize, Pose, Aabb)],
-        cell: Option<Best>,
-        selfc: Option<Best>,
-    ) -> PoseClearance {
-        let dc = cell.map_or(f64::INFINITY, |b| b.prox.distance);
-        let ds = selfc.map_or(f64::INFINITY, |b| b.prox.distance);
-        let link = |i: usize| self.robot.links[shapes[i].0].name.clone();
-        let (kind, best, body2) = match (cell, selfc) {
-            (Some(c), _) if dc <= ds => (
-                PairKind::Cell,
-                Some(c),
-                self.cell.obstacles[c.b].part_name(c.prox.part2),
-            ),
-            (_, Some(s)) => (PairKind::SelfCollision, Some(s), link(s.b)),
-            _ => (PairKind::Cell, None, String::new()),
-        };
+    /// The named pair of a shape-level pair.
+    pub(super) fn witness(&self, f: &Found, self_pair: bool, b: &Best) -> PairWitness {
+        let link = |i: usize| self.robot.links[f.shapes[i].0].name.clone();
+        PairWitness {
+            kind: if self_pair {
+                PairKind::SelfCollision
+            } else {
+                PairKind::Cell
+            },
+            body1: link(b.a),
+            body2: if self_pair {
+                link(b.b)
+            } else {
+                self.cell.obstacles[b.b].part_name(b.prox.part2)
+            },
+            distance: b.prox.distance,
+            required: b.required,
+            point1: b.prox.point1,
+            point2: b.prox.point2,
+            normal: b.prox.normal,
+        }
+    }
+
+    pub(super) fn report(&self, f: &Found) -> PoseClearance {
+        let dist = |b: &Option<Best>| b.map_or(f64::INFINITY, |b| b.prox.distance);
+        let marg = |b: &Option<Best>| b.map_or(f64::INFINITY, |b| b.margin());
+        let closest = f.closest_pair().map(|(sp, b)| self.witness(f, sp, &b));
+        let (cell_margin, self_margin) = (marg(&f.cell_margin), marg(&f.selfc));
         PoseClearance {
-            distance: dc.min(ds),
-            cell: dc,
-            self_collision: ds,
-            kind,
-            body1: best.map_or(String::new(), |b| link(b.a)),
-            body2,
-            point1: best.map_or([0.0; 3], |b| b.prox.point1),
-            point2: best.map_or([0.0; 3], |b| b.prox.point2),
+            distance: dist(&f.cell).min(dist(&f.selfc)),
+            cell: dist(&f.cell),
+            self_collision: dist(&f.selfc),
+            kind: closest.as_ref().map_or(PairKind::Cell, |c| c.kind),
+            body1: closest.as_ref().map_or(String::new(), |c| c.body1.clone()),
+            body2: closest.as_ref().map_or(String::new(), |c| c.body2.clone()),
+            point1: closest.as_ref().map_or([0.0; 3], |c| c.point1),
+            point2: closest.as_ref().map_or([0.0; 3], |c| c.point2),
+            margin: cell_margin.min(self_margin),
+            cell_margin,
+            self_margin,
+            margin_pair: f.margin_pair().map(|(sp, b)| self.witness(f, sp, &b)),
         }
     }
 }

@@ -7,7 +7,11 @@
 //! - [`stack`], [`model`]: the stack as built layer by layer, and the cell (floor,
 //!   pallet, stack, conveyor, obstacles, safety distance);
 //! - [`query`]: the signed distance of two shapes (separation or penetration depth);
-//! - [`checker`]: the clearance of one pose, with the closest pair named;
+//! - [`contacts`]: the lift/approach contact rule (pairs allowed closer than the
+//!   safety distance, never into penetration) and the pose's margin;
+//! - [`checker`]: the clearance and the margin of one pose, with the closest pair named;
+//! - [`gradient`]: d(distance)/d(theta) of a closest pair (the normal through the
+//!   point Jacobian);
 //! - [`sweep`]: the clearance along a trajectory, dense or with conservative
 //!   advancement;
 //! - [`convert`]: the nalgebra <-> glam adapters.
@@ -17,7 +21,9 @@
 
 pub mod acm;
 pub mod checker;
+pub mod contacts;
 pub mod convert;
+pub mod gradient;
 pub mod model;
 pub mod query;
 pub mod robot;
@@ -26,10 +32,12 @@ pub mod stack;
 pub mod sweep;
 
 pub use acm::{AcmReason, AllowedCollisions};
-pub use checker::{Checker, PairKind, PoseClearance};
-pub use model::{Cell, CellSpec, Obstacle, Solid, SolidSpec};
+pub use checker::{Checker, PairKind, PairWitness, PoseClearance};
+pub use contacts::{ContactPair, ContactSet};
+pub use gradient::PoseGradient;
+pub use model::{Cell, CellSpec, Obstacle, ObstacleRole, Solid, SolidSpec};
 pub use robot::{ChainJoint, RobotShapes};
-pub use stack::{DEFAULT_GAP, StackBox, StackLayout};
+pub use stack::{DEFAULT_GAP, PlaceContacts, StackBox, StackLayout, Support};
 pub use sweep::{SampleClearance, TrajectoryClearance};
 
 use crate::description::DescriptionError;

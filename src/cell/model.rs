@@ -44,10 +44,23 @@ pub struct CellSpec {
     pub safety_distance: f64,
 }
 
+/// What an obstacle is in the cell (the contact rule names supports by role).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ObstacleRole {
+    Floor,
+    Pallet,
+    Conveyor,
+    /// The stack's boxes placed so far (one compound).
+    Stack,
+    /// An extra obstacle.
+    Other,
+}
+
 /// One obstacle of a built cell.
 #[derive(Clone)]
 pub struct Obstacle {
     pub name: String,
+    pub role: ObstacleRole,
     pub pose: Pose,
     pub shape: SharedShape,
     /// Names of a compound's parts (the stack's boxes), by part index.
@@ -128,16 +141,21 @@ impl CellSpec {
         if let Some(z) = self.floor {
             obstacles.push(Obstacle {
                 name: "floor".into(),
+                role: ObstacleRole::Floor,
                 pose: Pose::from_translation(DVec3::new(0.0, 0.0, z)),
                 shape: SharedShape::new(HalfSpace::new(DVec3::Z)),
                 parts: Vec::new(),
                 supports_fixed_links: true,
             });
         }
-        for s in [&self.pallet, &self.conveyor].into_iter().flatten() {
-            obstacles.push(solid(s));
+        let named = [
+            (&self.pallet, ObstacleRole::Pallet),
+            (&self.conveyor, ObstacleRole::Conveyor),
+        ];
+        for (s, role) in named {
+            obstacles.extend(s.as_ref().map(|s| solid(s, role)));
         }
-        obstacles.extend(self.obstacles.iter().map(solid));
+        obstacles.extend(self.obstacles.iter().map(|s| solid(s, ObstacleRole::Other)));
         if let Some(st) = &self.stack {
             let boxes: Vec<_> = st.boxes().into_iter().take(placed).collect();
             if !boxes.is_empty() {
@@ -151,6 +169,7 @@ impl CellSpec {
                     .collect();
                 obstacles.push(Obstacle {
                     name: "stack".into(),
+                    role: ObstacleRole::Stack,
                     pose: Pose::identity(),
                     shape: SharedShape::new(Compound::new(parts)),
                     parts: boxes.iter().map(|b| b.name()).collect(),
@@ -191,7 +210,7 @@ fn check_solid(s: &SolidSpec, file: &str, key: &str) -> Result<(), CellError> {
     Ok(())
 }
 
-fn solid(s: &SolidSpec) -> Obstacle {
+fn solid(s: &SolidSpec, role: ObstacleRole) -> Obstacle {
     let pose = Pose::from_parts(
         DVec3::from(s.center),
         DQuat::from_axis_angle(DVec3::Z, s.yaw),
@@ -204,6 +223,7 @@ fn solid(s: &SolidSpec) -> Obstacle {
     };
     Obstacle {
         name: s.name.clone(),
+        role,
         pose: pose * local.pose,
         shape: local.shape,
         parts: Vec::new(),

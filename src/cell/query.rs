@@ -1,6 +1,12 @@
 //! The signed distance between two posed shapes, with the closest points: positive, the
 //! separation from parry3d's `closest_points`; zero or negative, the penetration depth from `contact`, since
 //! `distance` is 0 for both touching and overlapping shapes.
+//!
+//! The normal `n` (unit, world) points from the second shape towards the first: the
+//! direction in which a translation of the first shape increases the signed distance
+//! (`d(distance) = n . dx1`). Separation: `(p1 - p2) / |p1 - p2|`; penetration: minus
+//! parry's `contact` normal1 (which points from the first shape into the second), i.e.
+//! its normal2.
 
 use super::convert::to_array;
 use parry3d_f64::bounding_volume::Aabb;
@@ -17,6 +23,9 @@ pub struct Proximity {
     pub point1: [f64; 3],
     /// Closest (or deepest) point on the second shape.
     pub point2: [f64; 3],
+    /// Unit normal from the second shape towards the first (see the module doc); zero
+    /// when undefined (shapes touching within round-off with no contact reported).
+    pub normal: [f64; 3],
     /// Part of the second obstacle when it is a compound (its index), else 0.
     pub part2: u32,
 }
@@ -35,12 +44,20 @@ pub fn signed_distance(
     // already found, still needs the penetration depth of an overlapping pair)
     match query::closest_points(pos1, s1, pos2, s2, max_dist.max(0.0)).ok()? {
         ClosestPoints::Disjoint => None,
-        ClosestPoints::WithinMargin(p1, p2) => Some(Proximity {
-            distance: (p1 - p2).length(),
-            point1: to_array(p1),
-            point2: to_array(p2),
-            part2: 0,
-        }),
+        ClosestPoints::WithinMargin(p1, p2) => {
+            let d = (p1 - p2).length();
+            if d < 1e-12 {
+                // touching: the direction of p1 - p2 is lost in round-off
+                return Some(penetration(pos1, s1, pos2, s2));
+            }
+            Some(Proximity {
+                distance: d,
+                point1: to_array(p1),
+                point2: to_array(p2),
+                normal: to_array((p1 - p2) / d),
+                part2: 0,
+            })
+        }
         ClosestPoints::Intersecting => Some(penetration(pos1, s1, pos2, s2)),
     }
 }
@@ -58,6 +75,7 @@ fn penetration(pos1: &Pose, s1: &dyn Shape, pos2: &Pose, s2: &dyn Shape) -> Prox
         return Proximity {
             point1: p.point2,
             point2: p.point1,
+            normal: p.normal.map(|x| -x),
             ..p
         };
     }
@@ -66,6 +84,7 @@ fn penetration(pos1: &Pose, s1: &dyn Shape, pos2: &Pose, s2: &dyn Shape) -> Prox
             distance: c.dist.min(0.0),
             point1: to_array(c.point1),
             point2: to_array(c.point2),
+            normal: to_array(c.normal2),
             part2: 0,
         },
         // touching within round-off: no contact reported at all
@@ -73,6 +92,7 @@ fn penetration(pos1: &Pose, s1: &dyn Shape, pos2: &Pose, s2: &dyn Shape) -> Prox
             distance: 0.0,
             point1: to_array(pos1.translation),
             point2: to_array(pos1.translation),
+            normal: [0.0; 3],
             part2: 0,
         },
     }

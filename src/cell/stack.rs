@@ -3,6 +3,13 @@
 //! (the order of the pick-point search's `Stack::boxes`). Box n is placed with boxes
 //! 1..n-1 already present. Boxes stand `gap` apart in x and y (default 5 mm, 0 for
 //! none) and rest on each other (no vertical gap).
+//!
+//! The contacts of box n at its place ([`StackLayout::place_contacts`]): its support is
+//! the box below (same x and y index, one layer down), or the ground for layer 1 (the
+//! pallet when the cell has one, else the floor: [`super::contacts`]); its neighbours are
+//! the boxes already placed (placing order before n) whose side faces face n's across
+//! at most `gap` + [`NEIGHBOUR_TOLERANCE`] with an overlap of the faces (not a corner)
+//! and the same layer: computed from the boxes' centres, not from the grid indices.
 
 use super::CellError;
 
@@ -21,6 +28,25 @@ pub struct StackLayout {
 
 /// Default gap between neighbouring boxes of a layer, m.
 pub const DEFAULT_GAP: f64 = 0.005;
+
+/// Slack on the gap between two side faces that still makes boxes neighbours, m.
+pub const NEIGHBOUR_TOLERANCE: f64 = 1e-6;
+
+/// What box n rests on at its place.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Support {
+    /// The box of this index (0-based, placing order), one layer down.
+    Box(usize),
+    /// Layer 1: the pallet, or the floor without one.
+    Ground,
+}
+
+/// The support and the neighbours (0-based indices, ascending) of a box at its place.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct PlaceContacts {
+    pub support: Support,
+    pub neighbours: Vec<usize>,
+}
 
 /// One box of the stack: 1-based indices (x, y, layer) and its centre.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -85,6 +111,44 @@ impl StackLayout {
 
     pub fn is_empty(&self) -> bool {
         self.len() == 0
+    }
+
+    /// The support and the neighbours of box `n` (0-based, placing order) at its place,
+    /// with boxes `0..n` present (see the module doc). `n` past the last box: the
+    /// ground and no neighbour.
+    pub fn place_contacts(&self, n: usize) -> PlaceContacts {
+        let boxes = self.boxes();
+        let Some(b) = boxes.get(n) else {
+            return PlaceContacts {
+                support: Support::Ground,
+                neighbours: Vec::new(),
+            };
+        };
+        let per_layer = self.counts[0] * self.counts[1];
+        let support = if b.index[2] > 1 {
+            Support::Box(n - per_layer)
+        } else {
+            Support::Ground
+        };
+        let s = self.box_size;
+        let tol = NEIGHBOUR_TOLERANCE;
+        let neighbours = (boxes[..n].iter().enumerate())
+            .filter(|(_, m)| {
+                let d: Vec<f64> = (0..3).map(|a| (m.center[a] - b.center[a]).abs()).collect();
+                // side faces across the gap along one horizontal axis, overlapping
+                // along the other, same height
+                let faces = |a: usize, o: usize| {
+                    let between = d[a] - s[a];
+                    between > -tol && between <= self.gap + tol && d[o] < s[o] - tol
+                };
+                d[2] < tol && (faces(0, 1) || faces(1, 0))
+            })
+            .map(|(k, _)| k)
+            .collect();
+        PlaceContacts {
+            support,
+            neighbours,
+        }
     }
 
     /// Every box in placing order (see the module doc).

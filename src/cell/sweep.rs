@@ -1,6 +1,9 @@
 //! The clearance along a sampled trajectory: every sample (dense), or with conservative
-//! advancement, which queries only the samples whose clearance could be below the
-//! safety distance or below the minimum found.
+//! advancement, which queries only the samples whose margin could be below 0 (the
+//! contact rule of [`super::contacts`] violated; with no allowed contact: the clearance
+//! below the safety distance) or whose clearance could be below the minimum found.
+//! The `_with` sweeps take the allowed contacts per sample (one [`ContactSet`] each);
+//! the others allow none.
 //!
 //! The bound: between samples k and j, the robot-cell clearance changes by at most
 //! `D_cell(k, j) = sum over the steps i in between of max_L disp_L(theta_i, theta_i+1)`
@@ -9,10 +12,16 @@
 //! steps times link reach). So `c_j >= min(cell_k - D_cell, self_k - D_self)` for any
 //! queried sample k.
 //!
+//! A pair's margin (`distance - required`) changes by at most as much as its distance
+//! while its required distance stays, i.e. between samples with the same contact set:
+//! `m_j >= min(cell_margin_k - D_cell, self_margin_k - D_self)`.
+//!
 //! 1. Forward pass: from a queried sample k, the next sample queried is the first whose
-//!    bound falls below the safety distance s. Every sample with clearance below s is
-//!    therefore queried, so the first time below s, the first time below 0 and every
-//!    crossing of s are those of the dense check.
+//!    margin bound falls below 0, or the first whose contact set is another one (by
+//!    reference: the sets of consecutive samples of one segment are one value). Every
+//!    sample that violates the rule is therefore queried, so the first violation, the
+//!    first time below 0 (a penetration violates the rule whatever the set) and every
+//!    change between keeping and violating the rule are those of the dense check.
 //! 2. Minimum: branch and bound on the samples not queried, each bounded by its nearest
 //!    queried neighbours (the nearest give the tightest bound): query the one with the
 //!    lowest bound until every bound is at least the smallest clearance found. The
@@ -20,6 +29,7 @@
 
 use super::CellError;
 use super::checker::{Checker, PoseClearance};
+use super::contacts::ContactSet;
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
@@ -41,24 +51,40 @@ pub struct SampleClearance {
 pub struct TrajectoryClearance {
     /// The sample of smallest clearance.
     pub min: SampleClearance,
-    /// First sample below the safety distance, and first below zero (a collision:
+    /// First sample that violates the contact rule (margin below 0; with no allowed
+    /// contact: below the safety distance), and first below zero (a collision:
     /// penetration deeper than [`CONTACT_TOLERANCE`]).
     pub below_safety: Option<SampleClearance>,
     pub below_zero: Option<SampleClearance>,
-    /// Samples where "below the safety distance" changes: (sample, now below).
+    /// Samples where "violates the rule" changes: (sample, now violating).
     pub crossings: Vec<(usize, bool)>,
-    /// Signed clearance of each sample, m (None: not queried; then it is at least the
-    /// safety distance and at least `min`).
+    /// Signed clearance of each sample, m (None: not queried; then its margin is at
+    /// least 0 and its clearance at least `min`).
     pub samples: Vec<Option<f64>>,
+    /// Margin of each queried sample, m.
+    pub margins: Vec<Option<f64>>,
     /// Closest points (robot, other body) of each queried sample, world, m.
     pub points: Vec<Option<[[f64; 3]; 2]>>,
     /// Number of poses queried.
     pub queried: usize,
 }
 
-/// Check the samples: same lengths, at least one, finite, times increasing.
-fn check_samples(times: &[f64], thetas: &[Vec<f64>], n: usize) -> Result<(), CellError> {
+/// Check the samples: same lengths (a contact set per sample), at least one, finite,
+/// times increasing.
+fn check_samples(
+    times: &[f64],
+    thetas: &[Vec<f64>],
+    contacts: &[&ContactSet],
+    n: usize,
+) -> Result<(), CellError> {
     let bad = |what: String| Err(CellError::Trajectory { what });
+    if contacts.len() != times.len() {
+        return bad(format!(
+            "{} contact sets for {} samples",
+            contacts.len(),
+            times.len()
+        ));
+    }
     if times.is_empty() || times.len() != thetas.len() {
         return bad(format!(
             "{} times for {} configurations",
@@ -78,38 +104,65 @@ fn check_samples(times: &[f64], thetas: &[Vec<f64>], n: usize) -> Result<(), Cel
 }
 
 impl Checker {
-    /// The clearance at every sample.
+    /// The clearance at every sample, no allowed contact.
     pub fn sweep_dense(
         &self,
         times: &[f64],
         thetas: &[Vec<f64>],
     ) -> Result<TrajectoryClearance, CellError> {
-        check_samples(times, thetas, self.robot.desc.n_active())?;
-        let all: Vec<PoseClearance> = thetas.iter().map(|th| self.clearance(th)).collect();
-        let found: Vec<Option<PoseClearance>> = all.into_iter().map(Some).collect();
-        Ok(self.summarise(times, found))
+        let none = ContactSet::none();
+        self.sweep_dense_with(times, thetas, &vec![&none; times.len()])
     }
 
-    /// The clearance with conservative advancement (see the module doc); agrees with
-    /// [`Checker::sweep_dense`] on the minimum and on every safety-distance crossing.
+    /// The clearance with conservative advancement, no allowed contact.
     pub fn sweep_conservative(
         &self,
         times: &[f64],
         thetas: &[Vec<f64>],
     ) -> Result<TrajectoryClearance, CellError> {
-        check_samples(times, thetas, self.robot.desc.n_active())?;
+        let none = ContactSet::none();
+        self.sweep_conservative_with(times, thetas, &vec![&none; times.len()])
+    }
+
+    /// The clearance and margin at every sample, with the allowed contacts of each
+    /// sample `contacts[k]`.
+    pub fn sweep_dense_with(
+        &self,
+        times: &[f64],
+        thetas: &[Vec<f64>],
+        contacts: &[&ContactSet],
+    ) -> Result<TrajectoryClearance, CellError> {
+        check_samples(times, thetas, contacts, self.robot.desc.n_active())?;
+        let found: Vec<Option<PoseClearance>> = (thetas.iter().zip(contacts))
+            .map(|(th, c)| Some(self.clearance_with(th, c)))
+            .collect();
+        Ok(self.summarise(times, found))
+    }
+
+    /// The same with conservative advancement (see the module doc); agrees with
+    /// [`Checker::sweep_dense_with`] on the minimum and on every change between keeping
+    /// and violating the rule.
+    pub fn sweep_conservative_with(
+        &self,
+        times: &[f64],
+        thetas: &[Vec<f64>],
+        contacts: &[&ContactSet],
+    ) -> Result<TrajectoryClearance, CellError> {
+        check_samples(times, thetas, contacts, self.robot.desc.n_active())?;
         let (scell, sself) = self.cumulative_bounds(thetas);
-        let s = self.cell.safety_distance;
         let n = thetas.len();
         let mut found: Vec<Option<PoseClearance>> = vec![None; n];
         // 1. forward pass
         let mut k = 0;
         while k < n {
-            let c = self.clearance(&thetas[k]);
-            let (cc, cs) = (c.cell, c.self_collision);
+            let c = self.clearance_with(&thetas[k], contacts[k]);
+            let (cm, sm) = (c.cell_margin, c.self_margin);
             found[k] = Some(c);
             let mut j = k + 1;
-            while j < n && (cc - (scell[j] - scell[k])).min(cs - (sself[j] - sself[k])) >= s {
+            while j < n
+                && std::ptr::eq(contacts[j], contacts[k])
+                && (cm - (scell[j] - scell[k])).min(sm - (sself[j] - sself[k])) >= 0.0
+            {
                 j += 1;
             }
             k = j;
@@ -132,7 +185,7 @@ impl Checker {
             if g.bound >= best {
                 break;
             }
-            let c = self.clearance(&thetas[g.at]);
+            let c = self.clearance_with(&thetas[g.at], contacts[g.at]);
             best = best.min(c.distance);
             found[g.at] = Some(c);
             push_gap(&mut gaps, &found, &scell, &sself, g.from, g.at);
@@ -165,7 +218,6 @@ impl Checker {
     }
 
     fn summarise(&self, times: &[f64], found: Vec<Option<PoseClearance>>) -> TrajectoryClearance {
-        let s = self.cell.safety_distance;
         let at = |k: usize, c: &PoseClearance| SampleClearance {
             sample: k,
             time: times[k],
@@ -177,7 +229,7 @@ impl Checker {
         let mut crossings = Vec::new();
         let mut was_below = false;
         for (k, c) in found.iter().enumerate() {
-            let below = c.as_ref().is_some_and(|c| c.distance < s);
+            let below = c.as_ref().is_some_and(|c| c.margin < 0.0);
             if below != was_below {
                 crossings.push((k, below));
                 was_below = below;
@@ -205,6 +257,9 @@ impl Checker {
             samples: found
                 .iter()
                 .map(|c| c.as_ref().map(|c| c.distance))
+                .collect(),
+            margins: (found.iter())
+                .map(|c| c.as_ref().map(|c| c.margin))
                 .collect(),
             points: (found.iter())
                 .map(|c| c.as_ref().map(|c| [c.point1, c.point2]))

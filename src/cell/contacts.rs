@@ -1,0 +1,117 @@
+//! The lift/approach contact rule (issue 11, "At the pick and the place"): which
+//! (robot link, obstacle) pairs may come closer than the safety distance at a sample.
+//!
+//! The rule (stated): a pair named in the sample's [`ContactSet`] may come closer than
+//! the safety distance but may not penetrate (deeper than
+//! [`super::sweep::CONTACT_TOLERANCE`]): its required distance is
+//! `-CONTACT_TOLERANCE`. Every other pair, robot-cell and link-link, keeps the safety
+//! distance `s`: its required distance is `s`. A pose's *margin* is the minimum over
+//! the checked pairs of `distance - required`; the rule holds where the margin is at
+//! least 0. The caller gives the set per sample; for a palletizing move:
+//! - in the lift, the carried box against its support at the pick ([`ContactSet::pick`]:
+//!   the conveyor solid, when the cell has one);
+//! - in the approach, the carried box against its support at the place (the box below,
+//!   else the pallet, else the floor) and its neighbours in the layer
+//!   ([`ContactSet::place`], from [`StackLayout::place_contacts`]);
+//! - in the transfer, nothing ([`ContactSet::none`]).
+//!
+//! With an empty set the margin is `distance - s`, so "margin below 0" is "below the
+//! safety distance", as before the rule.
+
+use super::model::{Cell, ObstacleRole};
+use super::robot::RobotShapes;
+use super::stack::{StackLayout, Support};
+
+/// One allowed pair: robot link `link` (index into `RobotShapes::links`) against
+/// obstacle `obstacle` (index into `Cell::obstacles`), or only its part `part` (a box of
+/// the stack compound) when given.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ContactPair {
+    pub link: usize,
+    pub obstacle: usize,
+    pub part: Option<u32>,
+}
+
+/// The pairs allowed to come closer than the safety distance (but not to penetrate)
+/// at a sample.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct ContactSet {
+    pub pairs: Vec<ContactPair>,
+}
+
+impl ContactSet {
+    /// No allowed contact: every pair keeps the safety distance.
+    pub fn none() -> Self {
+        ContactSet::default()
+    }
+
+    /// Whether robot link `link` against obstacle `obstacle`, part `part`, is allowed.
+    pub fn allows(&self, link: usize, obstacle: usize, part: u32) -> bool {
+        self.pairs
+            .iter()
+            .any(|p| p.link == link && p.obstacle == obstacle && p.part.is_none_or(|q| q == part))
+    }
+
+    /// Whether robot link `link` is allowed against some part of obstacle `obstacle`.
+    pub fn touches(&self, link: usize, obstacle: usize) -> bool {
+        (self.pairs.iter()).any(|p| p.link == link && p.obstacle == obstacle)
+    }
+
+    /// At the pick: the carried box (every payload link) against the conveyor solid;
+    /// empty when the cell has no conveyor.
+    pub fn pick(robot: &RobotShapes, cell: &Cell) -> Self {
+        let mut pairs = Vec::new();
+        for (o, ob) in cell.obstacles.iter().enumerate() {
+            if ob.role == ObstacleRole::Conveyor {
+                pairs.extend(payload_links(robot).map(|link| ContactPair {
+                    link,
+                    obstacle: o,
+                    part: None,
+                }));
+            }
+        }
+        ContactSet { pairs }
+    }
+
+    /// At the place of box `n` (0-based, in placing order) of `layout`, in a `cell`
+    /// built with boxes `0..n` present: the carried box against its support and its
+    /// neighbours in the layer ([`StackLayout::place_contacts`]). A support or a
+    /// neighbour the cell does not have (no pallet, no floor, a box not built) adds no
+    /// pair.
+    pub fn place(robot: &RobotShapes, cell: &Cell, layout: &StackLayout, n: usize) -> Self {
+        let pc = layout.place_contacts(n);
+        let find = |role: ObstacleRole| cell.obstacles.iter().position(|o| o.role == role);
+        let stack = find(ObstacleRole::Stack);
+        let built = |m: usize| {
+            stack
+                .filter(|&o| m < cell.obstacles[o].parts.len())
+                .map(|o| (o, Some(m as u32)))
+        };
+        let mut targets: Vec<(usize, Option<u32>)> = Vec::new();
+        match pc.support {
+            Support::Box(m) => targets.extend(built(m)),
+            Support::Ground => {
+                let ground = find(ObstacleRole::Pallet).or(find(ObstacleRole::Floor));
+                targets.extend(ground.map(|o| (o, None)));
+            }
+        }
+        targets.extend(pc.neighbours.iter().filter_map(|&m| built(m)));
+        let mut pairs = Vec::new();
+        for link in payload_links(robot) {
+            for &(obstacle, part) in &targets {
+                pairs.push(ContactPair {
+                    link,
+                    obstacle,
+                    part,
+                });
+            }
+        }
+        ContactSet { pairs }
+    }
+}
+
+fn payload_links(robot: &RobotShapes) -> impl Iterator<Item = usize> + '_ {
+    (robot.links.iter().enumerate())
+        .filter(|(_, l)| l.payload)
+        .map(|(i, _)| i)
+}
