@@ -13,11 +13,10 @@
 //! both the closest distance and the smallest margin plus `s`.
 
 use super::acm::AllowedCollisions;
-use super::contacts::ContactSet;
+use super::contacts::{CONTACT_TOLERANCE, ContactSet};
 use super::model::Cell;
 use super::query::{Proximity, aabb_distance, signed_distance};
 use super::robot::RobotShapes;
-use super::sweep::CONTACT_TOLERANCE;
 use parry3d_f64::bounding_volume::Aabb;
 use parry3d_f64::math::Pose;
 use parry3d_f64::shape::Shape;

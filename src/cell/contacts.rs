@@ -3,7 +3,7 @@
 //!
 //! The rule (stated): a pair named in the sample's [`ContactSet`] may come closer than
 //! the safety distance but may not penetrate (deeper than
-//! [`super::sweep::CONTACT_TOLERANCE`]): its required distance is
+//! [`CONTACT_TOLERANCE`]): its required distance is
 //! `-CONTACT_TOLERANCE`. Every other pair, robot-cell and link-link, keeps the safety
 //! distance `s`: its required distance is `s`. A pose's *margin* is the minimum over
 //! the checked pairs of `distance - required`; the rule holds where the margin is at
@@ -17,6 +17,10 @@
 //!
 //! With an empty set the margin is `distance - s`, so "margin below 0" is "below the
 //! safety distance", as before the rule.
+
+/// Penetration (m) below which shapes count as touching, not colliding: a box resting
+/// on its support is at distance 0 up to round-off.
+pub const CONTACT_TOLERANCE: f64 = 1e-6;
 
 use super::model::{Cell, ObstacleRole};
 use super::robot::RobotShapes;

@@ -33,9 +33,7 @@ use super::contacts::ContactSet;
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
-/// Penetration (m) below which shapes count as touching, not colliding: a box resting
-/// on its support is at distance 0 up to round-off.
-pub const CONTACT_TOLERANCE: f64 = 1e-6;
+pub use super::contacts::CONTACT_TOLERANCE;
 
 /// One sample's clearance.
 #[derive(Debug, Clone, PartialEq)]
