@@ -1,6 +1,11 @@
 //! The lift/approach contact rule (issue 11, "At the pick and the place"): which
 //! (robot link, obstacle) pairs may come closer than the safety distance at a sample.
 //!
+//! The carried box is held by the gripper: the allowed pairs are those of every robot
+//! link rigidly attached to the payload (fixed joints only: the payload and the
+//! palletizer's flange, whose 0.36 m plate overhangs the 0.35 m box by 5 mm a side, so
+//! at a place beside other boxes it lies on their top edges, at distance 0).
+//!
 //! The rule (stated): a pair named in the sample's [`ContactSet`] may come closer than
 //! the safety distance but may not penetrate (deeper than
 //! [`CONTACT_TOLERANCE`]): its required distance is
@@ -11,8 +16,9 @@
 //! - in the lift, the carried box against its support at the pick ([`ContactSet::pick`]:
 //!   the conveyor solid, when the cell has one);
 //! - in the approach, the carried box against its support at the place (the box below,
-//!   else the pallet, else the floor) and its neighbours in the layer
-//!   ([`ContactSet::place`], from [`StackLayout::place_contacts`]);
+//!   else the pallet, else the floor), its neighbours in the layer, and the other boxes
+//!   as close as those (within the gap along every axis: diagonal, and the support's
+//!   neighbours; [`ContactSet::place`], from [`StackLayout::place_contacts`]);
 //! - in the transfer, nothing ([`ContactSet::none`]).
 //!
 //! With an empty set the margin is `distance - s`, so "margin below 0" is "below the
@@ -25,6 +31,7 @@ pub const CONTACT_TOLERANCE: f64 = 1e-6;
 use super::model::{Cell, ObstacleRole};
 use super::robot::RobotShapes;
 use super::stack::{StackLayout, Support};
+use crate::description::JointKind;
 
 /// One allowed pair: robot link `link` (index into `RobotShapes::links`) against
 /// obstacle `obstacle` (index into `Cell::obstacles`), or only its part `part` (a box of
@@ -61,7 +68,8 @@ impl ContactSet {
         (self.pairs.iter()).any(|p| p.link == link && p.obstacle == obstacle)
     }
 
-    /// At the pick: the carried box (every payload link) against the conveyor solid;
+    /// At the pick: the carried box and its gripper ([`carried_links`]) against the
+    /// conveyor solid;
     /// empty when the cell has no conveyor.
     pub fn pick(robot: &RobotShapes, cell: &Cell) -> Self {
         let mut pairs = Vec::new();
@@ -78,8 +86,9 @@ impl ContactSet {
     }
 
     /// At the place of box `n` (0-based, in placing order) of `layout`, in a `cell`
-    /// built with boxes `0..n` present: the carried box against its support and its
-    /// neighbours in the layer ([`StackLayout::place_contacts`]). A support or a
+    /// built with boxes `0..n` present: the carried box and its gripper against its
+    /// support, its
+    /// neighbours and the boxes around ([`StackLayout::place_contacts`]). A support or a
     /// neighbour the cell does not have (no pallet, no floor, a box not built) adds no
     /// pair.
     pub fn place(robot: &RobotShapes, cell: &Cell, layout: &StackLayout, n: usize) -> Self {
@@ -99,7 +108,8 @@ impl ContactSet {
                 targets.extend(ground.map(|o| (o, None)));
             }
         }
-        targets.extend(pc.neighbours.iter().filter_map(|&m| built(m)));
+        let boxes = pc.neighbours.iter().chain(&pc.around);
+        targets.extend(boxes.filter_map(|&m| built(m)));
         let mut pairs = Vec::new();
         for link in payload_links(robot) {
             for &(obstacle, part) in &targets {
@@ -114,8 +124,30 @@ impl ContactSet {
     }
 }
 
-fn payload_links(robot: &RobotShapes) -> impl Iterator<Item = usize> + '_ {
+/// The robot links (indices into `links`) rigidly attached to a payload link: the
+/// payload and the gripper holding it (see the module doc).
+pub fn carried_links(robot: &RobotShapes) -> Vec<usize> {
+    let desc = &robot.desc;
+    // the first link up the tree reached through fixed joints only
+    let rigid_root = |mut l: usize| {
+        while let Some(k) = desc.links[l].parent_joint {
+            if desc.joints[k].kind != JointKind::Fixed {
+                break;
+            }
+            l = desc.joints[k].parent;
+        }
+        l
+    };
+    let roots: Vec<usize> = (robot.links.iter())
+        .filter(|l| l.payload)
+        .map(|l| rigid_root(l.link))
+        .collect();
     (robot.links.iter().enumerate())
-        .filter(|(_, l)| l.payload)
+        .filter(|(_, l)| roots.contains(&rigid_root(l.link)))
         .map(|(i, _)| i)
+        .collect()
+}
+
+fn payload_links(robot: &RobotShapes) -> impl Iterator<Item = usize> {
+    carried_links(robot).into_iter()
 }

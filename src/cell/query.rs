@@ -6,13 +6,17 @@
 //! direction in which a translation of the first shape increases the signed distance
 //! (`d(distance) = n . dx1`). Separation: `(p1 - p2) / |p1 - p2|`; penetration: minus
 //! parry's `contact` normal1 (which points from the first shape into the second), i.e.
-//! its normal2.
+//! its normal2. A shallow penetration (touching, depth below [`SHALLOW`]) takes its
+//! normal from the closest points of the first shape shrunk by [`SHRINK`] (a box, ball,
+//! cylinder or capsule) and the second: parry's EPA normal of a box resting on a box was
+//! seen pointing 73 deg off the face normal (tests/cell_contacts.rs, the pick).
 
 use super::convert::to_array;
 use parry3d_f64::bounding_volume::Aabb;
+use parry3d_f64::glamx::DVec3;
 use parry3d_f64::math::Pose;
 use parry3d_f64::query::{self, ClosestPoints};
-use parry3d_f64::shape::{HalfSpace, Shape};
+use parry3d_f64::shape::{Ball, Capsule, Cuboid, Cylinder, HalfSpace, Shape};
 
 /// A signed distance with its witness points (world, m).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -84,7 +88,11 @@ fn penetration(pos1: &Pose, s1: &dyn Shape, pos2: &Pose, s2: &dyn Shape) -> Prox
             distance: c.dist.min(0.0),
             point1: to_array(c.point1),
             point2: to_array(c.point2),
-            normal: to_array(c.normal2),
+            normal: if c.dist > -SHALLOW {
+                shrunk_normal(pos1, s1, pos2, s2).unwrap_or(to_array(c.normal2))
+            } else {
+                to_array(c.normal2)
+            },
             part2: 0,
         },
         // touching within round-off: no contact reported at all
@@ -95,6 +103,35 @@ fn penetration(pos1: &Pose, s1: &dyn Shape, pos2: &Pose, s2: &dyn Shape) -> Prox
             normal: [0.0; 3],
             part2: 0,
         },
+    }
+}
+
+/// Penetration depth (m) below which the normal comes from [`shrunk_normal`].
+pub const SHALLOW: f64 = 1e-6;
+/// How much the first shape is shrunk for it, m (more than [`SHALLOW`]).
+pub const SHRINK: f64 = 2e-6;
+
+/// The normal of a touching pair: `(p1 - p2) / |p1 - p2|` of the closest points of the
+/// first shape shrunk by [`SHRINK`] (every size less it) and the second. None for
+/// another kind of shape, or when the shrunk pair still overlaps.
+fn shrunk_normal(pos1: &Pose, s1: &dyn Shape, pos2: &Pose, s2: &dyn Shape) -> Option<[f64; 3]> {
+    let d = SHRINK;
+    let small: Box<dyn Shape> = if let Some(c) = s1.as_cuboid() {
+        Box::new(Cuboid::new(c.half_extents - DVec3::splat(d)))
+    } else if let Some(b) = s1.as_ball() {
+        Box::new(Ball::new(b.radius - d))
+    } else if let Some(c) = s1.as_cylinder() {
+        Box::new(Cylinder::new(c.half_height - d, c.radius - d))
+    } else if let Some(c) = s1.as_capsule() {
+        Box::new(Capsule::new(c.segment.a, c.segment.b, c.radius - d))
+    } else {
+        return None;
+    };
+    match query::closest_points(pos1, small.as_ref(), pos2, s2, 10.0 * d).ok()? {
+        ClosestPoints::WithinMargin(p1, p2) if (p1 - p2).length() > 1e-9 => {
+            Some(to_array((p1 - p2).normalize()))
+        }
+        _ => None,
     }
 }
 

@@ -4,12 +4,17 @@
 //! 1..n-1 already present. Boxes stand `gap` apart in x and y (default 5 mm, 0 for
 //! none) and rest on each other (no vertical gap).
 //!
-//! The contacts of box n at its place ([`StackLayout::place_contacts`]): its support is
-//! the box below (same x and y index, one layer down), or the ground for layer 1 (the
-//! pallet when the cell has one, else the floor: [`super::contacts`]); its neighbours are
-//! the boxes already placed (placing order before n) whose side faces face n's across
-//! at most `gap` + [`NEIGHBOUR_TOLERANCE`] with an overlap of the faces (not a corner)
-//! and the same layer: computed from the boxes' centres, not from the grid indices.
+//! The contacts of box n at its place ([`StackLayout::place_contacts`]), from the
+//! boxes' centres (not the grid indices), with boxes before n (placing order) present:
+//! - its support: the box below (same x and y index, one layer down), or the ground
+//!   for layer 1 (the pallet when the cell has one, else the floor: [`super::contacts`]);
+//! - its neighbours: the boxes of its layer whose side faces face n's across at most
+//!   `gap` + [`NEIGHBOUR_TOLERANCE`], with the faces overlapping;
+//! - the boxes around: every other box within `gap` + tolerance of n along each axis
+//!   (the diagonal ones of its layer, at `gap` sqrt 2 from its vertical edges, and the
+//!   support's neighbours below, at `gap` from its bottom edges). The issue names the
+//!   support and the neighbours; the boxes around are as close (5 and 7.1 mm with the
+//!   default gap), so no safety distance above that can be kept from them at the place.
 
 use super::CellError;
 
@@ -41,11 +46,14 @@ pub enum Support {
     Ground,
 }
 
-/// The support and the neighbours (0-based indices, ascending) of a box at its place.
+/// The contacts of a box at its place (0-based indices, ascending; see the module doc).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct PlaceContacts {
     pub support: Support,
+    /// Same layer, sharing a side face across the gap.
     pub neighbours: Vec<usize>,
+    /// Every other box within the gap along each axis.
+    pub around: Vec<usize>,
 }
 
 /// One box of the stack: 1-based indices (x, y, layer) and its centre.
@@ -113,15 +121,16 @@ impl StackLayout {
         self.len() == 0
     }
 
-    /// The support and the neighbours of box `n` (0-based, placing order) at its place,
-    /// with boxes `0..n` present (see the module doc). `n` past the last box: the
-    /// ground and no neighbour.
+    /// The contacts of box `n` (0-based, placing order) at its place, with boxes
+    /// `0..n` present (see the module doc). `n` past the last box: the ground and no
+    /// box.
     pub fn place_contacts(&self, n: usize) -> PlaceContacts {
         let boxes = self.boxes();
         let Some(b) = boxes.get(n) else {
             return PlaceContacts {
                 support: Support::Ground,
                 neighbours: Vec::new(),
+                around: Vec::new(),
             };
         };
         let per_layer = self.counts[0] * self.counts[1];
@@ -130,24 +139,30 @@ impl StackLayout {
         } else {
             Support::Ground
         };
-        let s = self.box_size;
-        let tol = NEIGHBOUR_TOLERANCE;
-        let neighbours = (boxes[..n].iter().enumerate())
-            .filter(|(_, m)| {
-                let d: Vec<f64> = (0..3).map(|a| (m.center[a] - b.center[a]).abs()).collect();
-                // side faces across the gap along one horizontal axis, overlapping
-                // along the other, same height
-                let faces = |a: usize, o: usize| {
-                    let between = d[a] - s[a];
-                    between > -tol && between <= self.gap + tol && d[o] < s[o] - tol
-                };
-                d[2] < tol && (faces(0, 1) || faces(1, 0))
-            })
-            .map(|(k, _)| k)
-            .collect();
+        let (s, tol) = (self.box_size, NEIGHBOUR_TOLERANCE);
+        let (mut neighbours, mut around) = (Vec::new(), Vec::new());
+        for (k, m) in boxes[..n].iter().enumerate() {
+            // the boxes' gaps along each axis (negative: their extents overlap)
+            let g: Vec<f64> = (0..3)
+                .map(|a| (m.center[a] - b.center[a]).abs() - s[a])
+                .collect();
+            let within = |a: usize| g[a] <= self.gap + tol;
+            let overlap = |a: usize| g[a] < -tol;
+            let across = |a: usize| g[a] > -tol && within(a);
+            let same_layer = (m.center[2] - b.center[2]).abs() < tol;
+            if Support::Box(k) == support {
+                continue;
+            }
+            if same_layer && ((across(0) && overlap(1)) || (across(1) && overlap(0))) {
+                neighbours.push(k);
+            } else if (0..3).all(within) {
+                around.push(k);
+            }
+        }
         PlaceContacts {
             support,
             neighbours,
+            around,
         }
     }
 

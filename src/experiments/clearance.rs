@@ -7,18 +7,23 @@
 //! are reported, not enforced: the prototype has no rapier joint limits, so a hit
 //! there is a motion the real robot's end stops would have stopped. A trajectory whose clearance
 //! falls below zero (a penetration deeper than `cell::sweep::CONTACT_TOLERANCE`)
-//! collides: the run still completes and exits 1. Going below the safety distance, and
-//! a limit hit, are reported without changing the exit status (the place itself brings
-//! the box next to its support and neighbours; lift and approach moves that would tell
-//! those contacts apart are not modelled yet).
+//! collides: the run still completes and exits 1.
+//!
+//! The contact rule (`cell::contacts`): [`check_with`] takes the allowed contacts per
+//! sample (the lift's support at the pick, the approach's support and neighbours at the
+//! place, none in the transfer; the caller maps its segments to them); [`check`] allows
+//! none, so every pair is held to the safety distance. `first_below_safety` is the
+//! first sample that violates the rule, with the violating pair (the pair of least
+//! `distance - required`) and its required distance. A violation that is not a
+//! penetration is reported without changing the exit status.
 
 use super::RunError;
 use super::config::{CellSection, CellSolid, Robot};
 use super::playback::TrajectoryClone;
 use crate::cell::acm::default_acm_path;
 use crate::cell::{
-    AllowedCollisions, Cell, CellSpec, Checker, DEFAULT_GAP, PairKind, RobotShapes, Solid,
-    SolidSpec, StackLayout,
+    AllowedCollisions, Cell, CellSpec, Checker, ContactSet, DEFAULT_GAP, PairKind, RobotShapes,
+    Solid, SolidSpec, StackLayout,
 };
 use crate::recording::BoxSet;
 use serde::Serialize;
@@ -37,6 +42,10 @@ pub struct ClearanceEvent {
     pub pair: [String; 2],
     /// Closest (deepest) points on the two, world, m.
     pub points: [[f64; 3]; 2],
+    /// What the contact rule requires of the pair, m (the safety distance, or minus the
+    /// contact tolerance for an allowed contact); given for a rule violation.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub required_m: Option<f64>,
 }
 
 /// A played trajectory's clearance and limit checks.
@@ -171,14 +180,28 @@ pub fn spec(c: &CellSection) -> CellSpec {
 }
 
 /// Check trajectory `name` sampled at `t` (planned angles `q`): its clearance when a
-/// cell is given, its limits always. An obstacle that overlaps the robot at the first
-/// sample is bad input.
+/// cell is given, every pair held to the safety distance, its limits always. An
+/// obstacle that overlaps the robot at the first sample is bad input.
 pub fn check(
     name: &str,
     checker: Option<&Checker>,
     robot: &Robot,
     t: &[f64],
     q: &[Vec<f64>],
+) -> Result<TrajectoryChecks, RunError> {
+    let none = ContactSet::none();
+    check_with(name, checker, robot, t, q, &vec![&none; t.len()])
+}
+
+/// [`check`] with the allowed contacts of each sample, `contacts[k]` for `t[k]`
+/// (the contact rule of `cell::contacts`).
+pub fn check_with(
+    name: &str,
+    checker: Option<&Checker>,
+    robot: &Robot,
+    t: &[f64],
+    q: &[Vec<f64>],
+    contacts: &[&ContactSet],
 ) -> Result<TrajectoryChecks, RunError> {
     let limit_hits = limit_hits(robot, t, q);
     let Some(ch) = checker else {
@@ -192,7 +215,7 @@ pub fn check(
         });
     };
     let tc = ch
-        .sweep_dense(t, q)
+        .sweep_dense_with(t, q, contacts)
         .map_err(|e| RunError::Model(format!("clearance of {name}: {e}")))?;
     let start = ch.clearance(&q[0]);
     if start.kind == PairKind::Cell && start.distance < -crate::cell::sweep::CONTACT_TOLERANCE {
@@ -210,6 +233,18 @@ pub fn check(
         clearance_m: s.clearance.distance,
         pair: [s.clearance.body1.clone(), s.clearance.body2.clone()],
         points: [s.clearance.point1, s.clearance.point2],
+        required_m: None,
+    };
+    // a violation: the pair of least margin
+    let violation = |s: &crate::cell::SampleClearance| match &s.clearance.margin_pair {
+        Some(p) => ClearanceEvent {
+            time_s: s.time,
+            clearance_m: p.distance,
+            pair: [p.body1.clone(), p.body2.clone()],
+            points: [p.point1, p.point2],
+            required_m: Some(p.required),
+        },
+        None => event(s),
     };
     let minimum = event(&tc.min);
     Ok(TrajectoryChecks {
@@ -220,7 +255,7 @@ pub fn check(
             min_clearance_pair: minimum.pair.clone(),
             min_clearance_time_s: minimum.time_s,
             minimum,
-            first_below_safety: tc.below_safety.as_ref().map(event),
+            first_below_safety: tc.below_safety.as_ref().map(violation),
             first_collision: tc.below_zero.as_ref().map(event),
             collides: tc.below_zero.is_some(),
         }),
@@ -340,8 +375,12 @@ pub fn report(s: &mut String, checks: &[TrajectoryChecks]) {
             if let Some(e) = &cl.first_below_safety {
                 let _ = writeln!(
                     s,
-                    "  below the safety distance first at t = {:.3} s: {:.4} m, {} / {}",
-                    e.time_s, e.clearance_m, e.pair[0], e.pair[1]
+                    "  below the safety distance first at t = {:.3} s: {:.4} m, {} / {} (contact rule: required {:.4} m)",
+                    e.time_s,
+                    e.clearance_m,
+                    e.pair[0],
+                    e.pair[1],
+                    e.required_m.unwrap_or(cl.safety_distance_m)
                 );
             }
             if let Some(e) = &cl.first_collision {
