@@ -17,6 +17,7 @@
 //! | [`dynamics`] | rigid-body dynamics: URDF RNEA, the published model, the exact closed form, the selectable core, the identification | eq. (1)-(6) |
 //! | [`rfcdm`] | rigid-flexible coupling model, forward and inverse | eq. (7)-(8) |
 //! | [`trajectory`] | poly7, trapezoidal (door-shaped) velocity, sampled | Sec. 2-3 |
+//! | [`palletizing_moves`] | the baselines' three-segment move: lift, transfer, approach, stopping at the via points | |
 //! | [`cell`] | the cell (floor, pallet, stack, conveyor, obstacles) and the robot's collision shapes with parry3d, the allowed-collision matrix, clearance of poses and trajectories | |
 //! | [`energy_optimal`] | energy-optimal planning: indirect (EL, RK4, shooting) and direct | eq. (9)-(18) |
 //! | [`virtual_prototype`] | the rapier multibody with compliant reducers and rotors (the paper's ADAMS model) | Sec. 2, eq. (7)-(8) |
@@ -50,6 +51,7 @@ pub mod kinematics;
 pub mod measured;
 pub mod output;
 pub mod palletizer;
+pub mod palletizing_moves;
 pub mod recording;
 pub mod rfcdm;
 pub mod rng;
