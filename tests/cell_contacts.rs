@@ -366,3 +366,75 @@ fn a_contact_set_count_that_does_not_match_the_samples_is_an_error() {
         "{e}"
     );
 }
+
+/// The baselines' three-segment move (src/palletizing_moves.rs) from the conveyor to
+/// the place of box 13, poly7 and trapezoid transfers, checked with the set of each
+/// sample's segment (the lead's mapping: lift -> pick, transfer -> none, approach ->
+/// place): no penetration, the rule holds at both rests, dense = conservative.
+#[test]
+fn the_three_segment_baselines_keep_the_rule_at_the_pick_and_the_place() {
+    use palletizer_energy::palletizing_moves::{
+        MoveSpec, Segment, ThreeSegmentMove, TransferProfile,
+    };
+    let r = robot();
+    let s = spec(true);
+    let cell = s.build(13).unwrap();
+    let lay = s.stack.clone().unwrap();
+    let sets = [
+        ContactSet::pick(&r, &cell),
+        ContactSet::none(),
+        ContactSet::place(&r, &cell, &lay, 13),
+    ];
+    let checker = Checker::new(r, &acm(), cell, true);
+    let k = kin();
+    for transfer in [
+        TransferProfile::Poly7,
+        TransferProfile::Trapezoid {
+            accel_fraction: 0.25,
+        },
+    ] {
+        let spec = MoveSpec {
+            pick: [0.3, -1.3, 0.9],
+            place: [1.5, 0.0, 0.55],
+            pick_yaw: 0.0,
+            place_yaw: 0.0,
+            lift: 0.3,
+            approach: 0.3,
+            duration: 3.0,
+            vertical_speed: 1.0,
+            transfer,
+        };
+        let m = ThreeSegmentMove::new(&k, &spec).unwrap();
+        let times: Vec<f64> = (0..=3000).map(|i| i as f64 * 1e-3).collect();
+        let thetas: Vec<Vec<f64>> = times.iter().map(|&t| m.at(t).0).collect();
+        let per: Vec<&ContactSet> = (m.segments(&times).iter())
+            .map(|g| match g {
+                Segment::Lift => &sets[0],
+                Segment::Transfer => &sets[1],
+                Segment::Approach => &sets[2],
+            })
+            .collect();
+        let dense = checker.sweep_dense_with(&times, &thetas, &per).unwrap();
+        let ca = checker
+            .sweep_conservative_with(&times, &thetas, &per)
+            .unwrap();
+        same(&dense, &ca);
+        assert!(
+            dense.below_zero.is_none(),
+            "{transfer:?}: {:?}",
+            dense.below_zero
+        );
+        let last = times.len() - 1;
+        assert!(dense.margins[0].unwrap() >= 0.0, "{transfer:?}");
+        assert!(dense.margins[last].unwrap() >= 0.0, "{transfer:?}");
+        eprintln!(
+            "{transfer:?}: min clearance {:.4} m ({} / {}), first violation {:?}, queries {} of {}",
+            dense.min.clearance.distance,
+            dense.min.clearance.body1,
+            dense.min.clearance.body2,
+            dense.below_safety.as_ref().map(|s| s.time),
+            ca.queried,
+            dense.queried
+        );
+    }
+}
