@@ -61,6 +61,9 @@ pub struct TrajectoryChecks {
     /// Signed clearance per output sample, m (empty without a `[cell]`).
     #[serde(skip)]
     pub per_sample: Vec<f64>,
+    /// Margin per output sample (contact rule, `cell::contacts`), m (empty likewise).
+    #[serde(skip)]
+    pub margins: Vec<f64>,
     /// Closest points per output sample (robot, other), m.
     #[serde(skip)]
     pub points: Vec<[[f64; 3]; 2]>,
@@ -211,6 +214,7 @@ pub fn check_with(
             limit_hits,
             measured_limit_hits: Vec::new(),
             per_sample: Vec::new(),
+            margins: Vec::new(),
             points: Vec::new(),
         });
     };
@@ -262,6 +266,7 @@ pub fn check_with(
         limit_hits,
         measured_limit_hits: Vec::new(),
         per_sample: tc.samples.iter().map(|c| c.unwrap_or(f64::NAN)).collect(),
+        margins: tc.margins.iter().map(|c| c.unwrap_or(f64::NAN)).collect(),
         points: tc.points.iter().map(|p| p.unwrap_or_default()).collect(),
     })
 }
@@ -460,12 +465,13 @@ pub fn solids(checker: &Checker) -> Vec<CellSolidView> {
     out
 }
 
-/// Colour of a clearance against the safety distance: red when colliding, orange
-/// below the safety distance, green above it.
-fn margin_color(clearance: f64, safety: f64) -> [u8; 4] {
+/// Colour of a sample: red when colliding (`clearance` below minus the contact
+/// tolerance), orange where the contact rule is violated (`margin` below 0: below the
+/// safety distance, or an allowed contact, never), green where it holds.
+fn margin_color(clearance: f64, margin: f64) -> [u8; 4] {
     if clearance < -crate::cell::sweep::CONTACT_TOLERANCE {
         [230, 30, 30, 255]
-    } else if clearance < safety {
+    } else if margin < 0.0 {
         [245, 150, 20, 255]
     } else {
         [40, 180, 80, 255]
@@ -482,8 +488,7 @@ pub fn record(
 ) {
     use crate::recording::{Series, TimedSegments, Times};
     for c in checks {
-        let Some(cl) = &c.clearance else { continue };
-        if c.per_sample.len() != t.len() {
+        if c.clearance.is_none() || c.per_sample.len() != t.len() || c.margins.len() != t.len() {
             continue;
         }
         input.series.push(Series::new(
@@ -496,8 +501,8 @@ pub fn record(
             name: format!("closest_{}", c.trajectory),
             times: Times::Seconds(t.to_vec()),
             segments: c.points.clone(),
-            colors: (c.per_sample.iter())
-                .map(|&d| margin_color(d, cl.safety_distance_m))
+            colors: (c.per_sample.iter().zip(&c.margins))
+                .map(|(&d, &m)| margin_color(d, m))
                 .collect(),
             radius: 0.008,
         });
