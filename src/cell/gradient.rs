@@ -84,7 +84,7 @@ impl Checker {
 
     /// One constraint row for a planner: `g = -margin / s` (feasible where `g <= 0`;
     /// `s` the safety distance, or 1 m when it is 0, then `g = -margin` in m) and
-    /// dg/dtheta.
+    /// dg/dtheta. With no pair checked at all the margin is infinite and `g = -inf`.
     pub fn constraint_row(&self, theta: &[f64], contacts: &ContactSet) -> (f64, Vec<f64>) {
         let g = self.gradient(theta, contacts);
         let s = self.cell.safety_distance;
