@@ -1,12 +1,22 @@
 //! The signed distance between two posed shapes, with the closest points: positive, the
 //! separation from parry3d's `closest_points`; zero or negative, the penetration depth from `contact`, since
 //! `distance` is 0 for both touching and overlapping shapes.
+//!
+//! The normal `n` (unit, world) points from the second shape towards the first: the
+//! direction in which a translation of the first shape increases the signed distance
+//! (`d(distance) = n . dx1`). Separation: `(p1 - p2) / |p1 - p2|`; penetration: minus
+//! parry's `contact` normal1 (which points from the first shape into the second), i.e.
+//! its normal2. A shallow penetration (touching, depth below [`SHALLOW`]) takes its
+//! normal from the closest points of the first shape shrunk by [`SHRINK`] (a box, ball,
+//! cylinder or capsule) and the second: parry's EPA normal of a box resting on a box was
+//! seen pointing 73 deg off the face normal (tests/cell_contacts.rs, the pick).
 
 use super::convert::to_array;
 use parry3d_f64::bounding_volume::Aabb;
+use parry3d_f64::glamx::DVec3;
 use parry3d_f64::math::Pose;
 use parry3d_f64::query::{self, ClosestPoints};
-use parry3d_f64::shape::{HalfSpace, Shape};
+use parry3d_f64::shape::{Ball, Capsule, Cuboid, Cylinder, HalfSpace, Shape};
 
 /// A signed distance with its witness points (world, m).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -17,6 +27,9 @@ pub struct Proximity {
     pub point1: [f64; 3],
     /// Closest (or deepest) point on the second shape.
     pub point2: [f64; 3],
+    /// Unit normal from the second shape towards the first (see the module doc); zero
+    /// when undefined (shapes touching within round-off with no contact reported).
+    pub normal: [f64; 3],
     /// Part of the second obstacle when it is a compound (its index), else 0.
     pub part2: u32,
 }
@@ -35,12 +48,20 @@ pub fn signed_distance(
     // already found, still needs the penetration depth of an overlapping pair)
     match query::closest_points(pos1, s1, pos2, s2, max_dist.max(0.0)).ok()? {
         ClosestPoints::Disjoint => None,
-        ClosestPoints::WithinMargin(p1, p2) => Some(Proximity {
-            distance: (p1 - p2).length(),
-            point1: to_array(p1),
-            point2: to_array(p2),
-            part2: 0,
-        }),
+        ClosestPoints::WithinMargin(p1, p2) => {
+            let d = (p1 - p2).length();
+            if d < 1e-12 {
+                // touching: the direction of p1 - p2 is lost in round-off
+                return Some(penetration(pos1, s1, pos2, s2));
+            }
+            Some(Proximity {
+                distance: d,
+                point1: to_array(p1),
+                point2: to_array(p2),
+                normal: to_array((p1 - p2) / d),
+                part2: 0,
+            })
+        }
         ClosestPoints::Intersecting => Some(penetration(pos1, s1, pos2, s2)),
     }
 }
@@ -58,6 +79,7 @@ fn penetration(pos1: &Pose, s1: &dyn Shape, pos2: &Pose, s2: &dyn Shape) -> Prox
         return Proximity {
             point1: p.point2,
             point2: p.point1,
+            normal: p.normal.map(|x| -x),
             ..p
         };
     }
@@ -66,6 +88,11 @@ fn penetration(pos1: &Pose, s1: &dyn Shape, pos2: &Pose, s2: &dyn Shape) -> Prox
             distance: c.dist.min(0.0),
             point1: to_array(c.point1),
             point2: to_array(c.point2),
+            normal: if c.dist > -SHALLOW {
+                shrunk_normal(pos1, s1, pos2, s2).unwrap_or(to_array(c.normal2))
+            } else {
+                to_array(c.normal2)
+            },
             part2: 0,
         },
         // touching within round-off: no contact reported at all
@@ -73,8 +100,38 @@ fn penetration(pos1: &Pose, s1: &dyn Shape, pos2: &Pose, s2: &dyn Shape) -> Prox
             distance: 0.0,
             point1: to_array(pos1.translation),
             point2: to_array(pos1.translation),
+            normal: [0.0; 3],
             part2: 0,
         },
+    }
+}
+
+/// Penetration depth (m) below which the normal comes from [`shrunk_normal`].
+pub const SHALLOW: f64 = 1e-6;
+/// How much the first shape is shrunk for it, m (more than [`SHALLOW`]).
+pub const SHRINK: f64 = 2e-6;
+
+/// The normal of a touching pair: `(p1 - p2) / |p1 - p2|` of the closest points of the
+/// first shape shrunk by [`SHRINK`] (every size less it) and the second. None for
+/// another kind of shape, or when the shrunk pair still overlaps.
+fn shrunk_normal(pos1: &Pose, s1: &dyn Shape, pos2: &Pose, s2: &dyn Shape) -> Option<[f64; 3]> {
+    let d = SHRINK;
+    let small: Box<dyn Shape> = if let Some(c) = s1.as_cuboid() {
+        Box::new(Cuboid::new(c.half_extents - DVec3::splat(d)))
+    } else if let Some(b) = s1.as_ball() {
+        Box::new(Ball::new(b.radius - d))
+    } else if let Some(c) = s1.as_cylinder() {
+        Box::new(Cylinder::new(c.half_height - d, c.radius - d))
+    } else if let Some(c) = s1.as_capsule() {
+        Box::new(Capsule::new(c.segment.a, c.segment.b, c.radius - d))
+    } else {
+        return None;
+    };
+    match query::closest_points(pos1, small.as_ref(), pos2, s2, 10.0 * d).ok()? {
+        ClosestPoints::WithinMargin(p1, p2) if (p1 - p2).length() > 1e-9 => {
+            Some(to_array((p1 - p2).normalize()))
+        }
+        _ => None,
     }
 }
 

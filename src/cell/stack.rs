@@ -3,6 +3,18 @@
 //! (the order of the pick-point search's `Stack::boxes`). Box n is placed with boxes
 //! 1..n-1 already present. Boxes stand `gap` apart in x and y (default 5 mm, 0 for
 //! none) and rest on each other (no vertical gap).
+//!
+//! The contacts of box n at its place ([`StackLayout::place_contacts`]), from the
+//! boxes' centres (not the grid indices), with boxes before n (placing order) present:
+//! - its support: the box below (same x and y index, one layer down), or the ground
+//!   for layer 1 (the pallet when the cell has one, else the floor: [`super::contacts`]);
+//! - its neighbours: the boxes of its layer whose side faces face n's across at most
+//!   `gap` + [`NEIGHBOUR_TOLERANCE`], with the faces overlapping;
+//! - the boxes around: every other box within `gap` + tolerance of n along each axis
+//!   (the diagonal ones of its layer, at `gap` sqrt 2 from its vertical edges, and the
+//!   support's neighbours below, at `gap` from its bottom edges). The issue names the
+//!   support and the neighbours; the boxes around are as close (5 and 7.1 mm with the
+//!   default gap), so no safety distance above that can be kept from them at the place.
 
 use super::CellError;
 
@@ -21,6 +33,28 @@ pub struct StackLayout {
 
 /// Default gap between neighbouring boxes of a layer, m.
 pub const DEFAULT_GAP: f64 = 0.005;
+
+/// Slack on the gap between two side faces that still makes boxes neighbours, m.
+pub const NEIGHBOUR_TOLERANCE: f64 = 1e-6;
+
+/// What box n rests on at its place.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Support {
+    /// The box of this index (0-based, placing order), one layer down.
+    Box(usize),
+    /// Layer 1: the pallet, or the floor without one.
+    Ground,
+}
+
+/// The contacts of a box at its place (0-based indices, ascending; see the module doc).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct PlaceContacts {
+    pub support: Support,
+    /// Same layer, sharing a side face across the gap.
+    pub neighbours: Vec<usize>,
+    /// Every other box within the gap along each axis.
+    pub around: Vec<usize>,
+}
 
 /// One box of the stack: 1-based indices (x, y, layer) and its centre.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -85,6 +119,51 @@ impl StackLayout {
 
     pub fn is_empty(&self) -> bool {
         self.len() == 0
+    }
+
+    /// The contacts of box `n` (0-based, placing order) at its place, with boxes
+    /// `0..n` present (see the module doc). `n` past the last box: the ground and no
+    /// box.
+    pub fn place_contacts(&self, n: usize) -> PlaceContacts {
+        let boxes = self.boxes();
+        let Some(b) = boxes.get(n) else {
+            return PlaceContacts {
+                support: Support::Ground,
+                neighbours: Vec::new(),
+                around: Vec::new(),
+            };
+        };
+        let per_layer = self.counts[0] * self.counts[1];
+        let support = if b.index[2] > 1 {
+            Support::Box(n - per_layer)
+        } else {
+            Support::Ground
+        };
+        let (s, tol) = (self.box_size, NEIGHBOUR_TOLERANCE);
+        let (mut neighbours, mut around) = (Vec::new(), Vec::new());
+        for (k, m) in boxes[..n].iter().enumerate() {
+            // the boxes' gaps along each axis (negative: their extents overlap)
+            let g: Vec<f64> = (0..3)
+                .map(|a| (m.center[a] - b.center[a]).abs() - s[a])
+                .collect();
+            let within = |a: usize| g[a] <= self.gap + tol;
+            let overlap = |a: usize| g[a] < -tol;
+            let across = |a: usize| g[a] > -tol && within(a);
+            let same_layer = (m.center[2] - b.center[2]).abs() < tol;
+            if Support::Box(k) == support {
+                continue;
+            }
+            if same_layer && ((across(0) && overlap(1)) || (across(1) && overlap(0))) {
+                neighbours.push(k);
+            } else if (0..3).all(within) {
+                around.push(k);
+            }
+        }
+        PlaceContacts {
+            support,
+            neighbours,
+            around,
+        }
     }
 
     /// Every box in placing order (see the module doc).
