@@ -45,5 +45,68 @@ fn bench(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, bench);
+/// The palletizing-moves solve (issue 11) of the Fig. 6 task of `energy_optimal_vs_poly7`
+/// (yaw kept, lift = approach = 0.1 m, the drive limits), basis 12, cold: J and the grid
+/// energy as objectives.
+fn moves(c: &mut Criterion) {
+    use palletizer_energy::description::LoopSidecar;
+    use palletizer_energy::drives::Regeneration;
+    use palletizer_energy::energy_optimal::direct::{MovesObjective, MovesOptions, MovesProblem};
+    use palletizer_energy::energy_optimal::grid::GridModel;
+    use palletizer_energy::kinematics::PalletizerKinematics;
+    let root = env!("CARGO_MANIFEST_DIR");
+    let d = Description::from_file(format!("{root}/robots/palletizer.urdf")).unwrap();
+    let dr = Drives::from_file(
+        Path::new(&format!("{root}/robots/palletizer.drives.toml")),
+        &d,
+    )
+    .unwrap();
+    let l = LoopSidecar::from_file(
+        Path::new(&format!("{root}/robots/palletizer.loops.toml")),
+        &d,
+    )
+    .unwrap();
+    let kin = PalletizerKinematics::from_description(&d, "tcp", &l.combined_limit).unwrap();
+    let core = RigidCore::new(CoreKind::Urdf, Rdm::new(&d).unwrap())
+        .unwrap()
+        .reduced()
+        .unwrap();
+    let model = RobotModel::palletizer_keeping_yaw(&core, &dr, 0.0);
+    let grid = GridModel::new(&dr, 3, Regeneration::BrakeResistor);
+    let limits = palletizer_energy::experiments::planning::joint_limits(&d, &dr, 3, true);
+    let a = kin.inverse_yaw([0.0, 1.6, 1.0], 0.0).unwrap();
+    let b = kin.inverse_yaw([1.85, 0.35, 1.0], 0.0).unwrap();
+    let problem = |objective| MovesProblem {
+        base: Problem {
+            model: &model,
+            start: a[..3].to_vec(),
+            goal: b[..3].to_vec(),
+            duration: 1.0,
+            boundary: Boundary::Full { jerk_penalty: 1e-2 },
+            torque_limits: None,
+            speed_limits: None,
+        },
+        tool: &kin,
+        lift: 0.1,
+        approach: 0.1,
+        grid: &grid,
+        limits: limits.clone(),
+        objective,
+        path: None,
+    };
+    let opt = MovesOptions::default();
+    let pj = problem(MovesObjective::J);
+    let pg = problem(MovesObjective::GridEnergy);
+    let mut g = c.benchmark_group("moves_basis12_cold");
+    g.sample_size(10);
+    g.bench_function("j", |b| {
+        b.iter(|| direct::solve_moves(&pj, &opt, None).unwrap())
+    });
+    g.bench_function("grid", |b| {
+        b.iter(|| direct::solve_moves(&pg, &opt, None).unwrap())
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench, moves);
 criterion_main!(benches);

@@ -278,6 +278,21 @@ impl PalletizerKinematics {
         ]
     }
 
+    /// Tool Jacobian `d p / d theta_k` (m/rad): row i is the world axis (x, y, z),
+    /// column k the joint theta1-3 (theta4 turns the flange about a vertical axis through
+    /// the tool point and does not move it). `tool_velocity` is this times `dtheta`.
+    pub fn tool_jacobian(&self, theta: &[f64]) -> [[f64; 3]; 3] {
+        let (r, _z) = self.planar(theta[1], theta[2]);
+        let (s1, c1) = theta[0].sin_cos();
+        let (dr2, dr3) = (-self.l1 * theta[1].sin(), self.l2 * theta[2].sin());
+        let (dz2, dz3) = (self.l1 * theta[1].cos(), -self.l2 * theta[2].cos());
+        [
+            [-r * s1 - self.lateral * c1, dr2 * c1, dr3 * c1],
+            [r * c1 - self.lateral * s1, dr2 * s1, dr3 * s1],
+            [0.0, dz2, dz3],
+        ]
+    }
+
     /// Largest and smallest distance of the wrist from the shoulder, m.
     pub fn reach(&self) -> (f64, f64) {
         ((self.l1 - self.l2).abs(), self.l1 + self.l2)

@@ -35,6 +35,7 @@
 pub mod direct;
 pub mod grid;
 pub mod indirect;
+pub mod path;
 
 use crate::drives::Drives;
 use crate::dynamics::core::RigidCore;
@@ -372,6 +373,19 @@ pub enum PlanError {
         joint: usize,
         needed: f64,
         limit: f64,
+    },
+    /// A path constraint ([`path::PathConstraint`], e.g. the clearance) stays violated:
+    /// at time `time` (s) in `segment`, with the scaled value `value` > 0 of `g`;
+    /// `what` is the constraint's own description of what is closest there. Raised
+    /// when a fixed end point violates it, when the solve stopped with it violated, or
+    /// when it stays violated at the 1 ms samples after the last round of added check
+    /// points (`direct::solve_moves`).
+    #[error("path constraint infeasible at t = {time:.3} s ({segment}): {what} (g = {value:.3e})")]
+    PathInfeasible {
+        time: f64,
+        segment: path::Segment,
+        value: f64,
+        what: String,
     },
     /// A stop was asked for ([`crate::interrupt`]); the solvers poll it once per
     /// iteration.

@@ -153,7 +153,7 @@ pub fn solve_grid<M: PlanningModel>(
 // residuals at `x0` (the grid energy's copper and mechanical parts are quadratic and
 // linear in the torques, so its Hessian is close to a multiple of it), with a ridge of
 // 1e-9 of its mean diagonal. `None` when it cannot be inverted.
-fn gauss_newton_inverse<M: PlanningModel>(
+pub(super) fn gauss_newton_inverse<M: PlanningModel>(
     fit: &Fit<'_, M>,
     traj: &BasisTrajectory,
     model: &M,

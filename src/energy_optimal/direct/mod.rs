@@ -42,13 +42,20 @@
 //! This file owns the options and [`solve`] (sampling and checks of the optimum); the
 //! basis and quadrature are in `basis`, the residual rows and their Jacobian in
 //! `residuals`, Levenberg-Marquardt and the penalty rounds in `fit`, the torques at
-//! the check points in `limits`.
+//! the check points in `limits`. The grid-energy objective is in `grid_fit` and
+//! `grid_solve`, the general NLP in `nlp`, the palletizing moves (lift and approach
+//! segments, path constraints) in `moves`, `moves_nlp` and `moves_solve`.
 
 mod basis;
 mod fit;
 mod grid_fit;
 mod grid_solve;
 mod limits;
+mod moves;
+mod moves_nlp;
+mod moves_solve;
+#[cfg(test)]
+mod moves_tests;
 mod nlp;
 mod residuals;
 
@@ -56,6 +63,8 @@ pub use basis::{BasisTrajectory, basis_at, gauss_legendre};
 pub use fit::{Coefficients, LIMIT_TOLERANCE, solve_coefficients};
 pub use grid_fit::JointLimits;
 pub use grid_solve::{GridSolve, solve_grid};
+pub use moves::{MovesObjective, MovesOptions, MovesPlan, MovesProblem};
+pub use moves_solve::solve_moves;
 
 use super::{PlanError, PlanningModel, Problem, Solution, limit_check};
 

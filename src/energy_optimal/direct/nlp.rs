@@ -1,9 +1,14 @@
-//! A general smooth nonlinear program, `min f(x)` subject to `g_i(x) <= 0`, by the
-//! augmented Lagrangian of Powell-Hestenes-Rockafellar over a quasi-Newton inner solver:
+//! A general smooth nonlinear program, `min f(x)` subject to `g_i(x) <= 0` and
+//! `h_e(x) = 0`, by the augmented Lagrangian of Powell-Hestenes-Rockafellar over a
+//! quasi-Newton inner solver:
 //!
 //! ```text
 //! L_A(x; mu, rho) = f(x) + sum_i (rho / 2) max(0, g_i(x) + mu_i / rho)^2 - mu_i^2 / (2 rho)
+//!                        + sum_e (rho / 2) (h_e(x) + mu_e / rho)^2 - mu_e^2 / (2 rho)
 //! ```
+//!
+//! (the equality terms are `mu_e h_e + (rho / 2) h_e^2`; the first [`Nlp::equalities`]
+//! of the constraints are the equalities, the default is none).
 //!
 //! * inner: BFGS on `L_A` (dense inverse Hessian, starting from the identity or a given
 //!   preconditioner `H_0`, Shanno-Phua scaling of `H_0` after the first step, the update
@@ -11,11 +16,11 @@
 //!   line search (`c1 = 1e-4`, halving; the first step of a round is capped at
 //!   `max_first_step` in the largest component). It stops when the largest gradient
 //!   component of `L_A` is at most `gradient_tolerance`.
-//! * outer: `mu_i <- max(0, mu_i + rho g_i)`; `rho <- 10 rho` when the largest
-//!   violation did not fall below a quarter of the previous one.
+//! * outer: `mu_i <- max(0, mu_i + rho g_i)`, `mu_e <- mu_e + rho h_e`; `rho <- 10 rho`
+//!   when the largest violation did not fall below a quarter of the previous one.
 //!
 //! It has converged when an inner solve met its gradient test and the largest
-//! violation `max_i max(0, g_i)` is at most `constraint_tolerance`. Otherwise it fails
+//! violation `max(max_i max(0, g_i), max_e |h_e|)` is at most `constraint_tolerance`. Otherwise it fails
 //! with [`NlpFailure`] (the last iterate's gradient and violation): the last iterate is
 //! never returned as an optimum. The constraints are expected to be scaled (e.g.
 //! `|T| / L - 1`), the objective in its own units.
@@ -29,8 +34,13 @@
 pub(crate) trait Nlp {
     /// Number of variables.
     fn n(&self) -> usize;
-    /// Number of inequality constraints `g_i <= 0`.
+    /// Number of constraints: the first [`Nlp::equalities`] are `h_e = 0`, the rest
+    /// `g_i <= 0`.
     fn m(&self) -> usize;
+    /// How many of the first constraints are equalities (default none).
+    fn equalities(&self) -> usize {
+        0
+    }
     /// `f(x)`; its gradient into `grad`.
     fn objective(&mut self, x: &[f64], grad: &mut [f64]) -> f64;
     /// All `g_i(x)` into `g`.
@@ -85,6 +95,9 @@ pub(crate) struct NlpFailure {
     pub not_finite: bool,
     /// Stopped because a stop was asked for ([`crate::interrupt`]).
     pub interrupted: bool,
+    /// The last iterate, for a caller's diagnosis of what stays violated (never an
+    /// optimum).
+    pub last: Vec<f64>,
 }
 
 /// `L_A` and its gradient at `x`.
@@ -99,8 +112,10 @@ fn lagrangian(
 ) -> f64 {
     let mut v = p.objective(x, grad);
     p.constraints(x, g);
+    let meq = p.equalities();
     for i in 0..g.len() {
-        let s = (g[i] + mu[i] / rho).max(0.0);
+        let shifted = g[i] + mu[i] / rho;
+        let s = if i < meq { shifted } else { shifted.max(0.0) };
         v += 0.5 * rho * s * s - mu[i] * mu[i] / (2.0 * rho);
         w[i] = rho * s;
     }
@@ -112,8 +127,10 @@ fn inf_norm(v: &[f64]) -> f64 {
     v.iter().fold(0.0f64, |a, x| a.max(x.abs()))
 }
 
-fn violation(g: &[f64]) -> f64 {
-    g.iter().fold(0.0f64, |a, x| a.max(*x))
+/// Largest violation: `|h_e|` of the first `meq` (equalities), `max(0, g_i)` of the rest.
+fn violation(g: &[f64], meq: usize) -> f64 {
+    let eq = g[..meq].iter().fold(0.0f64, |a, x| a.max(x.abs()));
+    g[meq..].iter().fold(eq, |a, x| a.max(*x))
 }
 
 /// Minimise `p` from `x0` (see the module doc).
@@ -131,12 +148,14 @@ pub(crate) fn minimise(
     let mut grad = vec![0.0; n];
     let mut iterations = 0;
     let mut last_violation = f64::INFINITY;
-    let fail = |iterations, gradient, violation, not_finite| NlpFailure {
+    let meq = p.equalities().min(m);
+    let fail = |iterations, gradient, violation, not_finite, last: &[f64]| NlpFailure {
         iterations,
         gradient,
         violation,
         not_finite,
         interrupted: false,
+        last: last.to_vec(),
     };
     let mut hess = Hessian::new(n, opt);
     for _round in 0..opt.max_outer {
@@ -147,13 +166,13 @@ pub(crate) fn minimise(
         if crate::interrupt::requested() {
             return Err(NlpFailure {
                 interrupted: true,
-                ..fail(iterations, f64::NAN, f64::NAN, false)
+                ..fail(iterations, f64::NAN, f64::NAN, false, &x)
             });
         }
         if inner.not_finite {
-            return Err(fail(iterations, f64::NAN, f64::NAN, true));
+            return Err(fail(iterations, f64::NAN, f64::NAN, true, &x));
         }
-        let viol = violation(&g);
+        let viol = violation(&g, meq);
         if inner.converged && viol <= opt.constraint_tolerance {
             let f = p.objective(&x, &mut grad);
             return Ok(NlpSolution {
@@ -166,7 +185,8 @@ pub(crate) fn minimise(
             });
         }
         for i in 0..m {
-            mu[i] = (mu[i] + rho * g[i]).max(0.0);
+            let next = mu[i] + rho * g[i];
+            mu[i] = if i < meq { next } else { next.max(0.0) };
         }
         if viol > 0.25 * last_violation {
             rho *= 10.0;
@@ -175,7 +195,13 @@ pub(crate) fn minimise(
     }
     let mut gl = vec![0.0; n];
     lagrangian(p, &x, &mu, rho, &mut g, &mut w, &mut gl);
-    Err(fail(iterations, inf_norm(&gl), violation(&g), false))
+    Err(fail(
+        iterations,
+        inf_norm(&gl),
+        violation(&g, meq),
+        false,
+        &x,
+    ))
 }
 
 /// The inverse-Hessian approximation, kept from round to round (the penalty term changes
@@ -492,6 +518,130 @@ mod tests {
             let want = (i as f64 / 10.0).min(1.0);
             assert!((s.x[i] - want).abs() < 1e-6, "{i}: {}", s.x[i]);
         }
+    }
+
+    /// A problem whose first `meq` constraints are equalities.
+    struct WithEqualities<P>(P, usize);
+
+    impl<P: Nlp> Nlp for WithEqualities<P> {
+        fn n(&self) -> usize {
+            self.0.n()
+        }
+        fn m(&self) -> usize {
+            self.0.m()
+        }
+        fn equalities(&self) -> usize {
+            self.1
+        }
+        fn objective(&mut self, x: &[f64], grad: &mut [f64]) -> f64 {
+            self.0.objective(x, grad)
+        }
+        fn constraints(&mut self, x: &[f64], g: &mut [f64]) {
+            self.0.constraints(x, g)
+        }
+        fn add_constraint_gradients(&mut self, x: &[f64], w: &[f64], out: &mut [f64]) {
+            self.0.add_constraint_gradients(x, w, out)
+        }
+    }
+
+    /// `min x^2 + y^2 + z^2` s.t. `x + y + z = 3` (equality) and `x <= 1/2`: the optimum
+    /// is (1/2, 5/4, 5/4), f = 27/8, with multipliers -5/2 (equality: `2y + mu_e = 0`)
+    /// and 3/2 (inequality: `2x + mu_e + mu = 0`). Without the inequality the optimum is
+    /// (1, 1, 1): the equality binds from both sides, which a one-sided row could not do.
+    #[test]
+    fn linear_equality_with_an_active_inequality() {
+        let mut p = WithEqualities(
+            Closures {
+                n: 3,
+                m: 2,
+                f: |x: &[f64], gr: &mut [f64]| {
+                    for i in 0..3 {
+                        gr[i] = 2.0 * x[i];
+                    }
+                    x.iter().map(|v| v * v).sum()
+                },
+                g: |x: &[f64], g: &mut [f64]| {
+                    g[0] = x[0] + x[1] + x[2] - 3.0;
+                    g[1] = x[0] - 0.5;
+                },
+                dg: |_: &[f64], w: &[f64], out: &mut [f64]| {
+                    out[0] += w[0] + w[1];
+                    out[1] += w[0];
+                    out[2] += w[0];
+                },
+            },
+            1,
+        );
+        let s = minimise(&mut p, &[0.0, 0.0, 0.0], &options()).unwrap();
+        let want = [0.5, 1.25, 1.25];
+        for i in 0..3 {
+            assert!((s.x[i] - want[i]).abs() < 1e-6, "{:?}", s.x);
+        }
+        assert!((s.f - 27.0 / 8.0).abs() < 1e-6, "{}", s.f);
+        assert!((s.multipliers[0] + 2.5).abs() < 1e-4, "{:?}", s.multipliers);
+        assert!((s.multipliers[1] - 1.5).abs() < 1e-4, "{:?}", s.multipliers);
+    }
+
+    /// A nonlinear equality: `min x + y` s.t. `x^2 + y^2 = 2`: the optimum (-1, -1),
+    /// f = -2, multiplier 1/2 (`1 + 2 mu x = 0`), from a start inside the circle (where
+    /// the row as an inequality `x^2 + y^2 - 2 <= 0` would also hold: only the equality
+    /// pushes out and holds the point on the circle).
+    #[test]
+    fn nonlinear_equality() {
+        let mut p = WithEqualities(
+            Closures {
+                n: 2,
+                m: 1,
+                f: |x: &[f64], gr: &mut [f64]| {
+                    gr[0] = 1.0;
+                    gr[1] = 1.0;
+                    x[0] + x[1]
+                },
+                g: |x: &[f64], g: &mut [f64]| g[0] = x[0] * x[0] + x[1] * x[1] - 2.0,
+                dg: |x: &[f64], w: &[f64], out: &mut [f64]| {
+                    out[0] += w[0] * 2.0 * x[0];
+                    out[1] += w[0] * 2.0 * x[1];
+                },
+            },
+            1,
+        );
+        let s = minimise(&mut p, &[0.2, -0.1], &options()).unwrap();
+        assert!(
+            (s.x[0] + 1.0).abs() < 1e-6 && (s.x[1] + 1.0).abs() < 1e-6,
+            "{:?}",
+            s.x
+        );
+        assert!((s.f + 2.0).abs() < 1e-6);
+        assert!((s.multipliers[0] - 0.5).abs() < 1e-4, "{:?}", s.multipliers);
+        assert!(s.violation <= 1e-9);
+    }
+
+    /// Contradictory equalities (`x = 1` and `x = -1`) fail with the violation and the
+    /// last iterate.
+    #[test]
+    fn contradictory_equalities_fail() {
+        let mut p = WithEqualities(
+            Closures {
+                n: 1,
+                m: 2,
+                f: |x: &[f64], gr: &mut [f64]| {
+                    gr[0] = 2.0 * x[0];
+                    x[0] * x[0]
+                },
+                g: |x: &[f64], g: &mut [f64]| {
+                    g[0] = x[0] - 1.0;
+                    g[1] = x[0] + 1.0;
+                },
+                dg: |_: &[f64], w: &[f64], out: &mut [f64]| out[0] += w[0] + w[1],
+            },
+            2,
+        );
+        let opt = NlpOptions {
+            max_outer: 8,
+            ..options()
+        };
+        let e = minimise(&mut p, &[0.3], &opt).unwrap_err();
+        assert!(e.violation > 0.5 && e.last.len() == 1, "{e:?}");
     }
 
     /// Infeasible constraints (`x <= -1` and `x >= 1`) fail with the violation, and a

@@ -1,0 +1,77 @@
+//! What a palletizing move's planner sees of the cell and of the tool: the segments of a
+//! task (lift, transfer, approach), the generic path inequality [`PathConstraint`] (the
+//! clearance is one, implemented outside `energy_optimal` over the cell checker), and the
+//! tool point of the planned joints [`ToolPoint`] (the palletizer's closed form,
+//! [`PalletizerKinematics`]). The solver is `direct::solve_moves`.
+
+use crate::kinematics::PalletizerKinematics;
+
+/// Which part of a palletizing task a point of the motion is in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+pub enum Segment {
+    Lift,
+    Transfer,
+    Approach,
+}
+
+impl Segment {
+    /// The segment of normalised time `u` when the lift ends at `s_lift` and the
+    /// approach starts at `s_approach` (the boundaries belong to the vertical segments).
+    pub fn at(u: f64, s_lift: f64, s_approach: f64) -> Segment {
+        if u <= s_lift {
+            Segment::Lift
+        } else if u >= s_approach {
+            Segment::Approach
+        } else {
+            Segment::Transfer
+        }
+    }
+}
+
+impl std::fmt::Display for Segment {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Segment::Lift => "lift",
+            Segment::Transfer => "transfer",
+            Segment::Approach => "approach",
+        })
+    }
+}
+
+/// An inequality on the planned joints along the motion, `g <= 0` feasible, scaled to be
+/// dimensionless (e.g. the clearance `(safety - d(theta)) / safety`). Implemented outside
+/// energy_optimal (the cell's implementation is in src/experiments/ over the cell
+/// checker; energy_optimal does not import crate::cell).
+pub trait PathConstraint: Send + Sync {
+    /// g at the planned joint angles `theta` (the model's n joints) in segment `seg`; its
+    /// gradient dg/dtheta into `grad` (length n) when given.
+    fn value(&self, seg: Segment, theta: &[f64], grad: Option<&mut [f64]>) -> f64;
+    /// What is closest at `theta`, for an infeasibility report (e.g. "payload / box
+    /// (2, 3, 5)").
+    fn describe(&self, seg: Segment, theta: &[f64]) -> String;
+}
+
+/// The tool point of the planned joints.
+pub trait ToolPoint: Send + Sync {
+    /// Tool point (world, m) at the planned joints `theta`; its Jacobian `d p_i /
+    /// d theta_k` (m/rad) into `jac` (row major, 3 rows of `theta.len()`) when given.
+    fn tool_point(&self, theta: &[f64], jac: Option<&mut [f64]>) -> [f64; 3];
+}
+
+/// The palletizer's closed form: joints 1-3 planned (joint 4 does not move the tool
+/// point, so it may be held or follow joint 1).
+impl ToolPoint for PalletizerKinematics {
+    fn tool_point(&self, theta: &[f64], jac: Option<&mut [f64]>) -> [f64; 3] {
+        let th = [theta[0], theta[1], theta[2], 0.0];
+        if let Some(out) = jac {
+            let n = theta.len();
+            let j = self.tool_jacobian(&th);
+            for i in 0..3 {
+                for k in 0..n {
+                    out[i * n + k] = if k < 3 { j[i][k] } else { 0.0 };
+                }
+            }
+        }
+        self.tool_position(&th)
+    }
+}
