@@ -1,6 +1,6 @@
 //! What a palletizing move's planner sees of the cell and of the tool: the segments of a
 //! task (lift, transfer, approach), the generic path inequality [`PathConstraint`] (the
-//! clearance is one, implemented outside `energy_optimal` over the cell checker), and the
+//! clearance is one, to be implemented outside `energy_optimal` over the cell checker), and the
 //! tool point of the planned joints [`ToolPoint`] (the palletizer's closed form,
 //! [`PalletizerKinematics`]). The solver is `direct::solve_moves`.
 
@@ -40,8 +40,9 @@ impl std::fmt::Display for Segment {
 
 /// An inequality on the planned joints along the motion, `g <= 0` feasible, scaled to be
 /// dimensionless (e.g. the clearance `(safety - d(theta)) / safety`). Implemented outside
-/// energy_optimal (the cell's implementation is in src/experiments/ over the cell
-/// checker; energy_optimal does not import crate::cell).
+/// energy_optimal (the cell's implementation belongs in src/experiments/, over the cell
+/// checker; energy_optimal does not import crate::cell). The tests implement a ball and
+/// a plane on the tool point (tests/moves.rs).
 pub trait PathConstraint: Send + Sync {
     /// g at the planned joint angles `theta` (the model's n joints) in segment `seg`; its
     /// gradient dg/dtheta into `grad` (length n) when given.
