@@ -22,6 +22,12 @@
 //!   Gauss-Legendre quadrature, minimised by Levenberg-Marquardt on the torque
 //!   residuals; torque limits by an augmented Lagrangian.
 //!
+//! Palletizing moves (issue 11: one continuous motion pick - lift - transfer - approach -
+//! place, vertical lift and approach as equalities, the segment times chosen by the
+//! optimiser, a generic path inequality such as the clearance) are planned by the direct
+//! method too: `direct::solve_moves`, with the segments and the path-constraint and
+//! tool-point traits in [`path`].
+//!
 //! The paper's boundary value problem is over-determined (NOTES.md): F depends on
 //! theta up to its second derivative, so the Euler-Lagrange equations are 4th order and
 //! admit 12 conditions, not 18. Two well-posed versions are implemented
