@@ -22,6 +22,12 @@
 //!   Gauss-Legendre quadrature, minimised by Levenberg-Marquardt on the torque
 //!   residuals; torque limits by an augmented Lagrangian.
 //!
+//! Palletizing moves (issue 11: one continuous motion pick - lift - transfer - approach -
+//! place, vertical lift and approach as equalities, the segment times chosen by the
+//! optimiser, a generic path inequality such as the clearance) are planned by the direct
+//! method too: `direct::solve_moves`, with the segments and the path-constraint and
+//! tool-point traits in [`path`].
+//!
 //! The paper's boundary value problem is over-determined (NOTES.md): F depends on
 //! theta up to its second derivative, so the Euler-Lagrange equations are 4th order and
 //! admit 12 conditions, not 18. Two well-posed versions are implemented
@@ -35,6 +41,7 @@
 pub mod direct;
 pub mod grid;
 pub mod indirect;
+pub mod path;
 
 use crate::drives::Drives;
 use crate::dynamics::core::RigidCore;
@@ -372,6 +379,19 @@ pub enum PlanError {
         joint: usize,
         needed: f64,
         limit: f64,
+    },
+    /// A path constraint ([`path::PathConstraint`], e.g. the clearance) stays violated:
+    /// at time `time` (s) in `segment`, with the scaled value `value` > 0 of `g`;
+    /// `what` is the constraint's own description of what is closest there. Raised
+    /// when a fixed end point violates it, when the solve stopped with it violated, or
+    /// when it stays violated at the 1 ms samples after the last round of added check
+    /// points (`direct::solve_moves`).
+    #[error("path constraint infeasible at t = {time:.3} s ({segment}): {what} (g = {value:.3e})")]
+    PathInfeasible {
+        time: f64,
+        segment: path::Segment,
+        value: f64,
+        what: String,
     },
     /// A stop was asked for ([`crate::interrupt`]); the solvers poll it once per
     /// iteration.
