@@ -121,6 +121,41 @@ pub fn checker(section: Option<&CellSection>, robot: &Robot) -> Result<Option<Ch
     Ok(Some(Checker::new(shapes, &acm, cell, true)))
 }
 
+/// The allowed contacts of a palletizing task in the `[cell]` of `c` (the rule of
+/// `cell::contacts`): in the lift, the carried box on the conveyor; in the approach, on
+/// its support beside the boxes around its place, the box being placed the one after
+/// `[cell.stack] placed` (none without a stack: the floor or pallet only).
+pub fn task_contacts(c: &CellSection, checker: &Checker) -> (ContactSet, ContactSet) {
+    let lift = ContactSet::pick(&checker.robot, &checker.cell);
+    let sp = spec(c);
+    let approach = match &sp.stack {
+        Some(layout) => {
+            let placed = c
+                .stack
+                .as_ref()
+                .and_then(|s| s.placed.as_ref().map(|p| *p.get_ref() as usize))
+                .unwrap_or(layout.len());
+            // with every box present the carried one has no place in the stack
+            if placed < layout.len() {
+                ContactSet::place(&checker.robot, &checker.cell, layout, placed)
+            } else {
+                ContactSet::none()
+            }
+        }
+        None => {
+            // no stack: the carried box may rest on the ground
+            let none = StackLayout {
+                box_size: [1.0, 1.0, 1.0],
+                counts: [1, 1, 1],
+                center: [0.0, 0.0, 0.5],
+                gap: 0.0,
+            };
+            ContactSet::place(&checker.robot, &checker.cell, &none, 0)
+        }
+    };
+    (lift, approach)
+}
+
 /// The robot's collision shapes (payload attached) and the allowed-collision matrix
 /// next to its URDF.
 pub fn robot_parts(robot: &Robot) -> Result<(RobotShapes, AllowedCollisions), RunError> {
@@ -284,6 +319,39 @@ pub fn check_all<'a>(
     for (name, tr) in played {
         let q: Vec<Vec<f64>> = t.iter().map(|&ti| tr.at(ti).0).collect();
         checks.push(check(name, checker.as_ref(), robot, t, &q)?);
+    }
+    let cell = checker.as_ref().map(solids).unwrap_or_default();
+    Ok((checks, cell))
+}
+
+/// [`check_all`] for palletizing moves: each trajectory with the times its lift ends
+/// and its approach starts (s; None: no moves, no allowed contact), its samples taking
+/// the allowed contacts of their segment ([`task_contacts`]; a sample after the
+/// approach's start, the settling included, is in the approach).
+pub fn check_all_moves<'a>(
+    section: Option<&CellSection>,
+    robot: &Robot,
+    t: &[f64],
+    played: impl IntoIterator<Item = (&'a str, &'a dyn TrajectoryClone, Option<(f64, f64)>)>,
+) -> Result<(Vec<TrajectoryChecks>, Vec<CellSolidView>), RunError> {
+    let checker = checker(section, robot)?;
+    let sets = match (section, &checker) {
+        (Some(c), Some(ch)) => Some(task_contacts(c, ch)),
+        _ => None,
+    };
+    let none = ContactSet::none();
+    let mut checks = Vec::new();
+    for (name, tr, seg) in played {
+        let q: Vec<Vec<f64>> = t.iter().map(|&ti| tr.at(ti).0).collect();
+        let per: Vec<&ContactSet> = t
+            .iter()
+            .map(|&ti| match (&sets, seg) {
+                (Some((lift, _)), Some((l, _))) if ti <= l => lift,
+                (Some((_, approach)), Some((_, a))) if ti >= a => approach,
+                _ => &none,
+            })
+            .collect();
+        checks.push(check_with(name, checker.as_ref(), robot, t, &q, &per)?);
     }
     let cell = checker.as_ref().map(solids).unwrap_or_default();
     Ok((checks, cell))

@@ -23,6 +23,7 @@ pub mod clearance;
 pub mod config;
 pub mod defaults;
 pub mod energy_comparison;
+pub mod path_clearance;
 pub mod pick_point;
 pub mod planning;
 pub mod playback;

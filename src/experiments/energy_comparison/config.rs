@@ -18,6 +18,15 @@ pub struct TaskSection {
     /// the straight-line distance between the tool points.
     #[serde(default)]
     pub mean_speed: Option<Spanned<f64>>,
+    /// Palletizing moves (issue 11): the vertical lift after the pick and the vertical
+    /// approach before the place, m (both, or neither: the paper's point-to-point task).
+    #[serde(default)]
+    pub lift: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub approach: Option<Spanned<f64>>,
+    /// Peak tool speed of the baselines' vertical segments, m/s (default 1).
+    #[serde(default)]
+    pub vertical_speed: Option<Spanned<f64>>,
 }
 
 /// `[trials]`: the Table 2 analogue, perturbed repetitions in the virtual prototype.

@@ -14,6 +14,7 @@
 
 pub mod config;
 pub mod grid_report;
+pub mod moves;
 pub mod plan;
 pub mod recording;
 pub mod report;
@@ -84,6 +85,14 @@ pub struct JointLimitHit {
     /// The limit, rad, and how far beyond it the joint went at most, rad.
     pub limit_rad: f64,
     pub beyond_rad: f64,
+}
+
+/// Where a palletizing move's vertical segments end: the lift at `lift_end_s`, the
+/// approach starts at `approach_start_s`, s.
+#[derive(Debug, Clone, Copy, Serialize, PartialEq)]
+pub struct SegmentTimes {
+    pub lift_end_s: f64,
+    pub approach_start_s: f64,
 }
 
 /// One value per regeneration policy.
@@ -204,6 +213,10 @@ pub struct EnergyComparison {
     pub checks: Vec<TrajectoryChecks>,
     /// The cell's solids, for the recording (empty without a `[cell]`).
     pub cell: Vec<CellSolidView>,
+    /// The palletizing moves (None: the paper's point-to-point task), and each
+    /// trajectory's segment times (same order as `metrics`).
+    pub moves: Option<moves::Moves>,
+    pub segments: Vec<Option<SegmentTimes>>,
 }
 
 impl EnergyComparison {

@@ -3,20 +3,25 @@
 //! bounds.
 
 use super::config::{Config, EnergyBounds, TaskSection};
+use super::moves;
 use super::plan::{self, Method};
 use super::trials::{self, Bench, TrialSettings};
 use super::{
     BoundsResult, EnergyComparison, JointLimitHit, LimitInterval, PlannerReport, PolicyValues,
-    SpeedExcess, TrajectoryMetrics, Trial,
+    SegmentTimes, SpeedExcess, TrajectoryMetrics, Trial,
 };
+use crate::cell::ContactSet;
 use crate::drives::{Drives, Regeneration};
 use crate::dynamics::core::RigidCore;
 use crate::energy_optimal::direct::JointLimits;
+use crate::energy_optimal::direct::MovesObjective;
 use crate::energy_optimal::grid::{GridModel, grid_energy_of};
+use crate::energy_optimal::path::PathConstraint;
 use crate::energy_optimal::{Problem, RobotModel, Solution, energy_metrics};
 use crate::experiments::clearance;
 use crate::experiments::config::{MethodKind, Robot, value_or};
 use crate::experiments::defaults::{self, MAX_METHOD_DIFFERENCE_PERCENT, TRAPEZOID_ACCEL_FRACTION};
+use crate::experiments::path_clearance::CellPath;
 use crate::experiments::playback::{
     TrajectoryClone, WithHeld, feedforward_of, play_servo, vpm_settings,
 };
@@ -24,6 +29,7 @@ use crate::experiments::robot::{endpoint, kinematics, rdm};
 use crate::experiments::stats::{mean_std, reduction};
 use crate::experiments::{Progress, RunError, planning};
 use crate::kinematics::{PalletizerKinematics, flange_yaw};
+use crate::trajectory::Trajectory;
 use crate::trajectory::{Poly7, Trapezoid};
 use crate::virtual_prototype::{VpmRecord, VpmSettings};
 
@@ -92,10 +98,12 @@ pub fn run(
 ) -> Result<EnergyComparison, RunError> {
     let mut v = compare(cfg, robot, progress)?;
     progress.stage("clearance");
-    let played =
-        (v.trajectories.iter().zip(&v.metrics)).map(|(tr, m)| (m.name.as_str(), tr.as_ref()));
+    let played = (v.trajectories.iter().zip(&v.metrics).zip(&v.segments)).map(|((tr, m), s)| {
+        let seg = s.map(|s| (s.lift_end_s, s.approach_start_s));
+        (m.name.as_str(), tr.as_ref(), seg)
+    });
     let t = v.records[0].times();
-    (v.checks, v.cell) = clearance::check_all(cfg.cell.as_ref(), robot, &t, played)?;
+    (v.checks, v.cell) = clearance::check_all_moves(cfg.cell.as_ref(), robot, &t, played)?;
     for (c, rec) in v.checks.iter_mut().zip(&v.records) {
         clearance::add_measured(c, robot, rec);
     }
@@ -141,19 +149,36 @@ fn compare(
         basis: planning::basis(p, defaults::basis::ENERGY_COMPARISON),
         core: core_kind,
     };
-    let (sol, planner) = plan::solve(&problem, &how, &limits)?;
-    // problem, drive model  =>  grid-energy optimum under the drive file's policy, certified
-    progress.stage("planning: grid energy");
-    if progress.stopped() {
-        return Err(RunError::Interrupted);
-    }
-    let policy = drives.bus().regeneration();
-    let (grid, jl, gsol, grid_planner) = grid_plan(&problem, robot, how.basis, use_limits)?;
-    // solutions  =>  the four trajectories (4 joints each)
     let af = p
         .map(|p| value_or(&p.trapezoid_accel_fraction, TRAPEZOID_ACCEL_FRACTION))
         .unwrap_or(TRAPEZOID_ACCEL_FRACTION);
-    let (p7, opt, gopt, trajectories) = trajectories(&tk, &sol, &gsol, af)?;
+    let policy = drives.bus().regeneration();
+    let mv = moves::spec(&cfg.task)?;
+    let pl = match &mv {
+        None => point_to_point(&problem, robot, &how, &limits, &tk, af, progress)?,
+        Some(m) => {
+            let how = MovesHow {
+                cfg,
+                robot,
+                kin: &kin,
+                tk: &tk,
+                moves: m,
+                basis: how.basis,
+                core: core_kind,
+                af,
+                use_limits,
+            };
+            palletizing(&problem, &how, progress)?
+        }
+    };
+    let Plans {
+        planner,
+        grid_planner,
+        grid,
+        jl,
+        trajectories,
+        segments,
+    } = pl;
     // trajectories  =>  model metrics and nominal prototype records
     let sim = cfg.simulation.as_ref();
     let settings = vpm_settings(sim, defaults::friction::ENERGY_COMPARISON);
@@ -186,7 +211,8 @@ fn compare(
     }
     // optima, poly7  =>  Table 2 trials
     let ts = TrialSettings::from_section(cfg.trials.as_ref());
-    let trials = trials::run(&ts, &bench, [&opt, &p7, &gopt], policy, progress)?;
+    let [p7, _, opt, gopt] = [0, 1, 2, 3].map(|k| &*trajectories[k] as &dyn Trajectory);
+    let trials = trials::run(&ts, &bench, [opt, p7, gopt], policy, progress)?;
     // metrics, trials  =>  bounds
     let bounds = bounds(
         cfg.bounds.as_ref(),
@@ -218,6 +244,142 @@ fn compare(
         limits,
         checks: Vec::new(),
         cell: Vec::new(),
+        moves: mv,
+        segments,
+    })
+}
+
+/// The planned trajectories and their planners' reports.
+struct Plans {
+    planner: PlannerReport,
+    grid_planner: plan::GridPlanReport,
+    grid: GridModel,
+    jl: Vec<JointLimits>,
+    /// poly7, trapezoid, J-optimal, grid-optimal (4 joints each), and their segment
+    /// times (palletizing moves).
+    trajectories: Vec<Box<dyn TrajectoryClone>>,
+    segments: Vec<Option<SegmentTimes>>,
+}
+
+/// The paper's point-to-point task: the J optimum checked by the other method, the
+/// certified grid optimum, and the baselines.
+fn point_to_point(
+    problem: &Problem<RobotModel>,
+    robot: &Robot,
+    how: &Method,
+    limits: &[f64; 3],
+    tk: &Task,
+    af: f64,
+    progress: &dyn Progress,
+) -> Result<Plans, RunError> {
+    let (sol, planner) = plan::solve(problem, how, limits)?;
+    // problem, drive model  =>  grid-energy optimum under the drive file's policy, certified
+    progress.stage("planning: grid energy");
+    if progress.stopped() {
+        return Err(RunError::Interrupted);
+    }
+    let use_limits = problem.torque_limits.is_some();
+    let (grid, jl, gsol, grid_planner) = grid_plan(problem, robot, how.basis, use_limits)?;
+    // solutions  =>  the four trajectories (4 joints each)
+    let (_, _, _, trajectories) = self::trajectories(tk, &sol, &gsol, af)?;
+    Ok(Plans {
+        planner,
+        grid_planner,
+        grid,
+        jl,
+        trajectories,
+        segments: vec![None; 4],
+    })
+}
+
+/// What a palletizing task is planned with.
+struct MovesHow<'a> {
+    cfg: &'a Config,
+    robot: &'a Robot,
+    kin: &'a PalletizerKinematics,
+    tk: &'a Task,
+    moves: &'a moves::Moves,
+    basis: usize,
+    core: crate::dynamics::core::CoreKind,
+    af: f64,
+    use_limits: bool,
+}
+
+/// A palletizing task (`moves`): the three-segment baselines and the certified J- and
+/// grid-optimal moves, with the `[cell]`'s clearance rule as a path constraint.
+fn palletizing(
+    problem: &Problem<RobotModel>,
+    h: &MovesHow,
+    progress: &dyn Progress,
+) -> Result<Plans, RunError> {
+    let (robot, tk) = (h.robot, h.tk);
+    let drives = &robot.drives;
+    let grid = GridModel::new(drives, 3, drives.bus().regeneration());
+    let jl = planning::joint_limits(&robot.desc, drives, 3, h.use_limits);
+    let checker = clearance::checker(h.cfg.cell.as_ref(), robot)?;
+    let contacts = match (&checker, h.cfg.cell.as_ref()) {
+        (Some(ch), Some(c)) => Some(clearance::task_contacts(c, ch)),
+        _ => None,
+    };
+    let path = match (&checker, contacts) {
+        (Some(ch), Some((lift, approach))) => Some(CellPath {
+            checker: ch,
+            lift,
+            approach,
+            transfer: ContactSet::none(),
+            keep_yaw: tk.keep_yaw,
+            held: tk.pick[3],
+        }),
+        _ => None,
+    };
+    let setting = moves::Setting {
+        problem,
+        kin: h.kin,
+        moves: h.moves,
+        grid: &grid,
+        limits: &jl,
+        path: path.as_ref().map(|p| p as &dyn PathConstraint),
+        basis: h.basis,
+    };
+    let cj = moves::optimum(&setting, MovesObjective::J)?;
+    progress.stage("planning: grid energy");
+    if progress.stopped() {
+        return Err(RunError::Interrupted);
+    }
+    let cg = moves::optimum(&setting, MovesObjective::GridEnergy)?;
+    let [b0, b1] = moves::baselines(h.kin, &tk.pick, &tk.place, tk.duration, h.moves, h.af)?;
+    let held = |s: &Solution, name: &str| WithHeld {
+        inner: {
+            let mut s = s.trajectory.clone();
+            s.name = name.into();
+            s
+        },
+        held: if tk.keep_yaw.is_some() {
+            vec![]
+        } else {
+            vec![tk.pick[3]]
+        },
+        keep_yaw: tk.keep_yaw,
+    };
+    let segments = vec![
+        Some(moves::baseline_segments(&b0)),
+        Some(moves::baseline_segments(&b1)),
+        Some(moves::plan_segments(&cj.plan)),
+        Some(moves::plan_segments(&cg.plan)),
+    ];
+    let trajectories: Vec<Box<dyn TrajectoryClone>> = vec![
+        Box::new(b0),
+        Box::new(b1),
+        Box::new(held(&cj.plan.solution, NAMES[2])),
+        Box::new(held(&cg.plan.solution, NAMES[3])),
+    ];
+    Ok(Plans {
+        planner: moves::planner_report(&cj, h.core),
+        grid_planner: moves::grid_report(&cg, &grid, h.basis),
+        grid,
+        jl,
+        trajectories,
+        segments,
     })
 }
 
