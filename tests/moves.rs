@@ -247,7 +247,7 @@ fn certify(s: &Setup, objective: MovesObjective, m: &MovesPlan) {
         w.push(m.s_lift + rng.range(-0.03, 0.03));
         w.push(m.s_approach + rng.range(-0.03, 0.03));
         let r = solve(s, objective, None, &opt, Some(&w)).unwrap();
-        values.push(("perturbed", r.solution.objective));
+        values.push(("perturbed".to_string(), r.solution.objective));
     }
     let big = MovesOptions {
         direct: DirectOptions {
@@ -263,9 +263,9 @@ fn certify(s: &Setup, objective: MovesObjective, m: &MovesPlan) {
     }
     w.extend([m.s_lift, m.s_approach]);
     let r = solve(s, objective, None, &big, Some(&w)).unwrap();
-    values.push(("basis 14 warm", r.solution.objective));
+    values.push((format!("basis {} warm", nb + 2), r.solution.objective));
     let r = solve(s, objective, None, &big, None).unwrap();
-    values.push(("basis 14 cold", r.solution.objective));
+    values.push((format!("basis {} cold", nb + 2), r.solution.objective));
     for (what, v) in values {
         println!(
             "{what}: {v:.4} against {best:.4} ({:+.4} %)",
