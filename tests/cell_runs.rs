@@ -280,3 +280,73 @@ fn every_excursion_outside_a_limit_is_reported() {
         assert_eq!((h.lower, h.upper), (lo, hi));
     }
 }
+
+/// The shipped palletizing cycle (issue 11, `scenarios/palletizing_cycle.toml`): every
+/// plan keeps the contact rule against the cell as built (no collision: the resting
+/// contacts at the pick and place are allowed, nothing penetrates), the vertical
+/// segments are vertical at every 1 ms sample (the optima hold it at 3 nodes per segment:
+/// measured 1.1-1.7 mm between them in tests/moves.rs, 2.5 mm allowed; the baselines are
+/// exact lines, IK to round-off), the J-optimal plan has the lowest J and the bounds hold.
+#[test]
+fn the_shipped_palletizing_cycle_is_collision_free_with_vertical_moves() {
+    use palletizer_energy::experiments::robot::kinematics;
+    use palletizer_energy::experiments::{Silent, energy_comparison};
+    use palletizer_energy::scenario::{ExperimentConfig, Scenario};
+    let scn = Scenario::from_file(&repo("scenarios/palletizing_cycle.toml")).unwrap();
+    let ExperimentConfig::EnergyComparison(cfg) = &scn.experiment else {
+        panic!("an energy comparison")
+    };
+    let robot = scn.load_robot().unwrap();
+    let v = energy_comparison::run(cfg, &robot, &Silent).unwrap();
+    assert!(!v.collides());
+    assert_eq!(v.checks.len(), 4);
+    for c in &v.checks {
+        let cl = c.clearance.as_ref().expect("the scenario has a cell");
+        assert!(
+            cl.min_clearance_m >= -1e-6,
+            "{}: {} m at {} s",
+            c.trajectory,
+            cl.min_clearance_m,
+            cl.min_clearance_time_s
+        );
+    }
+    assert!(v.bounds.all_hold, "{:?}", v.bounds);
+    let j: Vec<f64> = v.metrics.iter().map(|m| m.j).collect();
+    assert!(j[2] < j[0] && j[2] < j[1] && j[2] < j[3], "{j:?}");
+    let kin = kinematics(&robot).unwrap();
+    let (m, tt) = (v.moves.expect("moves"), v.duration);
+    for (tr, seg) in v.trajectories.iter().zip(&v.segments) {
+        let s = seg.expect("every trajectory has segments");
+        assert!(0.0 < s.lift_end_s && s.lift_end_s < s.approach_start_s && s.approach_start_s < tt);
+        let at = |t: f64| kin.tool_position(&tr.at(t).0);
+        let (p0, p1) = (at(0.0), at(tt));
+        let n = (tt / 1e-3).round() as usize;
+        for k in 0..=n {
+            let t = tt * k as f64 / n as f64;
+            let p = at(t);
+            let r = |q: [f64; 3]| ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt();
+            if t <= s.lift_end_s {
+                assert!(r(p0) <= 2.5e-3, "{} lift at {t}: {} m", tr.name(), r(p0));
+            }
+            if t >= s.approach_start_s {
+                assert!(
+                    r(p1) <= 2.5e-3,
+                    "{} approach at {t}: {} m",
+                    tr.name(),
+                    r(p1)
+                );
+            }
+        }
+        // the heights where the segments end (the optima's rows hold them to 1 um)
+        assert!(
+            (at(s.lift_end_s)[2] - p0[2] - m.lift).abs() < 1e-5,
+            "{}",
+            tr.name()
+        );
+        assert!(
+            (at(s.approach_start_s)[2] - p1[2] - m.approach).abs() < 1e-5,
+            "{}",
+            tr.name()
+        );
+    }
+}

@@ -2,6 +2,7 @@
 //! poly7 next to the paper's figures, the Table 2 analogue, the bounds;
 //! `timeseries.csv` and `summary.json`.
 
+use super::run::NAMES;
 use super::{BoundsResult, EnergyComparison, PlannerReport, TrajectoryMetrics, Trial};
 use crate::csv::Csv;
 use crate::dynamics::paper::reported;
@@ -53,11 +54,33 @@ fn header(s: &mut String, v: &EnergyComparison) {
         p.solver_residual,
         p.wall_time_s * 1e3
     );
-    if let (Some(m), Some(j), Some(d)) = (&p.check_method, p.check_j, p.check_difference_percent) {
+    match (&p.check_method, p.check_j, p.check_difference_percent) {
+        (Some(m), Some(j), Some(d)) => {
+            let _ = writeln!(
+                s,
+                "  check: {m} method on the same problem (no torque limits) gives J = {j:.3} N^2 m^2 s, objectives differ by {d:.4} %"
+            );
+        }
+        (Some(m), None, _) => {
+            let _ = writeln!(s, "  check: {m}");
+        }
+        _ => {}
+    }
+    if let Some(m) = &v.moves {
         let _ = writeln!(
             s,
-            "  check: {m} method on the same problem (no torque limits) gives J = {j:.3} N^2 m^2 s, objectives differ by {d:.4} %"
+            "palletizing moves: lift {} m, approach {} m (vertical); baselines: three segments stopping at the via points, vertical at a peak tool speed of {} m/s",
+            m.lift, m.approach, m.vertical_speed
         );
+        for (name, seg) in NAMES.iter().zip(&v.segments) {
+            if let Some(g) = seg {
+                let _ = writeln!(
+                    s,
+                    "  {name:<16} lift ends at {:.3} s, approach starts at {:.3} s",
+                    g.lift_end_s, g.approach_start_s
+                );
+            }
+        }
     }
 }
 
@@ -349,6 +372,10 @@ pub struct Summary<'a> {
     /// time) and limit hits.
     pub checks: &'a [TrajectoryChecks],
     pub collides: bool,
+    /// The palletizing moves (lift, approach, m; null: the paper's point-to-point task)
+    /// and, per trajectory, when its lift ends and its approach starts (s).
+    pub moves: Option<super::moves::Moves>,
+    pub segments: &'a [Option<super::SegmentTimes>],
 }
 
 /// `summary.json` of an energy comparison.
@@ -390,6 +417,8 @@ pub fn summary(v: &EnergyComparison) -> Summary<'_> {
         prototype: PrototypeNotes::of(&v.records.iter().collect::<Vec<_>>()),
         checks: &v.checks,
         collides: v.collides(),
+        moves: v.moves,
+        segments: &v.segments,
     }
 }
 
