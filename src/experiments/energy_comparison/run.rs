@@ -149,28 +149,17 @@ fn compare(
         basis: planning::basis(p, defaults::basis::ENERGY_COMPARISON),
         core: core_kind,
     };
-    let af = p
-        .map(|p| value_or(&p.trapezoid_accel_fraction, TRAPEZOID_ACCEL_FRACTION))
-        .unwrap_or(TRAPEZOID_ACCEL_FRACTION);
     let policy = drives.bus().regeneration();
     let mv = moves::spec(&cfg.task)?;
-    let pl = match &mv {
-        None => point_to_point(&problem, robot, &how, &limits, &tk, af, progress)?,
-        Some(m) => {
-            let how = MovesHow {
-                cfg,
-                robot,
-                kin: &kin,
-                tk: &tk,
-                moves: m,
-                basis: how.basis,
-                core: core_kind,
-                af,
-                use_limits,
-            };
-            palletizing(&problem, &how, progress)?
-        }
-    };
+    let pl = plan_all(
+        cfg,
+        robot,
+        (&kin, &tk),
+        &problem,
+        &how,
+        mv.as_ref(),
+        progress,
+    )?;
     let Plans {
         planner,
         grid_planner,
@@ -192,23 +181,13 @@ fn compare(
         settle,
         feedforward: feedforward_of(sim),
     };
-    let mut metrics = Vec::new();
-    let mut records = Vec::new();
-    for (tr, name) in trajectories.iter().zip(NAMES) {
-        progress.stage(&format!("prototype: {name}"));
-        if progress.stopped() {
-            return Err(RunError::Interrupted);
-        }
-        let how = Measure {
-            model: &model,
-            grid: &grid,
-            limits: &limits,
-            speed: &jl,
-        };
-        let (m, rec) = measure(name, tr.as_ref(), &how, &bench)?;
-        metrics.push(m);
-        records.push(rec);
-    }
+    let how = Measure {
+        model: &model,
+        grid: &grid,
+        limits: &limits,
+        speed: &jl,
+    };
+    let (metrics, records) = measure_all(&trajectories, &how, &bench, progress)?;
     // optima, poly7  =>  Table 2 trials
     let ts = TrialSettings::from_section(cfg.trials.as_ref());
     let [p7, _, opt, gopt] = [0, 1, 2, 3].map(|k| &*trajectories[k] as &dyn Trajectory);
@@ -247,6 +226,41 @@ fn compare(
         moves: mv,
         segments,
     })
+}
+
+/// problem, moves  =>  the four plans: the paper's point-to-point task, or palletizing
+/// moves.
+fn plan_all(
+    cfg: &Config,
+    robot: &Robot,
+    (kin, tk): (&PalletizerKinematics, &Task),
+    problem: &Problem<RobotModel>,
+    how: &Method,
+    mv: Option<&moves::Moves>,
+    progress: &dyn Progress,
+) -> Result<Plans, RunError> {
+    let p = cfg.planning.as_ref();
+    let af = p
+        .map(|p| value_or(&p.trapezoid_accel_fraction, TRAPEZOID_ACCEL_FRACTION))
+        .unwrap_or(TRAPEZOID_ACCEL_FRACTION);
+    let limits = [0, 1, 2].map(|k| robot.drives[k].torque_limit());
+    match mv {
+        None => point_to_point(problem, robot, how, &limits, tk, af, progress),
+        Some(m) => {
+            let h = MovesHow {
+                cfg,
+                robot,
+                kin,
+                tk,
+                moves: m,
+                basis: how.basis,
+                core: how.core,
+                af,
+                use_limits: planning::torque_limits(p),
+            };
+            palletizing(problem, &h, progress)
+        }
+    }
 }
 
 /// The planned trajectories and their planners' reports.
@@ -476,6 +490,27 @@ fn speed_excess(tr: &dyn TrajectoryClone, limits: &[JointLimits]) -> Vec<SpeedEx
             limit: limits[k].speed,
         })
         .collect()
+}
+
+/// Every trajectory's metrics and nominal prototype record, in the order of [`NAMES`].
+fn measure_all(
+    trajectories: &[Box<dyn TrajectoryClone>],
+    how: &Measure,
+    bench: &Bench,
+    progress: &dyn Progress,
+) -> Result<(Vec<TrajectoryMetrics>, Vec<VpmRecord>), RunError> {
+    let mut metrics = Vec::new();
+    let mut records = Vec::new();
+    for (tr, name) in trajectories.iter().zip(NAMES) {
+        progress.stage(&format!("prototype: {name}"));
+        if progress.stopped() {
+            return Err(RunError::Interrupted);
+        }
+        let (m, rec) = measure(name, tr.as_ref(), how, bench)?;
+        metrics.push(m);
+        records.push(rec);
+    }
+    Ok((metrics, records))
 }
 
 /// One trajectory's model metrics (J, E, peak motor torque, grid energy) and its
