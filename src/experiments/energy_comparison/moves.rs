@@ -224,10 +224,7 @@ pub fn plan_segments(p: &MovesPlan) -> SegmentTimes {
 pub fn planner_report(c: &Certified, core: crate::dynamics::core::CoreKind) -> PlannerReport {
     let s = &c.plan.solution;
     PlannerReport {
-        method: format!(
-            "direct, palletizing moves (augmented Lagrangian over BFGS; lift ends at {:.3} s, approach starts at {:.3} s)",
-            c.plan.t_lift, c.plan.t_approach
-        ),
+        method: "direct (palletizing moves, augmented Lagrangian over BFGS)".into(),
         boundary: s.boundary.label(),
         core,
         iterations: s.iterations,
@@ -237,8 +234,18 @@ pub fn planner_report(c: &Certified, core: crate::dynamics::core::CoreKind) -> P
         objective: s.objective,
         limits_met: s.limits_met,
         check_method: Some(format!(
-            "certificate: 2 re-solves with basis + 4 from perturbed starts, improvement {:.3} % (at most {GRID_CERTIFICATE_PERCENT} %)",
-            c.improvement_percent
+            "certificate: 2 re-solves with basis + 4 from perturbed starts reach [{}]: best {:+.3} % against the optimum (<= {GRID_CERTIFICATE_PERCENT} % required): {}",
+            c.objectives
+                .iter()
+                .map(|o| format!("{o:.1}"))
+                .collect::<Vec<_>>()
+                .join(", "),
+            c.improvement_percent,
+            if c.improvement_percent <= GRID_CERTIFICATE_PERCENT {
+                "certified"
+            } else {
+                "NOT certified"
+            }
         )),
         check_j: None,
         check_difference_percent: None,
