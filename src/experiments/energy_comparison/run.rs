@@ -362,19 +362,7 @@ fn palletizing(
     }
     let cg = moves::optimum(&setting, MovesObjective::GridEnergy)?;
     let [b0, b1] = moves::baselines(h.kin, &tk.pick, &tk.place, tk.duration, h.moves, h.af)?;
-    let held = |s: &Solution, name: &str| WithHeld {
-        inner: {
-            let mut s = s.trajectory.clone();
-            s.name = name.into();
-            s
-        },
-        held: if tk.keep_yaw.is_some() {
-            vec![]
-        } else {
-            vec![tk.pick[3]]
-        },
-        keep_yaw: tk.keep_yaw,
-    };
+    let held = |s: &Solution, name: &str| played(tk, s, name);
     let segments = vec![
         Some(moves::baseline_segments(&b0)),
         Some(moves::baseline_segments(&b1)),
@@ -427,25 +415,29 @@ pub const NAMES: [&str; 4] = ["poly7", "trapezoid", "energy_optimal", "grid_opti
 /// The four trajectories the prototype plays.
 type Four = (Poly7, WithHeld, WithHeld, Vec<Box<dyn TrajectoryClone>>);
 
-/// The baselines (poly7, trapezoid with acceleration fraction `af`) and the J and grid
-/// optima, as the 4-joint trajectories the prototype plays (joint 4 held by the optima).
-fn trajectories(tk: &Task, sol: &Solution, gsol: &Solution, af: f64) -> Result<Four, RunError> {
-    let model_err = |e: crate::trajectory::TrajectoryError| RunError::Model(e.to_string());
-    let p7 = Poly7::new(&tk.pick, &tk.place, tk.duration).map_err(model_err)?;
-    let tz = Trapezoid::new(&tk.pick, &tk.place, tk.duration, af).map_err(model_err)?;
-    let held = |s: &Solution, name: &str| WithHeld {
-        inner: {
-            let mut s = s.trajectory.clone();
-            s.name = name.into();
-            s
-        },
+/// A planned solution (joints 1-3) as the 4-joint trajectory the prototype plays, named
+/// `name`: joint 4 held at the pick's theta4, or following joint 1 (the box's yaw kept).
+fn played(tk: &Task, s: &Solution, name: &str) -> WithHeld {
+    let mut inner = s.trajectory.clone();
+    inner.name = name.into();
+    WithHeld {
+        inner,
         held: if tk.keep_yaw.is_some() {
             vec![]
         } else {
             vec![tk.pick[3]]
         },
         keep_yaw: tk.keep_yaw,
-    };
+    }
+}
+
+/// The baselines (poly7, trapezoid with acceleration fraction `af`) and the J and grid
+/// optima, as the 4-joint trajectories the prototype plays (joint 4 held by the optima).
+fn trajectories(tk: &Task, sol: &Solution, gsol: &Solution, af: f64) -> Result<Four, RunError> {
+    let model_err = |e: crate::trajectory::TrajectoryError| RunError::Model(e.to_string());
+    let p7 = Poly7::new(&tk.pick, &tk.place, tk.duration).map_err(model_err)?;
+    let tz = Trapezoid::new(&tk.pick, &tk.place, tk.duration, af).map_err(model_err)?;
+    let held = |s: &Solution, name: &str| played(tk, s, name);
     let opt = held(sol, NAMES[2]);
     let gopt = held(gsol, NAMES[3]);
     let all: Vec<Box<dyn TrajectoryClone>> = vec![
