@@ -350,3 +350,50 @@ fn the_shipped_palletizing_cycle_is_collision_free_with_vertical_moves() {
         );
     }
 }
+
+/// Bad palletizing-move keys exit 2 naming the file, the key and its line: a negative
+/// lift, a lift without an approach, a zero vertical speed, and moves too long for the
+/// duration (the baselines' lift and approach alone take 0.4375 s at 1 m/s).
+#[test]
+fn bad_move_keys_exit_2_naming_the_key_and_line() {
+    let cases: [(&str, &str, &str, &str); 4] = [
+        ("lift = 0.1 ", "lift = -0.1 ", "task.lift", "positive"),
+        (
+            "approach = 0.1 ",
+            "# approach = 0.1 ",
+            "task",
+            "both 'lift' and 'approach'",
+        ),
+        (
+            "vertical_speed = 1.0 ",
+            "vertical_speed = 0.0 ",
+            "task.vertical_speed",
+            "positive",
+        ),
+        (
+            "duration = 1.5",
+            "duration = 0.4",
+            "task.approach",
+            "no time is left",
+        ),
+    ];
+    for (k, (from, to, key, what)) in cases.iter().enumerate() {
+        let p = variant("palletizing_cycle", &format!("badmove{k}"), |t| {
+            assert!(t.contains(from), "{from}");
+            t.replacen(from, to, 1)
+        });
+        let out = p.parent().unwrap().join("out");
+        let (code, _, err) = validate(&[p.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+        assert_eq!(code, 2, "{to}: {err}");
+        // "<file>:<line>: key '<key>': ..."
+        let at = err.find("scenario.toml:").expect("the file") + "scenario.toml:".len();
+        assert!(
+            err[at..].starts_with(|c: char| c.is_ascii_digit()),
+            "{to}: {err}"
+        );
+        assert!(
+            err.contains(&format!("'{key}'")) && err.contains(what),
+            "{to}: {err}"
+        );
+    }
+}

@@ -26,7 +26,7 @@ use crate::experiments::RunError;
 use crate::experiments::config::value_or;
 use crate::kinematics::{PalletizerKinematics, flange_yaw};
 use crate::palletizing_moves::{
-    DEFAULT_VERTICAL_SPEED, MoveSpec, ThreeSegmentMove, TransferProfile,
+    DEFAULT_VERTICAL_SPEED, MoveError, MoveSpec, ThreeSegmentMove, TransferProfile,
 };
 use crate::rng::SplitMix64;
 
@@ -80,11 +80,41 @@ pub fn spec(t: &TaskSection) -> Result<Option<Moves>, RunError> {
     }))
 }
 
+/// A three-segment move's bad input as the scenario's key (`task.<key>`), with the line
+/// of that key when the scenario gives it.
+fn move_error(t: &TaskSection, e: MoveError) -> RunError {
+    use MoveError as M;
+    let key = match &e {
+        M::Negative { key, .. }
+        | M::NonPositive { key, .. }
+        | M::NotFinite { key }
+        | M::TooLong { key, .. }
+        | M::Ik { key, .. }
+        | M::Transfer { key, .. } => key.clone(),
+    };
+    let span = match key.as_str() {
+        "lift" => t.lift.as_ref().map(|v| v.span()),
+        "approach" => t.approach.as_ref().map(|v| v.span()),
+        "vertical_speed" => t.vertical_speed.as_ref().map(|v| v.span()),
+        "duration" => t.duration.as_ref().map(|v| v.span()),
+        "pick" => Some(t.pick.span()),
+        "place" => Some(t.place.span()),
+        _ => None,
+    };
+    let text = e.to_string();
+    let prefix = format!("key '{key}': ");
+    RunError::Input {
+        key: format!("task.{key}"),
+        span,
+        message: text.strip_prefix(&prefix).unwrap_or(&text).to_string(),
+    }
+}
+
 /// The two baselines as three-segment moves: poly7 transfer, trapezoid transfer (`af`).
 pub fn baselines(
+    t: &TaskSection,
     kin: &PalletizerKinematics,
-    pick: &[f64; 4],
-    place: &[f64; 4],
+    (pick, place): (&[f64; 4], &[f64; 4]),
     duration: f64,
     m: &Moves,
     af: f64,
@@ -100,13 +130,7 @@ pub fn baselines(
         vertical_speed: m.vertical_speed,
         transfer,
     };
-    let build = |t| {
-        ThreeSegmentMove::new(kin, &spec(t)).map_err(|e| RunError::Input {
-            key: "task".into(),
-            span: None,
-            message: e.to_string(),
-        })
-    };
+    let build = |tp| ThreeSegmentMove::new(kin, &spec(tp)).map_err(|e| move_error(t, e));
     Ok([
         build(TransferProfile::Poly7)?,
         build(TransferProfile::Trapezoid { accel_fraction: af })?,

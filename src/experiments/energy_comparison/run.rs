@@ -327,6 +327,9 @@ fn palletizing(
     progress: &dyn Progress,
 ) -> Result<Plans, RunError> {
     let (robot, tk) = (h.robot, h.tk);
+    // the baselines first: their keys are checked before the optima are planned
+    let ends = (&tk.pick, &tk.place);
+    let [b0, b1] = moves::baselines(&h.cfg.task, h.kin, ends, tk.duration, h.moves, h.af)?;
     let drives = &robot.drives;
     let grid = GridModel::new(drives, 3, drives.bus().regeneration());
     let jl = planning::joint_limits(&robot.desc, drives, 3, h.use_limits);
@@ -361,7 +364,6 @@ fn palletizing(
         return Err(RunError::Interrupted);
     }
     let cg = moves::optimum(&setting, MovesObjective::GridEnergy)?;
-    let [b0, b1] = moves::baselines(h.kin, &tk.pick, &tk.place, tk.duration, h.moves, h.af)?;
     let held = |s: &Solution, name: &str| played(tk, s, name);
     let segments = vec![
         Some(moves::baseline_segments(&b0)),
