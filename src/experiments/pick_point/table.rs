@@ -1,7 +1,9 @@
 //! `pick_points.csv`: one row per candidate, written by a search and read back by
 //! `--merge` (the text of every f64 round-trips bit for bit). `score` is what the search
-//! ranks by (J_S, or E_grid_S with the grid objective). The last column is the
-//! clearance status (quoted; empty without a `[cell]`).
+//! ranks by (J_S, or E_grid_S with the grid objective). The last column (`clearance`, a
+//! name kept for the files already written) is the certification status of
+//! `super::certify` (quoted; empty for a shard, and for the grid objective without a
+//! `[cell]`).
 
 use super::infeasible::Category;
 use super::search::Candidate;
