@@ -53,7 +53,8 @@ pub struct Candidate {
     pub score: f64,
     /// Largest |T_m| / limit over all tasks and joints 1-3.
     pub worst_torque_ratio: f64,
-    /// With a `[cell]`, the clearance status ([`super::clearance`]): `checked`, or
+    /// The certification status ([`super::certify`]; speed limits, and the clearance with a
+    /// `[cell]`): `checked`, or
     /// `not checked: ...` with the reason; empty without a cell.
     #[serde(default)]
     pub clearance: String,
