@@ -3,9 +3,10 @@
 //! the joint limits (each active joint's URDF limits and the loop sidecar's combined
 //! limits, e.g. the parallelogram's theta3 - theta2), on the planned angles and, via
 //! [`add_measured`], on the prototype's measured link angles (every excursion outside
-//! a limit is one [`LimitHit`], with the joint, the times and the values). The limits
-//! are reported, not enforced: the prototype has no rapier joint limits, so a hit
-//! there is a motion the real robot's end stops would have stopped. A trajectory whose clearance
+//! a limit is one [`LimitHit`], with the joint, the times and the values). Here the
+//! limits are reported, not enforced (the prototype enforces the active joints' URDF
+//! limits itself, with rapier joint limits, and reports its hits; the combined limits
+//! only here). A trajectory whose clearance
 //! falls below zero (a penetration deeper than `cell::sweep::CONTACT_TOLERANCE`)
 //! collides: the run still completes and exits 1.
 //!

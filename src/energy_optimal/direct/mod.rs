@@ -62,7 +62,7 @@ mod residuals;
 pub use basis::{BasisTrajectory, basis_at, gauss_legendre};
 pub use fit::{Coefficients, LIMIT_TOLERANCE, solve_coefficients};
 pub use grid_fit::JointLimits;
-pub use grid_solve::{GridSolve, solve_grid};
+pub use grid_solve::{GRID_CONSTRAINT_TOLERANCE, GridSolve, solve_grid};
 pub use moves::{MovesObjective, MovesOptions, MovesPlan, MovesProblem};
 pub use moves_solve::solve_moves;
 

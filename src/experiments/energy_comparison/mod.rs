@@ -8,8 +8,12 @@
 //! optimum with seeded perturbations of payload mass and friction while the planner
 //! keeps the nominal model.
 //!
+//! With `[task] lift` and `approach` the task is a palletizing move (issue 11, `moves`):
+//! three-segment baselines, and J- and grid-optimal moves planned under the `[cell]`'s
+//! clearance rule, certified by perturbed re-solves instead of the other method.
+//!
 //! `config` is what the scenario gives; `plan` solves the energy-optimal problem (and
-//! checks it with the other method); `run` drives the stages; `trials` is Table 2;
+//! checks it with the other method), `moves` the palletizing moves; `run` drives the stages; `trials` is Table 2;
 //! `report` and `recording` present the result.
 
 pub mod config;

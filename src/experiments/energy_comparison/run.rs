@@ -14,7 +14,7 @@ use crate::cell::ContactSet;
 use crate::drives::{Drives, Regeneration};
 use crate::dynamics::core::RigidCore;
 use crate::energy_optimal::direct::JointLimits;
-use crate::energy_optimal::direct::MovesObjective;
+use crate::energy_optimal::direct::{GRID_CONSTRAINT_TOLERANCE, MovesObjective};
 use crate::energy_optimal::grid::{GridModel, grid_energy_of};
 use crate::energy_optimal::path::PathConstraint;
 use crate::energy_optimal::{Problem, RobotModel, Solution, energy_metrics};
@@ -460,7 +460,11 @@ struct Measure<'a> {
     speed: &'a [JointLimits],
 }
 
-/// Per planned joint, the peak planned link speed when it exceeds its limit (1 ms).
+/// Per planned joint, the peak planned link speed when it exceeds its limit (1 ms) by more
+/// than the planners' accepted violation ([`GRID_CONSTRAINT_TOLERANCE`], 1e-4 relative):
+/// a plan that sits on its speed limit within the solver's tolerance is not an excess.
+/// Measured on palletizing_cycle: the J-optimal move peaked at 2.531 rad/s against 2.531
+/// and was listed as exceeding it before this tolerance.
 fn speed_excess(tr: &dyn TrajectoryClone, limits: &[JointLimits]) -> Vec<SpeedExcess> {
     let steps = (tr.duration() / 1e-3).ceil().max(1.0) as usize;
     let h = tr.duration() / steps as f64;
@@ -476,7 +480,7 @@ fn speed_excess(tr: &dyn TrajectoryClone, limits: &[JointLimits]) -> Vec<SpeedEx
     }
     peak.iter()
         .enumerate()
-        .filter(|(k, p)| p.0 > limits[*k].speed)
+        .filter(|(k, p)| p.0 > limits[*k].speed * (1.0 + GRID_CONSTRAINT_TOLERANCE))
         .map(|(k, p)| SpeedExcess {
             joint: k + 1,
             time_s: p.1,
