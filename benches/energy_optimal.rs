@@ -51,7 +51,9 @@ fn bench(c: &mut Criterion) {
 fn moves(c: &mut Criterion) {
     use palletizer_energy::description::LoopSidecar;
     use palletizer_energy::drives::Regeneration;
-    use palletizer_energy::energy_optimal::direct::{MovesObjective, MovesOptions, MovesProblem};
+    use palletizer_energy::energy_optimal::direct::{
+        MovesMethod, MovesObjective, MovesOptions, MovesProblem,
+    };
     use palletizer_energy::energy_optimal::grid::GridModel;
     use palletizer_energy::kinematics::PalletizerKinematics;
     let root = env!("CARGO_MANIFEST_DIR");
@@ -95,6 +97,10 @@ fn moves(c: &mut Criterion) {
         path: None,
     };
     let opt = MovesOptions::default();
+    let bfgs = MovesOptions {
+        method: MovesMethod::Bfgs,
+        ..Default::default()
+    };
     let pj = problem(MovesObjective::J);
     let pg = problem(MovesObjective::GridEnergy);
     let mut g = c.benchmark_group("moves_basis12_cold");
@@ -102,8 +108,27 @@ fn moves(c: &mut Criterion) {
     g.bench_function("j", |b| {
         b.iter(|| direct::solve_moves(&pj, &opt, None).unwrap())
     });
+    g.bench_function("j_bfgs", |b| {
+        b.iter(|| direct::solve_moves(&pj, &bfgs, None).unwrap())
+    });
     g.bench_function("grid", |b| {
         b.iter(|| direct::solve_moves(&pg, &opt, None).unwrap())
+    });
+    g.finish();
+    // the search's configuration: basis 8, warm from the point-to-point J optimum (no
+    // moves, no limits) of the same task
+    let opt8 = MovesOptions {
+        direct: DirectOptions {
+            basis: 8,
+            ..opt.direct.clone()
+        },
+        ..Default::default()
+    };
+    let (_, warm) = direct::solve(&pj.base, &opt8.direct, None).unwrap();
+    let mut g = c.benchmark_group("moves_basis8_warm");
+    g.sample_size(10);
+    g.bench_function("j", |b| {
+        b.iter(|| direct::solve_moves(&pj, &opt8, Some(&warm)).unwrap())
     });
     g.finish();
 }

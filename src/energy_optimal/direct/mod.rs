@@ -43,7 +43,8 @@
 //! basis and quadrature are in `basis`, the residual rows and their Jacobian in
 //! `residuals`, Levenberg-Marquardt and the penalty rounds in `fit`, the torques at
 //! the check points in `limits`. The grid-energy objective is in `grid_fit` and
-//! `grid_solve`, the general NLP in `nlp`, the palletizing moves (lift and approach
+//! `grid_solve`, the general NLP in `nlp` (and Levenberg-Marquardt over an augmented
+//! Lagrangian for sums of squares in `lm_al`), the palletizing moves (lift and approach
 //! segments, path constraints) in `moves`, `moves_nlp` and `moves_solve`.
 
 mod basis;
@@ -51,6 +52,7 @@ mod fit;
 mod grid_fit;
 mod grid_solve;
 mod limits;
+mod lm_al;
 mod moves;
 mod moves_nlp;
 mod moves_solve;
@@ -63,7 +65,7 @@ pub use basis::{BasisTrajectory, basis_at, gauss_legendre};
 pub use fit::{Coefficients, LIMIT_TOLERANCE, solve_coefficients};
 pub use grid_fit::JointLimits;
 pub use grid_solve::{GRID_CONSTRAINT_TOLERANCE, GridSolve, solve_grid};
-pub use moves::{MovesObjective, MovesOptions, MovesPlan, MovesProblem};
+pub use moves::{MovesMethod, MovesObjective, MovesOptions, MovesPlan, MovesProblem};
 pub use moves_solve::solve_moves;
 
 use super::{PlanError, PlanningModel, Problem, Solution, limit_check};

@@ -35,11 +35,26 @@
 //! boundary conditions, as the Gauss-Legendre sum of squares of `residuals` (the value
 //! `|r|^2`, its gradient `2 A^T r`), or the smoothed grid energy of `grid_fit`
 //! (`GridNlp`'s objective, plus the same jerk penalty). Neither depends on `s_l`, `s_a`.
-//! Both are solved by the general NLP of `nlp` (the augmented Lagrangian over BFGS, the
-//! equalities as proper PHR equality terms), not by Levenberg-Marquardt (which stays the
-//! solver of the J problem without moves). Preconditioner: the inverse Gauss-Newton
-//! matrix of J's torque residuals at the start, as in `grid_solve`, with the mean of its
-//! diagonal for `s_l` and `s_a`.
+//! J is solved by default ([`MovesMethod::Auto`]) by Levenberg-Marquardt over the
+//! augmented Lagrangian (`lm_al`): J's rows, the equalities and the active
+//! inequalities as residual rows `sqrt(rho / 2) (h + mu / rho)`, `sqrt(rho / 2) max(0,
+//! g + mu / rho)`, with the vertical rows' own curvature `sum (mu + rho h) grad^2 h`
+//! added to the Gauss-Newton matrix (`moves_nlp`; the tool point's Hessian by central
+//! differences of its analytic Jacobian). Without that term Gauss-Newton's model is
+//! poor wherever the multipliers are large (the tool point is nonlinear in the joints):
+//! measured on the Fig. 6 task, plain Gauss-Newton needed 400 iterations per
+//! augmented-Lagrangian round with the damping at 1e8-1e9, with the term 7-10. The grid
+//! energy (not a sum of squares) is solved by the general NLP of `nlp` (the augmented
+//! Lagrangian over BFGS, the equalities as PHR equality terms), which J can also use
+//! ([`MovesMethod::Bfgs`]). BFGS's preconditioner: the inverse Gauss-Newton matrix of
+//! J's torque residuals at the start, as in `grid_solve`, with the mean of its diagonal
+//! for `s_l` and `s_a`. Levenberg-Marquardt keeps the trial `s_l`, `s_a` in [0, 1]
+//! (outside it the basis polynomials grow without bound).
+//!
+//! Why a global polynomial struggles here (measured, issue 11): over the lift the tool's
+//! x and y are fixed, so joint 1 is fixed, and a polynomial cannot be constant on an
+//! interval and then move; the rows hold at the nodes only, and more nodes per segment
+//! make them nearly dependent (the corrections vanish to third order at the ends).
 //!
 //! Check points of the path constraint (a clearance query costs about 50 us, so the
 //! rows are few): [`MovesOptions::check_points`] uniform points, then after each solve
@@ -72,6 +87,19 @@ pub enum MovesObjective {
     GridEnergy,
 }
 
+/// The inner method of the moves solve.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+pub enum MovesMethod {
+    /// Levenberg-Marquardt for J, BFGS for the grid energy.
+    #[default]
+    Auto,
+    /// The augmented Lagrangian over BFGS (`nlp`), for either objective.
+    Bfgs,
+    /// The augmented Lagrangian over Levenberg-Marquardt (`lm_al`); J only (the grid
+    /// energy is not a sum of squares: such a request is bad input).
+    LevenbergMarquardt,
+}
+
 /// A palletizing task for the planner.
 pub struct MovesProblem<'a, M: PlanningModel> {
     /// Model, joint-space pick (`start`) and place (`goal`), duration and boundary
@@ -98,7 +126,7 @@ pub struct MovesOptions {
     /// Basis, quadrature, drive-limit check points, output sampling (its
     /// `max_iterations` and `tolerance` are not used).
     pub direct: DirectOptions,
-    /// BFGS iterations per augmented-Lagrangian round (a round that runs out only
+    /// BFGS (or Levenberg-Marquardt) iterations per augmented-Lagrangian round (a round that runs out only
     /// updates the multipliers; the last round must converge).
     pub max_inner: usize,
     /// Nodes K per vertical segment (default 3). Measured on the Fig. 6 task (basis 12):
@@ -131,6 +159,13 @@ pub struct MovesOptions {
     /// `g^2 / (2 H) ~ 1e-5` J of the objective (measured: 1e-5 and 1e-4 |f_0| give the
     /// same J to 1e-5 relative).
     pub gradient_tolerance: f64,
+    /// The inner method.
+    pub method: MovesMethod,
+    /// Levenberg-Marquardt's inner stop: the largest gradient component of the augmented
+    /// Lagrangian at most this times `|f_0|` per unit variable (default 1e-6, a hundred
+    /// times tighter than BFGS's; measured on the Fig. 6 task its objective agrees with
+    /// BFGS's to 6e-6 relative).
+    pub lm_gradient_tolerance: f64,
 }
 
 impl Default for MovesOptions {
@@ -151,6 +186,8 @@ impl Default for MovesOptions {
             max_rounds: 6,
             max_outer: 30,
             gradient_tolerance: 1e-4,
+            method: MovesMethod::Auto,
+            lm_gradient_tolerance: 1e-6,
         }
     }
 }

@@ -7,10 +7,12 @@
 
 use super::basis::basis_at;
 use super::grid_fit::GridNlp;
+use super::lm_al::LeastSquares;
 use super::moves::MovesObjective;
 use super::nlp::Nlp;
 use crate::energy_optimal::PlanningModel;
 use crate::energy_optimal::path::{PathConstraint, Segment, ToolPoint};
+use nalgebra::DMatrix;
 
 /// One end's vertical segment: the tool point there and the height to reach.
 #[derive(Debug, Clone, Copy)]
@@ -164,6 +166,83 @@ impl<M: PlanningModel> MovesNlp<'_, '_, M> {
         }
     }
 
+    /// `h += sum_rows w_row grad^2 row` over the vertical rows of end e (weights in the
+    /// rows' layout of that end): the basis chain of the module doc with the tool
+    /// point's Hessian `d^2 p / dtheta^2` by central differences (step 1e-6 rad) of its
+    /// analytic Jacobian.
+    fn vertical_hessian(&mut self, x: &[f64], e: usize, w: &[f64], h: &mut DMatrix<f64>) {
+        let (n, nb, np) = (self.grid.fit.n, self.grid.fit.nb, self.np());
+        let tt = self.grid.fit.tt;
+        let s = x[np + e];
+        let last = self.sigma.len() - 1;
+        let zrow = 2 * self.sigma.len();
+        let mut jac = [0.0; 12];
+        let (mut jp, mut jm) = ([0.0; 12], [0.0; 12]);
+        for (k, (u, dud)) in self.nodes(e, s).into_iter().enumerate() {
+            let rows = if k == last { 3 } else { 2 };
+            let row = |a: usize| if a < 2 { 2 * k + a } else { zrow };
+            if (0..rows).all(|a| w[row(a)] == 0.0) {
+                continue;
+            }
+            let b = basis_at(nb, self.grid.fit.m, u);
+            self.grid.traj.state_with(u, &b, &mut self.grid.st);
+            let mut th = [0.0; 4];
+            let (mut d1, mut d2) = ([0.0; 4], [0.0; 4]);
+            for i in 0..n {
+                th[i] = self.grid.st[i][0];
+                d1[i] = self.grid.st[i][1] * tt;
+                d2[i] = self.grid.st[i][2] * tt * tt;
+            }
+            self.tool.tool_point(&th[..n], Some(&mut jac[..3 * n]));
+            // hess[a][i][j] = d^2 p_a / dtheta_i dtheta_j
+            let mut hess = [[[0.0; 4]; 4]; 3];
+            let step = 1e-6;
+            for j in 0..n {
+                let (mut a, mut c) = (th, th);
+                a[j] += step;
+                c[j] -= step;
+                self.tool.tool_point(&a[..n], Some(&mut jp[..3 * n]));
+                self.tool.tool_point(&c[..n], Some(&mut jm[..3 * n]));
+                for r in 0..3 {
+                    for i in 0..n {
+                        hess[r][i][j] = (jp[r * n + i] - jm[r * n + i]) / (2.0 * step);
+                    }
+                }
+            }
+            for a in 0..rows {
+                let wa = w[row(a)] / self.scale;
+                if wa == 0.0 {
+                    continue;
+                }
+                let ha = &hess[a];
+                // coefficient block
+                for i in 0..n {
+                    for j in 0..n {
+                        let hij = wa * 0.5 * (ha[i][j] + ha[j][i]);
+                        for (l, bl) in b.iter().enumerate() {
+                            for (mm, bm) in b.iter().enumerate() {
+                                h[(i * nb + l, j * nb + mm)] += hij * bl[0] * bm[0];
+                            }
+                        }
+                    }
+                }
+                // mixed coefficient - s and s - s
+                let col = np + e;
+                let mut hss = 0.0;
+                for i in 0..n {
+                    let hd: f64 = (0..n).map(|j| ha[i][j] * d1[j]).sum();
+                    for (l, bl) in b.iter().enumerate() {
+                        let v = wa * (hd * bl[0] + jac[a * n + i] * bl[1]) * dud;
+                        h[(i * nb + l, col)] += v;
+                        h[(col, i * nb + l)] += v;
+                    }
+                    hss += d1[i] * hd + jac[a * n + i] * d2[i];
+                }
+                h[(col, col)] += wa * hss * dud * dud;
+            }
+        }
+    }
+
     // x => the path rows at the check points into g
     fn path_rows(&mut self, x: &[f64], g: &mut [f64]) {
         let Some(pc) = self.path else { return };
@@ -280,5 +359,35 @@ impl<M: PlanningModel> Nlp for MovesNlp<'_, '_, M> {
         out[np] += (-w[t0] + w[t0 + 1]) / gap;
         out[np + 1] += (-w[t0 + 1] + w[t0 + 2]) / gap;
         self.path_gradients(x, &w[p0..], out);
+    }
+}
+
+/// J plus the jerk penalty as `residuals`' rows (the J objective only; the grid energy is
+/// not a sum of squares), with zero columns for s_l and s_a.
+impl<M: PlanningModel> LeastSquares for MovesNlp<'_, '_, M> {
+    fn rows(&self) -> usize {
+        let f = self.grid.fit;
+        f.nodes.len() * f.n * if f.eps > 0.0 { 2 } else { 1 }
+    }
+    fn residuals(&mut self, x: &[f64], r: &mut [f64], jac: Option<&mut DMatrix<f64>>) {
+        debug_assert_eq!(self.objective, MovesObjective::J);
+        self.evaluations += 1;
+        self.set(x);
+        let (np, k) = (self.np(), self.rows());
+        let fit = self.grid.fit;
+        let a = fit.assemble(&self.grid.traj, 0.0, &[], &mut self.grid.scr, jac.is_some());
+        r.copy_from_slice(a.r.as_slice());
+        if let Some(j) = jac {
+            j.fill(0.0);
+            j.view_mut((0, 0), (k, np)).copy_from(&a.jac);
+        }
+    }
+    /// The vertical rows' curvature (the tool point's nonlinearity carries their large
+    /// multipliers; without it Gauss-Newton's model is poor: measured, issue 11).
+    fn add_constraint_hessian(&mut self, x: &[f64], w: &[f64], h: &mut DMatrix<f64>) {
+        self.set(x);
+        let vr = self.vertical_rows();
+        self.vertical_hessian(x, 0, &w[..vr], h);
+        self.vertical_hessian(x, 1, &w[vr..2 * vr], h);
     }
 }

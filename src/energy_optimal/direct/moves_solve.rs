@@ -1,16 +1,20 @@
-//! [`solve_moves`]: the moves NLP (`moves_nlp`) by the augmented Lagrangian over BFGS,
+//! [`solve_moves`]: the moves NLP (`moves_nlp`) by the augmented Lagrangian over
+//! Levenberg-Marquardt (`lm_al`, J) or over BFGS (`nlp`, the grid energy, or J on request),
 //! the rounds of added path check points, the checks of the optimum at every output
 //! sample, and the typed failures (method in `moves`).
 //!
 //! Convergence, as in `grid_solve`: the largest gradient component of the augmented
-//! Lagrangian at most [`MovesOptions::gradient_tolerance`] `|f_0|` per unit variable (`f_0` the objective at the start)
+//! Lagrangian at most [`MovesOptions::gradient_tolerance`] `|f_0|` (BFGS) or
+//! [`MovesOptions::lm_gradient_tolerance`] `|f_0|` (Levenberg-Marquardt) per unit
+//! variable (`f_0` the objective at the start)
 //! and the largest scaled violation (equalities `|h|`, inequalities `max(0, g)`) at most
 //! [`GRID_CONSTRAINT_TOLERANCE`].
 
 use super::basis::{BasisTrajectory, basis_at};
 use super::grid_fit::GridNlp;
 use super::grid_solve::{GRID_CONSTRAINT_TOLERANCE, gauss_newton_inverse};
-use super::moves::{MovesObjective, MovesOptions, MovesPlan, MovesProblem};
+use super::lm_al::{LmAlOptions, minimise_lm};
+use super::moves::{MovesMethod, MovesObjective, MovesOptions, MovesPlan, MovesProblem};
 use super::moves_nlp::{MovesNlp, VerticalEnd};
 use super::nlp::{Nlp, NlpFailure, NlpOptions, NlpSolution, minimise};
 use super::residuals::{Fit, Scratches};
@@ -141,6 +145,34 @@ fn nlp_options<M: PlanningModel>(
     }
 }
 
+/// Whether the solve runs Levenberg-Marquardt (`MovesMethod`).
+fn use_lm<M: PlanningModel>(p: &MovesProblem<M>, opt: &MovesOptions) -> Result<bool, PlanError> {
+    match (opt.method, p.objective) {
+        (MovesMethod::Bfgs, _) | (MovesMethod::Auto, MovesObjective::GridEnergy) => Ok(false),
+        (_, MovesObjective::J) => Ok(true),
+        (MovesMethod::LevenbergMarquardt, MovesObjective::GridEnergy) => Err(PlanError::BadInput(
+            "the grid-energy objective is not a sum of squares: Levenberg-Marquardt solves J only"
+                .into(),
+        )),
+    }
+}
+
+/// Levenberg-Marquardt's options: the penalty and the constraint tolerance of the BFGS
+/// route, its own gradient tolerance, s_l and s_a kept in [0, 1] (outside it the basis,
+/// a polynomial of degree 3 + 2 basis, grows without bound).
+fn lm_options(nopt: &NlpOptions, opt: &MovesOptions, np: usize, warm: bool) -> LmAlOptions {
+    let f0 = nopt.rho0 / 10.0;
+    LmAlOptions {
+        gradient_tolerance: opt.lm_gradient_tolerance * f0,
+        constraint_tolerance: nopt.constraint_tolerance,
+        max_inner: opt.max_inner,
+        max_outer: opt.max_outer,
+        rho0: nopt.rho0,
+        lambda0: if warm { 1e-6 } else { 1e-3 },
+        bounds: vec![(np, 0.0, 1.0), (np + 1, 0.0, 1.0)],
+    }
+}
+
 /// A path value at an output sample.
 #[derive(Debug, Clone, Copy)]
 struct Sample {
@@ -268,9 +300,14 @@ pub fn solve_moves<M: PlanningModel>(
         }
     }
     let nopt = nlp_options(&mut nlp, &x, opt);
+    let lm = use_lm(p, opt)?.then(|| lm_options(&nopt, opt, np, warm.is_some()));
     let mut iterations = 0;
     for round in 0..=opt.max_rounds {
-        let s = minimise(&mut nlp, &x, &nopt).map_err(|f| failure(&mut nlp, f, iterations, opt))?;
+        let s = match &lm {
+            Some(l) => minimise_lm(&mut nlp, &x, l),
+            None => minimise(&mut nlp, &x, &nopt),
+        }
+        .map_err(|f| failure(&mut nlp, f, iterations, opt))?;
         iterations += s.iterations;
         x = s.x.clone();
         let (runs, worst) = dense_path(&mut nlp, &x, opt);

@@ -1,8 +1,11 @@
 //! Gradients of the moves NLP's new rows against central finite differences: the
 //! vertical equalities (by the coefficients and by s_l, s_a), the segment-time bounds,
-//! a path constraint's rows, and the J objective's gradient (both objectives).
+//! a path constraint's rows, and the J objective's gradient (both objectives); the
+//! vertical rows' Hessian (Levenberg-Marquardt's curvature term) against central
+//! differences of their gradients.
 
 use super::grid_fit::JointLimits;
+use super::lm_al::LeastSquares;
 use super::moves::{MovesObjective, MovesOptions, MovesProblem};
 use super::moves_solve::build;
 use super::nlp::Nlp;
@@ -165,6 +168,9 @@ fn moves_rows_and_objective_match_finite_differences() {
                 );
             }
         }
+        if objective == MovesObjective::J {
+            vertical_hessian_matches(&mut nlp, &x);
+        }
         // the s derivatives are not trivially zero: the last lift node's rows move with s_l
         let mut w = vec![0.0; m];
         w[nlp.vertical_rows() - 1] = 1.0;
@@ -175,5 +181,44 @@ fn moves_rows_and_objective_match_finite_differences() {
             "z row at s_l: d/ds_l = {}",
             an[n - 2]
         );
+    }
+}
+
+/// Every vertical row's Hessian (`add_constraint_hessian` with a unit weight) against
+/// central differences (step 1e-5) of its analytic gradient. The Hessian uses the tool
+/// Jacobian's central differences (step 1e-6 rad: truncation about 1e-12 of the fourth
+/// derivatives, rounding about 1e-16 / 1e-6); the outer differences add about 1e-10 of
+/// the third derivatives. Tolerance 1e-5 relative to the larger of the Hessian's largest
+/// entry and 1.
+fn vertical_hessian_matches<M: crate::energy_optimal::PlanningModel>(
+    nlp: &mut super::moves_nlp::MovesNlp<'_, '_, M>,
+    x: &[f64],
+) {
+    let (n, m, meq) = (nlp.n(), nlp.m(), nlp.equalities());
+    let h = 1e-5;
+    for r in 0..meq {
+        let mut w = vec![0.0; m];
+        w[r] = 1.0;
+        let mut an = nalgebra::DMatrix::zeros(n, n);
+        nlp.add_constraint_hessian(x, &w, &mut an);
+        let scale = an.amax().max(1.0);
+        for j in 0..n {
+            let (mut xp, mut xm) = (x.to_vec(), x.to_vec());
+            xp[j] += h;
+            xm[j] -= h;
+            let (mut gp, mut gm) = (vec![0.0; n], vec![0.0; n]);
+            nlp.add_constraint_gradients(&xp, &w, &mut gp);
+            nlp.add_constraint_gradients(&xm, &w, &mut gm);
+            for i in 0..n {
+                let fd = (gp[i] - gm[i]) / (2.0 * h);
+                assert!(
+                    (an[(i, j)] - fd).abs() <= 1e-5 * scale,
+                    "row {r} d2/dx{i}dx{j}: {} vs {fd} (scale {scale})",
+                    an[(i, j)]
+                );
+            }
+        }
+        // not trivially zero: the tool point is nonlinear in the joints
+        assert!(an.amax() > 1e-3, "row {r}: {}", an.amax());
     }
 }
