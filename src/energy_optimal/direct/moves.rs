@@ -131,9 +131,13 @@ pub struct MovesOptions {
     pub max_inner: usize,
     /// Nodes K per vertical segment (default 3). Measured on the Fig. 6 task (basis 12):
     /// with 3 nodes the tool's horizontal deviation between them is about 1.1-1.3 mm at
-    /// the 1 ms samples; with 4 or 5 the equalities become nearly dependent (the
-    /// corrections vanish to third order at the ends, so the rows at the first nodes are
-    /// tiny and alike) and the augmented Lagrangian does not converge.
+    /// the 1 ms samples. More nodes hold the path closer but cost objective, because the
+    /// polynomial family must bend to keep joint 1 still over the lift (Levenberg-
+    /// Marquardt, measured on 2026-12-12, objective J + jerk at basis 12 / 14 / 16 / 18):
+    /// K = 3: 2811.9 / 2732.3 / 2730.8 / 2701.3 (deviation 1.1-1.5 mm); K = 4: no
+    /// convergence / 3171.8 / 2907.4 / 2838.5 (0.2-0.6 mm); K = 5 did not converge at any
+    /// of them (the rows at the first nodes are tiny and alike: the corrections vanish to
+    /// third order at the ends).
     pub vertical_nodes: usize,
     /// Length that scales the vertical rows, m (the NLP's tolerance 1e-4 is then 1e-4 of
     /// it at the nodes).
