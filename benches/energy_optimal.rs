@@ -115,20 +115,14 @@ fn moves(c: &mut Criterion) {
         b.iter(|| direct::solve_moves(&pg, &opt, None).unwrap())
     });
     g.finish();
-    // the search's configuration: basis 8, warm from the point-to-point J optimum (no
-    // moves, no limits) of the same task
-    let opt8 = MovesOptions {
-        direct: DirectOptions {
-            basis: 8,
-            ..opt.direct.clone()
-        },
-        ..Default::default()
-    };
-    let (_, warm) = direct::solve(&pj.base, &opt8.direct, None).unwrap();
-    let mut g = c.benchmark_group("moves_basis8_warm");
+    // warm from the point-to-point J optimum (no moves, no limits) of the same task, as
+    // the search would start; basis 12 (at basis 8 the Fig. 6 moves task does not
+    // converge, cold or warm: the basis cannot hold the vertical rows with the limits)
+    let (_, warm) = direct::solve(&pj.base, &opt.direct, None).unwrap();
+    let mut g = c.benchmark_group("moves_basis12_warm");
     g.sample_size(10);
     g.bench_function("j", |b| {
-        b.iter(|| direct::solve_moves(&pj, &opt8, Some(&warm)).unwrap())
+        b.iter(|| direct::solve_moves(&pj, &opt, Some(&warm)).unwrap())
     });
     g.finish();
 }

@@ -2,7 +2,8 @@
 //! solve from inside with `PlanError::Interrupted` (never a plan). The request is raised
 //! partway, by a path constraint that raises it when evaluated past a count, so the test
 //! shows that the solve polls inside its iterations. The request is process-wide: this
-//! binary has this one test.
+//! binary has this one test. As tests/moves_interrupt.rs (the grid objective, BFGS), with
+//! the J objective: the Levenberg-Marquardt route.
 
 mod common;
 use common::*;
@@ -37,7 +38,7 @@ impl PathConstraint for Raising {
 }
 
 #[test]
-fn a_stop_request_ends_the_moves_solve_with_interrupted() {
+fn a_stop_request_ends_the_levenberg_marquardt_moves_solve_with_interrupted() {
     let d = palletizer();
     let l = loops(&d);
     let kin = PalletizerKinematics::from_description(&d, "tcp", &l.combined_limit).unwrap();
@@ -49,7 +50,8 @@ fn a_stop_request_ends_the_moves_solve_with_interrupted() {
     let a = kin.inverse_yaw([0.0, 1.6, 1.0], 0.0).unwrap();
     let b = kin.inverse_yaw([1.85, 0.35, 1.0], 0.0).unwrap();
     // 40 check points per constraint evaluation: raised in the tenth evaluation or so,
-    // well inside the first augmented-Lagrangian round (hundreds of evaluations)
+    // well inside the first augmented-Lagrangian round (about 70 Levenberg-Marquardt
+    // iterations, each evaluating the path rows at least twice)
     let path = Raising {
         calls: AtomicUsize::new(0),
         after: 400,

@@ -317,3 +317,67 @@ fn basis_and_nodes_study() {
         }
     }
 }
+
+/// Basis 8, cold and warm from the point-to-point J optimum (the search's setting; not a
+/// check).
+#[test]
+#[ignore]
+fn basis8_study() {
+    let d = palletizer();
+    let l = loops(&d);
+    let kin = PalletizerKinematics::from_description(&d, "tcp", &l.combined_limit).unwrap();
+    let dr = drives(&d);
+    let core = planning_core(&d);
+    let model = RobotModel::palletizer_keeping_yaw(&core, &dr, 0.0);
+    let grid = GridModel::new(&dr, 3, Regeneration::BrakeResistor);
+    let limits = palletizer_energy::experiments::planning::joint_limits(&d, &dr, 3, true);
+    for (place, tt) in [(FIG6_PLACE, 1.0), (BOX_115, 1.5)] {
+        let a = kin.inverse_yaw([0.0, 1.6, 1.0], 0.0).unwrap();
+        let b = kin.inverse_yaw(place, 0.0).unwrap();
+        let p = MovesProblem {
+            base: Problem {
+                model: &model,
+                start: a[..3].to_vec(),
+                goal: b[..3].to_vec(),
+                duration: tt,
+                boundary: Boundary::Full { jerk_penalty: 1e-2 },
+                torque_limits: None,
+                speed_limits: None,
+            },
+            tool: &kin,
+            lift: 0.1,
+            approach: 0.1,
+            grid: &grid,
+            limits: limits.clone(),
+            objective: MovesObjective::J,
+            path: None,
+        };
+        for basis in [8, 10, 12] {
+            let opt = MovesOptions {
+                direct: DirectOptions {
+                    basis,
+                    ..MovesOptions::default().direct
+                },
+                ..Default::default()
+            };
+            let (_, warm) = direct::solve(&p.base, &opt.direct, None).unwrap();
+            for w in [None, Some(&warm[..])] {
+                let t0 = std::time::Instant::now();
+                let r = direct::solve_moves(&p, &opt, w);
+                let wall = t0.elapsed().as_secs_f64();
+                match r {
+                    Ok(m) => println!(
+                        "{place:?} basis {basis} warm {}: objective {:.3}, {} it, {wall:.4} s",
+                        w.is_some(),
+                        m.solution.objective,
+                        m.solution.iterations
+                    ),
+                    Err(e) => println!(
+                        "{place:?} basis {basis} warm {}: {e} ({wall:.3} s)",
+                        w.is_some()
+                    ),
+                }
+            }
+        }
+    }
+}

@@ -159,8 +159,10 @@ fn use_lm<M: PlanningModel>(p: &MovesProblem<M>, opt: &MovesOptions) -> Result<b
 
 /// Levenberg-Marquardt's options: the penalty and the constraint tolerance of the BFGS
 /// route, its own gradient tolerance, s_l and s_a kept in [0, 1] (outside it the basis,
-/// a polynomial of degree 3 + 2 basis, grows without bound).
-fn lm_options(nopt: &NlpOptions, opt: &MovesOptions, np: usize, warm: bool) -> LmAlOptions {
+/// a polynomial of degree 3 + 2 basis, grows without bound). The initial damping 1e-3
+/// also for warm starts (measured: 1e-6 from the point-to-point optimum took 515 and 500
+/// iterations at basis 10 and 12 on the Fig. 6 task, 1e-3 took 104 and 469).
+fn lm_options(nopt: &NlpOptions, opt: &MovesOptions, np: usize) -> LmAlOptions {
     let f0 = nopt.rho0 / 10.0;
     LmAlOptions {
         gradient_tolerance: opt.lm_gradient_tolerance * f0,
@@ -168,7 +170,7 @@ fn lm_options(nopt: &NlpOptions, opt: &MovesOptions, np: usize, warm: bool) -> L
         max_inner: opt.max_inner,
         max_outer: opt.max_outer,
         rho0: nopt.rho0,
-        lambda0: if warm { 1e-6 } else { 1e-3 },
+        lambda0: 1e-3,
         bounds: vec![(np, 0.0, 1.0), (np + 1, 0.0, 1.0)],
     }
 }
@@ -300,7 +302,7 @@ pub fn solve_moves<M: PlanningModel>(
         }
     }
     let nopt = nlp_options(&mut nlp, &x, opt);
-    let lm = use_lm(p, opt)?.then(|| lm_options(&nopt, opt, np, warm.is_some()));
+    let lm = use_lm(p, opt)?.then(|| lm_options(&nopt, opt, np));
     let mut iterations = 0;
     for round in 0..=opt.max_rounds {
         let s = match &lm {
