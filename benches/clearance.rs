@@ -1,7 +1,9 @@
 //! Speed of the clearance along one trajectory: a 1 s poly7 move sampled at 1 ms (1001
 //! poses) from the conveyor end (0.3, 1.5, 1.1) m, the full robot with its payload
 //! against the floor and the paper's 90-box stack (safety distance 5 cm); every sample
-//! (dense) and with conservative advancement (target: at most 10 ms on one core).
+//! (dense), with conservative advancement (every violating sample queried), and the
+//! sparse sweep (conservative advancement that skips samples certain to violate the
+//! rule; target of issue 11: at most 10 ms on one core).
 //! Three moves: `clear` to (1.0, 0.9, 1.0) m beside the stack (minimum 12 cm, at the
 //! end); `clear_min_at_start` to (0.4, 0.9, 1.0) m (minimum 15 cm at the start, so
 //! certifying it takes the most queries); `through_stack` to (0.75, -0.6, 1.5) m, whose
@@ -64,22 +66,31 @@ fn bench(c: &mut Criterion) {
         let (times, thetas) = samples(&kin, goal);
         let dense = checker.sweep_dense(&times, &thetas).unwrap();
         let ca = checker.sweep_conservative(&times, &thetas).unwrap();
+        let sparse = checker.sweep_sparse(&times, &thetas).unwrap();
         eprintln!(
-            "{name}: min {:.4} m ({} / {}) at {:.3} s; below 0 at {:?} s; queried: dense {}, conservative {}",
+            "{name}: min {:.4} m ({} / {}) at {:.3} s; below 0 at {:?} s; queried: dense {}, conservative {}, sparse {}",
             ca.min.clearance.distance,
             ca.min.clearance.body1,
             ca.min.clearance.body2,
             ca.min.time,
             ca.below_zero.as_ref().map(|s| s.time),
             dense.queried,
-            ca.queried
+            ca.queried,
+            sparse.queried
         );
-        assert_eq!(ca.min.clearance.distance, dense.min.clearance.distance);
+        for sweep in [&ca, &sparse] {
+            assert_eq!(sweep.min.clearance.distance, dense.min.clearance.distance);
+            assert_eq!(sweep.crossings, dense.crossings);
+            assert_eq!(sweep.violating, dense.violating);
+        }
         c.bench_function(&format!("clearance_{name}_dense_1001"), |b| {
             b.iter(|| checker.sweep_dense(&times, &thetas).unwrap())
         });
         c.bench_function(&format!("clearance_{name}_conservative_1001"), |b| {
             b.iter(|| checker.sweep_conservative(&times, &thetas).unwrap())
+        });
+        c.bench_function(&format!("clearance_{name}_sparse_1001"), |b| {
+            b.iter(|| checker.sweep_sparse(&times, &thetas).unwrap())
         });
     }
     let (_, thetas) = samples(&kin, [1.0, 0.9, 1.0]);

@@ -252,7 +252,18 @@ fn pick_and_place_move() -> (Vec<f64>, Vec<Vec<f64>>, Vec<usize>) {
 
 fn same(a: &TrajectoryClearance, b: &TrajectoryClearance) {
     assert_eq!(a.min.clearance.distance, b.min.clearance.distance);
+    assert_eq!(a.min.sample, b.min.sample);
+    assert_eq!(a.min.clearance.body1, b.min.clearance.body1);
     assert_eq!(a.min.clearance.body2, b.min.clearance.body2);
+    // which samples violate the rule, queried or not (`a` is the dense check)
+    assert_eq!(a.violating, b.violating);
+    let pair = |s: &Option<palletizer_energy::cell::SampleClearance>| {
+        s.as_ref()
+            .and_then(|s| s.clearance.margin_pair.as_ref())
+            .map(|p| (p.body1.clone(), p.body2.clone()))
+    };
+    assert_eq!(pair(&a.below_safety), pair(&b.below_safety));
+    assert_eq!(pair(&a.below_zero), pair(&b.below_zero));
     let first = |t: &TrajectoryClearance| {
         (
             t.below_safety.as_ref().map(|s| s.sample),
@@ -296,6 +307,10 @@ fn the_sweeps_keep_the_rule_per_sample_and_agree() {
         .sweep_conservative_with(&times, &thetas, &by_segment)
         .unwrap();
     same(&dense, &ca);
+    let sparse = checker
+        .sweep_sparse_with(&times, &thetas, &by_segment)
+        .unwrap();
+    same(&dense, &sparse);
     let last = thetas.len() - 1;
     let (m0, m1) = (dense.margins[0].unwrap(), dense.margins[last].unwrap());
     let pair = |k: usize| {
@@ -324,6 +339,7 @@ fn the_sweeps_keep_the_rule_per_sample_and_agree() {
     let none = checker.sweep_dense(&times, &thetas).unwrap();
     assert!(none.margins[0].unwrap() < 0.0 && none.margins[last].unwrap() < 0.0);
     same(&none, &checker.sweep_conservative(&times, &thetas).unwrap());
+    same(&none, &checker.sweep_sparse(&times, &thetas).unwrap());
     eprintln!(
         "rule: first violation {:?}, queries {} of {}; pick margin {m0:.4} m, place margin {m1:.4} m",
         dense
@@ -349,6 +365,8 @@ fn the_sweeps_keep_the_rule_per_sample_and_agree() {
             .sweep_conservative_with(&times, &thetas, &pick)
             .unwrap();
         same(&d, &c);
+        let sp = checker.sweep_sparse_with(&times, &thetas, &pick).unwrap();
+        same(&d, &sp);
     }
 }
 
@@ -419,6 +437,8 @@ fn the_three_segment_baselines_keep_the_rule_at_the_pick_and_the_place() {
             .sweep_conservative_with(&times, &thetas, &per)
             .unwrap();
         same(&dense, &ca);
+        let sparse = checker.sweep_sparse_with(&times, &thetas, &per).unwrap();
+        same(&dense, &sparse);
         assert!(
             dense.below_zero.is_none(),
             "{transfer:?}: {:?}",

@@ -12,8 +12,8 @@
 //! - [`checker`]: the clearance and the margin of one pose, with the closest pair named;
 //! - [`gradient`]: d(distance)/d(theta) of a closest pair (the normal through the
 //!   point Jacobian);
-//! - [`sweep`]: the clearance along a trajectory, dense or with conservative
-//!   advancement;
+//! - [`sweep`]: the clearance along a trajectory, dense, with conservative
+//!   advancement, or sparse (also skipping samples certain to violate the rule);
 //! - [`convert`]: the nalgebra <-> glam adapters.
 //!
 //! Units: m, rad. Signed distance: positive the separation, negative minus the

@@ -16,6 +16,11 @@
 //! while its required distance stays, i.e. between samples with the same contact set:
 //! `m_j >= min(cell_margin_k - D_cell, self_margin_k - D_self)`.
 //!
+//! A pair's distance changes by at most as much in the other direction too
+//! (`c_j <= min(cell_k + D_cell, self_k + D_self)`, and likewise the margin): the
+//! signed distance, penetration depth included, moves by at most the largest
+//! displacement of the moving shape's points, either way.
+//!
 //! 1. Forward pass: from a queried sample k, the next sample queried is the first whose
 //!    margin bound falls below 0, or the first whose contact set is another one (by
 //!    reference: the sets of consecutive samples of one segment are one value). Every
@@ -26,6 +31,16 @@
 //!    queried neighbours (the nearest give the tightest bound): query the one with the
 //!    lowest bound until every bound is at least the smallest clearance found. The
 //!    minimum is then that of the dense check.
+//!
+//! The sparse sweeps ([`Checker::sweep_sparse_with`]) also skip the samples certain to
+//! violate the rule: from a queried sample k that violates it, the samples after it
+//! with the same contact set whose margin's upper bound `min(cell_margin_k + D_cell,
+//! self_margin_k + D_self)` stays below 0, and, until a sample below zero has been
+//! found, whose distance's lower bound stays at least `-CONTACT_TOLERANCE` (so the first
+//! sample below zero is queried). The first violation, the first time below zero, every
+//! change between keeping and violating the rule (`violating` is exact at every
+//! sample) and the minimum (step 2) are still those of the dense check; the distance of
+//! a skipped violating sample is not known, only that it is at least the minimum.
 
 use super::CellError;
 use super::checker::{Checker, PoseClearance};
@@ -56,9 +71,13 @@ pub struct TrajectoryClearance {
     pub below_zero: Option<SampleClearance>,
     /// Samples where "violates the rule" changes: (sample, now violating).
     pub crossings: Vec<(usize, bool)>,
-    /// Signed clearance of each sample, m (None: not queried; then its margin is at
-    /// least 0 and its clearance at least `min`).
+    /// Signed clearance of each sample, m (None: not queried; then its clearance is at
+    /// least `min`, and its margin at least 0 unless `violating` says otherwise, which
+    /// only the sparse sweeps leave unqueried).
     pub samples: Vec<Option<f64>>,
+    /// Whether each sample violates the rule (margin below 0), for every sample, queried
+    /// or not (the dense check's answer; see the module doc).
+    pub violating: Vec<bool>,
     /// Margin of each queried sample, m.
     pub margins: Vec<Option<f64>>,
     /// Closest points (robot, other body) of each queried sample, world, m.
@@ -134,35 +153,83 @@ impl Checker {
         let found: Vec<Option<PoseClearance>> = (thetas.iter().zip(contacts))
             .map(|(th, c)| Some(self.clearance_with(th, c)))
             .collect();
-        Ok(self.summarise(times, found))
+        let violating = found.iter().flatten().map(|c| c.margin < 0.0).collect();
+        Ok(self.summarise(times, found, violating))
     }
 
     /// The same with conservative advancement (see the module doc); agrees with
     /// [`Checker::sweep_dense_with`] on the minimum and on every change between keeping
-    /// and violating the rule.
+    /// and violating the rule, and queries every sample that violates it.
     pub fn sweep_conservative_with(
         &self,
         times: &[f64],
         thetas: &[Vec<f64>],
         contacts: &[&ContactSet],
     ) -> Result<TrajectoryClearance, CellError> {
+        self.advance(times, thetas, contacts, false)
+    }
+
+    /// The sparse sweep, no allowed contact.
+    pub fn sweep_sparse(
+        &self,
+        times: &[f64],
+        thetas: &[Vec<f64>],
+    ) -> Result<TrajectoryClearance, CellError> {
+        let none = ContactSet::none();
+        self.sweep_sparse_with(times, thetas, &vec![&none; times.len()])
+    }
+
+    /// Conservative advancement that also skips the samples certain to violate the rule
+    /// (see the module doc): agrees with [`Checker::sweep_dense_with`] on the minimum,
+    /// the first violation, the first time below zero and every change between keeping
+    /// and violating the rule (`violating`), but leaves the distance of most violating
+    /// samples unknown (`samples[k]` None).
+    pub fn sweep_sparse_with(
+        &self,
+        times: &[f64],
+        thetas: &[Vec<f64>],
+        contacts: &[&ContactSet],
+    ) -> Result<TrajectoryClearance, CellError> {
+        self.advance(times, thetas, contacts, true)
+    }
+
+    // conservative advancement; `skip_violating`: the sparse sweep
+    fn advance(
+        &self,
+        times: &[f64],
+        thetas: &[Vec<f64>],
+        contacts: &[&ContactSet],
+        skip_violating: bool,
+    ) -> Result<TrajectoryClearance, CellError> {
         check_samples(times, thetas, contacts, self.robot.desc.n_active())?;
         let (scell, sself) = self.cumulative_bounds(thetas);
         let n = thetas.len();
         let mut found: Vec<Option<PoseClearance>> = vec![None; n];
+        let mut violating = vec![false; n];
         // 1. forward pass
+        let mut zero_seen = false;
         let mut k = 0;
         while k < n {
             let c = self.clearance_with(&thetas[k], contacts[k]);
-            let (cm, sm) = (c.cell_margin, c.self_margin);
-            found[k] = Some(c);
+            let viol = c.margin < 0.0;
+            zero_seen |= c.distance < -CONTACT_TOLERANCE;
+            violating[k] = viol;
             let mut j = k + 1;
-            while j < n
-                && std::ptr::eq(contacts[j], contacts[k])
-                && (cm - (scell[j] - scell[k])).min(sm - (sself[j] - sself[k])) >= 0.0
-            {
+            while j < n && std::ptr::eq(contacts[j], contacts[k]) {
+                let (dc, ds) = (scell[j] - scell[k], sself[j] - sself[k]);
+                let keeps = (c.cell_margin - dc).min(c.self_margin - ds) >= 0.0;
+                let violates = skip_violating
+                    && viol
+                    && (c.cell_margin + dc).min(c.self_margin + ds) < 0.0
+                    && (zero_seen
+                        || (c.cell - dc).min(c.self_collision - ds) >= -CONTACT_TOLERANCE);
+                if !(keeps || violates) {
+                    break;
+                }
+                violating[j] = violates;
                 j += 1;
             }
+            found[k] = Some(c);
             k = j;
         }
         // 2. branch and bound on the minimum, over the gaps between queried samples
@@ -185,11 +252,12 @@ impl Checker {
             }
             let c = self.clearance_with(&thetas[g.at], contacts[g.at]);
             best = best.min(c.distance);
+            violating[g.at] = c.margin < 0.0;
             found[g.at] = Some(c);
             push_gap(&mut gaps, &found, &scell, &sself, g.from, g.at);
             push_gap(&mut gaps, &found, &scell, &sself, g.at, g.to);
         }
-        Ok(self.summarise(times, found))
+        Ok(self.summarise(times, found, violating))
     }
 
     // cumulative displacement bounds (cell, self) along the samples, m
@@ -215,7 +283,12 @@ impl Checker {
         (scell, sself)
     }
 
-    fn summarise(&self, times: &[f64], found: Vec<Option<PoseClearance>>) -> TrajectoryClearance {
+    fn summarise(
+        &self,
+        times: &[f64],
+        found: Vec<Option<PoseClearance>>,
+        violating: Vec<bool>,
+    ) -> TrajectoryClearance {
         let at = |k: usize, c: &PoseClearance| SampleClearance {
             sample: k,
             time: times[k],
@@ -227,7 +300,7 @@ impl Checker {
         let mut crossings = Vec::new();
         let mut was_below = false;
         for (k, c) in found.iter().enumerate() {
-            let below = c.as_ref().is_some_and(|c| c.margin < 0.0);
+            let below = violating[k];
             if below != was_below {
                 crossings.push((k, below));
                 was_below = below;
@@ -239,7 +312,7 @@ impl Checker {
             {
                 min = Some(at(k, c));
             }
-            if below && below_safety.is_none() {
+            if c.margin < 0.0 && below_safety.is_none() {
                 below_safety = Some(at(k, c));
             }
             if c.distance < -CONTACT_TOLERANCE && below_zero.is_none() {
@@ -252,6 +325,7 @@ impl Checker {
             below_zero,
             crossings,
             queried: found.iter().flatten().count(),
+            violating,
             samples: found
                 .iter()
                 .map(|c| c.as_ref().map(|c| c.distance))
