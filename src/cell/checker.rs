@@ -15,7 +15,7 @@
 use super::acm::AllowedCollisions;
 use super::contacts::{CONTACT_TOLERANCE, ContactSet};
 use super::model::Cell;
-use super::query::{Proximity, aabb_distance, signed_distance};
+use super::query::{Proximity, aabb_distance, signed_distance_or_bound};
 use super::robot::RobotShapes;
 use parry3d_f64::bounding_volume::Aabb;
 use parry3d_f64::math::Pose;
@@ -90,8 +90,9 @@ pub struct Checker {
     obstacle_aabbs: Vec<Aabb>,
     /// World boxes of each compound's parts (None for a simple obstacle).
     part_aabbs: Vec<Option<Vec<Aabb>>>,
-    /// `checked[a * n + b]`: links a and b are checked against each other.
-    checked: Vec<bool>,
+    /// `pair_index[a * n + b]`: the index in `self_pairs` of links a and b (both
+    /// orders), `usize::MAX` when they are not checked against each other.
+    pair_index: Vec<usize>,
 }
 
 /// A pair found (shape-level): shape index `a`, obstacle or shape index `b`, and the
@@ -121,6 +122,30 @@ pub(super) struct Found {
     pub cell_margin: Option<Best>,
     /// Closest checked link pair (its margin pair too: every link pair requires `s`).
     pub selfc: Option<Best>,
+    /// Lower bounds per bound group (for the sweeps).
+    pub lower: GroupLower,
+}
+
+/// Lower bounds (m) from one pose's passes, per bound group of [`super::sweep`]: every
+/// candidate pair of the group counts with its signed distance where it was computed,
+/// else with the bound that let the pass skip it (its bounding boxes' distance, or the
+/// query's cut-off). Infinite for a group with no pair checked.
+#[derive(Debug, Clone, PartialEq)]
+pub(super) struct GroupLower {
+    /// Per robot link (index into `RobotShapes::links`): its distance to the cell, and
+    /// its margin against the cell (a skipped pair counts as requiring `s`, the most
+    /// any pair requires).
+    pub cell: Vec<f64>,
+    pub cell_margin: Vec<f64>,
+    /// Per checked link pair (index into `Checker::self_pairs`): its distance.
+    pub pair: Vec<f64>,
+}
+
+impl GroupLower {
+    fn cell(&mut self, l: usize, (d, m): (f64, f64)) {
+        self.cell[l] = self.cell[l].min(d);
+        self.cell_margin[l] = self.cell_margin[l].min(m);
+    }
 }
 
 impl Found {
@@ -171,10 +196,10 @@ impl Checker {
                 })
             })
             .collect();
-        let mut checked = vec![false; n * n];
-        for &(a, b) in &self_pairs {
-            checked[a * n + b] = true;
-            checked[b * n + a] = true;
+        let mut pair_index = vec![usize::MAX; n * n];
+        for (p, &(a, b)) in self_pairs.iter().enumerate() {
+            pair_index[a * n + b] = p;
+            pair_index[b * n + a] = p;
         }
         Checker {
             robot,
@@ -183,7 +208,7 @@ impl Checker {
             carrying,
             obstacle_aabbs,
             part_aabbs,
-            checked,
+            pair_index,
         }
     }
 
@@ -218,13 +243,20 @@ impl Checker {
                 shapes.push((l, s, p, sh.shape.compute_aabb(&p)));
             }
         }
-        let (cell, cell_margin) = self.cell_pass(&shapes, contacts);
-        let selfc = self.self_pass(&shapes);
+        let n = self.robot.links.len();
+        let mut lower = GroupLower {
+            cell: vec![f64::INFINITY; n],
+            cell_margin: vec![f64::INFINITY; n],
+            pair: vec![f64::INFINITY; self.self_pairs.len()],
+        };
+        let (cell, cell_margin) = self.cell_pass(&shapes, contacts, &mut lower);
+        let selfc = self.self_pass(&shapes, &mut lower);
         Found {
             shapes,
             cell,
             cell_margin,
             selfc,
+            lower,
         }
     }
 
@@ -241,10 +273,12 @@ impl Checker {
     // each (shape index, obstacle) with the part of a compound in the proximity.
     // Candidates in ascending order of the distance to the obstacle's bounding box; a
     // compound's parts (each on its own) likewise.
+    // Every candidate's bound goes into `lower` (see `GroupLower`).
     fn cell_pass(
         &self,
         shapes: &PosedShapes,
         contacts: &ContactSet,
+        lower: &mut GroupLower,
     ) -> (Option<Best>, Option<Best>) {
         let s = self.cell.safety_distance;
         let mut cand = Vec::new();
@@ -266,9 +300,13 @@ impl Checker {
             )
         };
         let mut parts: Vec<(f64, usize)> = Vec::new();
-        for (lower, i, o) in cand {
+        for (ci, &(low, i, o)) in cand.iter().enumerate() {
             let (cd, cm) = cur(&best, &least);
-            if lower > cd && lower - s > cm {
+            if low > cd && low - s > cm {
+                // the rest are no closer than their boxes, sorted
+                for &(low, i, _) in &cand[ci..] {
+                    lower.cell(shapes[i].0, (low, low - s));
+                }
                 break;
             }
             let (l, sh_i, pose, bb) = &shapes[i];
@@ -283,10 +321,11 @@ impl Checker {
                 let (cd, cm) = cur(best, least);
                 let req = self.required(contacts, *l, o, part);
                 if lower > cd && lower - req > cm {
-                    return;
+                    return (lower, lower - req);
                 }
-                let Some(q) = signed_distance(pose, sh, pose2, s2, cd.max(cm + req)) else {
-                    return;
+                let q = match signed_distance_or_bound(pose, sh, pose2, s2, cd.max(cm + req)) {
+                    Ok(q) => q,
+                    Err(b) => return (b.max(lower), b.max(lower) - req),
                 };
                 let found = Best {
                     prox: Proximity { part2: part, ..q },
@@ -300,26 +339,35 @@ impl Checker {
                 if q.distance - req < cm {
                     *least = Some(found);
                 }
+                (q.distance, q.distance - req)
             };
             let (Some(c), Some(boxes)) = (ob.compound(), &self.part_aabbs[o]) else {
-                visit(lower, 0, &ob.pose, ob.shape.as_ref(), &mut best, &mut least);
+                let b = visit(low, 0, &ob.pose, ob.shape.as_ref(), &mut best, &mut least);
+                lower.cell(*l, b);
                 continue;
             };
             let reach = cd.max(cm + s);
             parts.clear();
-            parts.extend(
-                (boxes.iter().enumerate())
-                    .map(|(p, pb)| (aabb_distance(bb, pb), p))
-                    .filter(|(d, _)| *d <= reach),
-            );
+            let mut far = f64::INFINITY;
+            for (p, pb) in boxes.iter().enumerate() {
+                let d = aabb_distance(bb, pb);
+                if d <= reach {
+                    parts.push((d, p));
+                } else {
+                    far = far.min(d);
+                }
+            }
+            lower.cell(*l, (far, far - s));
             parts.sort_by(|x, y| x.0.total_cmp(&y.0));
             for &(plower, p) in &parts {
                 let (cd, cm) = cur(&best, &least);
                 if plower > cd && plower - s > cm {
+                    // the rest are no closer, sorted
+                    lower.cell(*l, (plower, plower - s));
                     break;
                 }
                 let (pp, ps) = &c.shapes()[p];
-                visit(
+                let b = visit(
                     plower,
                     p as u32,
                     &(ob.pose * pp),
@@ -327,40 +375,54 @@ impl Checker {
                     &mut best,
                     &mut least,
                 );
+                lower.cell(*l, b);
             }
         }
         (best, least)
     }
 
     // checked link pairs: the closest (shape index, shape index)
-    fn self_pass(&self, shapes: &PosedShapes) -> Option<Best> {
+    // (and every candidate's bound into `lower`, see `GroupLower`)
+    fn self_pass(&self, shapes: &PosedShapes, lower: &mut GroupLower) -> Option<Best> {
+        let n = self.robot.links.len();
         let mut cand = Vec::new();
         for (i, (la, ..)) in shapes.iter().enumerate() {
             for (j, (lb, ..)) in shapes.iter().enumerate().skip(i + 1) {
-                if self.checked[la * self.robot.links.len() + lb] {
-                    cand.push((aabb_distance(&shapes[i].3, &shapes[j].3), i, j));
+                let pair = self.pair_index[la * n + lb];
+                if pair != usize::MAX {
+                    cand.push((aabb_distance(&shapes[i].3, &shapes[j].3), i, j, pair));
                 }
             }
         }
         cand.sort_by(|x, y| x.0.total_cmp(&y.0));
         let mut best: Option<Best> = None;
-        for (lower, i, j) in cand {
+        for (ci, &(low, i, j, pair)) in cand.iter().enumerate() {
             let cur = best.map_or(f64::MAX, |b| b.prox.distance);
-            if lower > cur {
+            if low > cur {
+                // the rest are no closer than their boxes, sorted
+                for &(low, .., pair) in &cand[ci..] {
+                    lower.pair[pair] = lower.pair[pair].min(low);
+                }
                 break;
             }
             let (la, sa, pa, _) = &shapes[i];
             let (lb, sb, pb, _) = &shapes[j];
             let a = self.robot.links[*la].shapes[*sa].shape.as_ref();
             let b = self.robot.links[*lb].shapes[*sb].shape.as_ref();
-            if let Some(p) = signed_distance(pa, a, pb, b, cur).filter(|p| p.distance < cur) {
-                best = Some(Best {
-                    prox: p,
-                    a: i,
-                    b: j,
-                    required: self.cell.safety_distance,
-                });
-            }
+            let d = match signed_distance_or_bound(pa, a, pb, b, cur) {
+                Ok(p) if p.distance < cur => {
+                    best = Some(Best {
+                        prox: p,
+                        a: i,
+                        b: j,
+                        required: self.cell.safety_distance,
+                    });
+                    p.distance
+                }
+                Ok(p) => p.distance,
+                Err(bound) => bound.max(low),
+            };
+            lower.pair[pair] = lower.pair[pair].min(d);
         }
         best
     }

@@ -12,6 +12,8 @@
 //! - [`checker`]: the clearance and the margin of one pose, with the closest pair named;
 //! - [`gradient`]: d(distance)/d(theta) of a closest pair (the normal through the
 //!   point Jacobian);
+//! - `bounds`: the sweeps' bound groups (per link against the cell, per checked
+//!   link pair): cumulative displacement bounds and the bounds between samples;
 //! - [`sweep`]: the clearance along a trajectory, dense, with conservative
 //!   advancement, or sparse (also skipping samples certain to violate the rule);
 //! - [`convert`]: the nalgebra <-> glam adapters.
@@ -20,6 +22,7 @@
 //! penetration depth.
 
 pub mod acm;
+mod bounds;
 pub mod checker;
 pub mod contacts;
 pub mod convert;

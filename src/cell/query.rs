@@ -44,17 +44,31 @@ pub fn signed_distance(
     s2: &dyn Shape,
     max_dist: f64,
 ) -> Option<Proximity> {
+    signed_distance_or_bound(pos1, s1, pos2, s2, max_dist).ok()
+}
+
+/// The same, or (`Err`) a lower bound on the signed distance when it is not computed:
+/// `max(max_dist, 0)` for shapes farther apart than that, minus infinity for a pair
+/// parry3d does not support.
+pub fn signed_distance_or_bound(
+    pos1: &Pose,
+    s1: &dyn Shape,
+    pos2: &Pose,
+    s2: &dyn Shape,
+    max_dist: f64,
+) -> Result<Proximity, f64> {
     // parry3d requires a margin >= 0 (a negative `max_dist`, below a penetration
     // already found, still needs the penetration depth of an overlapping pair)
-    match query::closest_points(pos1, s1, pos2, s2, max_dist.max(0.0)).ok()? {
-        ClosestPoints::Disjoint => None,
+    let margin = max_dist.max(0.0);
+    match query::closest_points(pos1, s1, pos2, s2, margin).map_err(|_| f64::NEG_INFINITY)? {
+        ClosestPoints::Disjoint => Err(margin),
         ClosestPoints::WithinMargin(p1, p2) => {
             let d = (p1 - p2).length();
             if d < 1e-12 {
                 // touching: the direction of p1 - p2 is lost in round-off
-                return Some(penetration(pos1, s1, pos2, s2));
+                return Ok(penetration(pos1, s1, pos2, s2));
             }
-            Some(Proximity {
+            Ok(Proximity {
                 distance: d,
                 point1: to_array(p1),
                 point2: to_array(p2),
@@ -62,7 +76,7 @@ pub fn signed_distance(
                 part2: 0,
             })
         }
-        ClosestPoints::Intersecting => Some(penetration(pos1, s1, pos2, s2)),
+        ClosestPoints::Intersecting => Ok(penetration(pos1, s1, pos2, s2)),
     }
 }
 

@@ -5,19 +5,23 @@
 //! The `_with` sweeps take the allowed contacts per sample (one [`ContactSet`] each);
 //! the others allow none.
 //!
-//! The bound: between samples k and j, the robot-cell clearance changes by at most
-//! `D_cell(k, j) = sum over the steps i in between of max_L disp_L(theta_i, theta_i+1)`
-//! and a link-link clearance by at most `D_self(k, j)`, the same sum of the largest
-//! relative displacement over the checked pairs (`disp` from [`super::robot`]: joint
-//! steps times link reach). So `c_j >= min(cell_k - D_cell, self_k - D_self)` for any
-//! queried sample k.
+//! The bound: between samples k and j, the clearance of one robot link to the cell
+//! changes by at most `D_L(k, j) = sum over the steps i in between of
+//! disp_L(theta_i, theta_i+1)`, and that of a checked link pair by at most the same sum
+//! of its relative displacement (`disp` from [`super::robot`]: joint steps times link
+//! reach). So `c_j >= min over groups g (lower_g(k) - D_g(k, j))` for any queried
+//! sample k, the groups being the links against the cell and the checked pairs, with
+//! `lower_g(k)` a lower bound on the group's own clearance at k from the pose's passes
+//! (`super::bounds`, `checker::GroupLower`): a link far from every obstacle, or
+//! hardly moving, does not force queries where another link is close.
 //!
 //! A pair's margin (`distance - required`) changes by at most as much as its distance
 //! while its required distance stays, i.e. between samples with the same contact set:
-//! `m_j >= min(cell_margin_k - D_cell, self_margin_k - D_self)`.
+//! `m_j >= min over groups (margin lower_g(k) - D_g(k, j))`.
 //!
 //! A pair's distance changes by at most as much in the other direction too
-//! (`c_j <= min(cell_k + D_cell, self_k + D_self)`, and likewise the margin): the
+//! (`m_j <= min(cell_margin_k + D_cell, self_margin_k + D_self)`, with `D_cell` and
+//! `D_self` the sums of the largest step bound over the links and over the pairs): the
 //! signed distance, penetration depth included, moves by at most the largest
 //! displacement of the moving shape's points, either way.
 //!
@@ -43,12 +47,17 @@
 //! a skipped violating sample is not known, only that it is at least the minimum.
 
 use super::CellError;
+use super::bounds::Groups;
+use super::checker::GroupLower;
 use super::checker::{Checker, PoseClearance};
 use super::contacts::ContactSet;
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
 pub use super::contacts::CONTACT_TOLERANCE;
+
+/// A queried sample: its clearance and its groups' lower bounds.
+type Queried = (PoseClearance, GroupLower);
 
 /// One sample's clearance.
 #[derive(Debug, Clone, PartialEq)]
@@ -202,85 +211,64 @@ impl Checker {
         skip_violating: bool,
     ) -> Result<TrajectoryClearance, CellError> {
         check_samples(times, thetas, contacts, self.robot.desc.n_active())?;
-        let (scell, sself) = self.cumulative_bounds(thetas);
+        let groups = Groups::new(self, thetas);
+        let s = self.cell.safety_distance;
         let n = thetas.len();
-        let mut found: Vec<Option<PoseClearance>> = vec![None; n];
+        let mut found: Vec<Option<Queried>> = vec![None; n];
         let mut violating = vec![false; n];
+        let query = |k: usize| {
+            let f = self.find(&thetas[k], contacts[k]);
+            (self.report(&f), f.lower)
+        };
         // 1. forward pass
         let mut zero_seen = false;
         let mut k = 0;
         while k < n {
-            let c = self.clearance_with(&thetas[k], contacts[k]);
+            let (c, low) = query(k);
             let viol = c.margin < 0.0;
             zero_seen |= c.distance < -CONTACT_TOLERANCE;
             violating[k] = viol;
             let mut j = k + 1;
             while j < n && std::ptr::eq(contacts[j], contacts[k]) {
-                let (dc, ds) = (scell[j] - scell[k], sself[j] - sself[k]);
-                let keeps = (c.cell_margin - dc).min(c.self_margin - ds) >= 0.0;
+                let keeps = groups.margin_lower(k, j, &low, s) >= 0.0;
                 let violates = skip_violating
                     && viol
-                    && (c.cell_margin + dc).min(c.self_margin + ds) < 0.0
-                    && (zero_seen
-                        || (c.cell - dc).min(c.self_collision - ds) >= -CONTACT_TOLERANCE);
+                    && groups.margin_upper(k, j, c.cell_margin, c.self_margin) < 0.0
+                    && (zero_seen || groups.distance_lower(k, j, &low) >= -CONTACT_TOLERANCE);
                 if !(keeps || violates) {
                     break;
                 }
                 violating[j] = violates;
                 j += 1;
             }
-            found[k] = Some(c);
+            found[k] = Some((c, low));
             k = j;
         }
         // 2. branch and bound on the minimum, over the gaps between queried samples
-        let mut best = found
-            .iter()
-            .flatten()
-            .map(|c| c.distance)
+        let mut best = (found.iter().flatten())
+            .map(|c| c.0.distance)
             .fold(f64::INFINITY, f64::min);
         let queried: Vec<usize> = (0..n).filter(|&k| found[k].is_some()).collect();
         let mut gaps = BinaryHeap::new();
         for w in queried.windows(2) {
-            push_gap(&mut gaps, &found, &scell, &sself, w[0], w[1]);
+            push_gap(&mut gaps, &found, &groups, w[0], w[1]);
         }
         if let Some(&last) = queried.last() {
-            push_gap(&mut gaps, &found, &scell, &sself, last, n);
+            push_gap(&mut gaps, &found, &groups, last, n);
         }
         while let Some(g) = gaps.pop() {
             if g.bound >= best {
                 break;
             }
-            let c = self.clearance_with(&thetas[g.at], contacts[g.at]);
+            let (c, low) = query(g.at);
             best = best.min(c.distance);
             violating[g.at] = c.margin < 0.0;
-            found[g.at] = Some(c);
-            push_gap(&mut gaps, &found, &scell, &sself, g.from, g.at);
-            push_gap(&mut gaps, &found, &scell, &sself, g.at, g.to);
+            found[g.at] = Some((c, low));
+            push_gap(&mut gaps, &found, &groups, g.from, g.at);
+            push_gap(&mut gaps, &found, &groups, g.at, g.to);
         }
+        let found = found.into_iter().map(|c| c.map(|c| c.0)).collect();
         Ok(self.summarise(times, found, violating))
-    }
-
-    // cumulative displacement bounds (cell, self) along the samples, m
-    fn cumulative_bounds(&self, thetas: &[Vec<f64>]) -> (Vec<f64>, Vec<f64>) {
-        let links: Vec<usize> = (0..self.robot.links.len())
-            .filter(|&l| self.carrying || !self.robot.links[l].payload)
-            .collect();
-        let mut scell = vec![0.0; thetas.len()];
-        let mut sself = vec![0.0; thetas.len()];
-        let mut disp = vec![0.0; self.robot.links.len()];
-        for i in 1..thetas.len() {
-            for &l in &links {
-                disp[l] = self.robot.displacement(l, &thetas[i - 1], &thetas[i]);
-            }
-            let dc = links.iter().map(|&l| disp[l]).fold(0.0, f64::max);
-            let ds = (self.self_pairs.iter())
-                .filter(|(a, b)| links.contains(a) && links.contains(b))
-                .map(|&(a, b)| (self.robot).relative_displacement(a, b, &thetas[i - 1], &thetas[i]))
-                .fold(0.0, f64::max);
-            scell[i] = scell[i - 1] + dc;
-            sself[i] = sself[i - 1] + ds;
-        }
-        (scell, sself)
     }
 
     fn summarise(
@@ -367,35 +355,50 @@ impl Ord for Gap {
     }
 }
 
-// the gap between queried samples `from` and `to` (exclusive), bounded from both ends
+// the gap between queried samples `from` and `to` (exclusive), bounded from both ends;
+// the bound from `from` does not increase along the gap and the bound from `to` does
+// not decrease, so the lowest of their maximum is where they cross (bisection)
 fn push_gap(
     gaps: &mut BinaryHeap<Gap>,
-    found: &[Option<PoseClearance>],
-    scell: &[f64],
-    sself: &[f64],
+    found: &[Option<Queried>],
+    groups: &Groups,
     from: usize,
     to: usize,
 ) {
-    let bound = |k: usize, j: usize| {
-        let c = found[k].as_ref().expect("queried");
-        (c.cell - (scell[j] - scell[k]).abs()).min(c.self_collision - (sself[j] - sself[k]).abs())
+    if to <= from + 1 {
+        return;
+    }
+    let at_k = |k: usize| &found[k].as_ref().expect("queried").1;
+    let left = |j: usize| groups.distance_lower(from, j, at_k(from));
+    let (lo, hi) = (from + 1, to - 1);
+    let (at, bound) = if to == found.len() {
+        (hi, left(hi))
+    } else {
+        let right = |j: usize| groups.distance_lower(to, j, at_k(to));
+        // the first sample of the gap where the bound from `to` is the larger
+        let (mut a, mut b) = (lo, hi + 1);
+        while a < b {
+            let m = (a + b) / 2;
+            if right(m) >= left(m) {
+                b = m;
+            } else {
+                a = m + 1;
+            }
+        }
+        let both = |j: usize| (j, left(j).max(right(j)));
+        match (a > lo, a <= hi) {
+            (true, true) => {
+                let (x, y) = (both(a - 1), both(a));
+                if y.1 < x.1 { y } else { x }
+            }
+            (true, false) => both(hi),
+            _ => both(lo),
+        }
     };
-    let mut low: Option<(usize, f64)> = None;
-    for j in from + 1..to {
-        let mut lb = bound(from, j);
-        if to < found.len() {
-            lb = lb.max(bound(to, j));
-        }
-        if low.is_none_or(|(_, b)| lb < b) {
-            low = Some((j, lb));
-        }
-    }
-    if let Some((at, bound)) = low {
-        gaps.push(Gap {
-            from,
-            to,
-            at,
-            bound,
-        });
-    }
+    gaps.push(Gap {
+        from,
+        to,
+        at,
+        bound,
+    });
 }
