@@ -234,3 +234,36 @@ fn the_sweeps_agree_on_random_moves() {
         "{colliding} of 24 runs collide, {clean} clean; queries dense/conservative/sparse {q:?}"
     );
 }
+
+/// Holds: a move with the robot stopping at its closest sample for 40 samples, so 41
+/// samples share the minimum exactly; every sweep reports the first of them, as the
+/// dense check does. Along the stack (the minimum below the safety distance: every
+/// sweep queries it in its forward pass), and clear of it (the `clear` move there and
+/// back twice as fast, held at its far end: the minimum, 12 cm, is found by the branch
+/// and bound).
+#[test]
+fn a_hold_at_the_minimum_reports_its_first_sample() {
+    let (c, k) = (checker(90), kin());
+    let (r, z, a) = (0.72, 1.0, 1.0f64);
+    let along = tool_move(
+        &k,
+        [r * a.cos(), -r * a.sin(), z],
+        [r * a.cos(), r * a.sin(), z],
+    )
+    .1;
+    let mut clear = tool_move(&k, [0.3, 1.5, 1.1], [1.0, 0.9, 1.0]).1;
+    // back twice as fast (every other sample), so the hold is not midway
+    let back: Vec<Vec<f64>> = clear.iter().rev().skip(2).step_by(2).cloned().collect();
+    clear.extend(back);
+    for (what, thetas) in [("along", along), ("clear", clear)] {
+        let times: Vec<f64> = (0..thetas.len()).map(|k| k as f64 * 1e-3).collect();
+        let m = c.sweep_dense(&times, &thetas).unwrap().min.sample;
+        let mut held = thetas[..=m].to_vec();
+        held.extend(vec![thetas[m].clone(); 40]);
+        held.extend(thetas[m + 1..].iter().cloned());
+        let times: Vec<f64> = (0..held.len()).map(|k| k as f64 * 1e-3).collect();
+        let [dense, ..] = sweeps(what, &c, &times, &held);
+        assert_eq!(dense.min.sample, m, "{what}");
+        assert_eq!(dense.samples[m], dense.samples[m + 40], "{what}");
+    }
+}

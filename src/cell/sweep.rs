@@ -33,8 +33,9 @@
 //!    change between keeping and violating the rule are those of the dense check.
 //! 2. Minimum: branch and bound on the samples not queried, each bounded by its nearest
 //!    queried neighbours (the nearest give the tightest bound): query the one with the
-//!    lowest bound until every bound is at least the smallest clearance found. The
-//!    minimum is then that of the dense check.
+//!    lowest bound until every bound is above the smallest clearance found, or equal to
+//!    it only after the first sample found with it (a hold repeats the minimum exactly;
+//!    the dense check names the first). The minimum is then that of the dense check.
 //!
 //! The sparse sweeps ([`Checker::sweep_sparse_with`]) also skip the samples certain to
 //! violate the rule: from a queried sample k that violates it, the samples after it
@@ -245,9 +246,13 @@ impl Checker {
             k = j;
         }
         // 2. branch and bound on the minimum, over the gaps between queried samples
-        let mut best = (found.iter().flatten())
-            .map(|c| c.0.distance)
-            .fold(f64::INFINITY, f64::min);
+        // (smallest distance, its first sample) among the queried
+        let (mut best, mut first) = (f64::INFINITY, n);
+        for (k, c) in found.iter().enumerate() {
+            if let Some((c, _)) = c.as_ref().filter(|c| c.0.distance < best) {
+                (best, first) = (c.distance, k);
+            }
+        }
         let queried: Vec<usize> = (0..n).filter(|&k| found[k].is_some()).collect();
         let mut gaps = BinaryHeap::new();
         for w in queried.windows(2) {
@@ -257,11 +262,17 @@ impl Checker {
             push_gap(&mut gaps, &found, &groups, last, n);
         }
         while let Some(g) = gaps.pop() {
-            if g.bound >= best {
+            if g.bound > best {
                 break;
             }
+            if g.bound == best && g.from >= first {
+                // a tie after the first minimum changes nothing
+                continue;
+            }
             let (c, low) = query(g.at);
-            best = best.min(c.distance);
+            if c.distance < best || (c.distance == best && g.at < first) {
+                (best, first) = (c.distance, g.at);
+            }
             violating[g.at] = c.margin < 0.0;
             found[g.at] = Some((c, low));
             push_gap(&mut gaps, &found, &groups, g.from, g.at);
