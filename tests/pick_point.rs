@@ -227,6 +227,7 @@ fn warm_started_search_equals_cold_exhaustive_evaluation() {
             3,
             setup.drives.bus().regeneration(),
         ),
+        moves: None,
     };
     let limited = pick_point::Context {
         speed_limits: Some(speed.clone()),

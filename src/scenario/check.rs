@@ -270,9 +270,16 @@ fn motion_work(
     Ok(())
 }
 
-/// The whole-stack comparison plays 2 tasks per box in the prototype, each of at most
-/// `(d_min + the stack's half diagonal + |tool offset|) / mean_speed` plus the settle:
-/// its prototype steps against the limit (when `[compare] prototype` is on).
+/// The whole-stack comparison plays 2 tasks and 2 empty returns per box in the
+/// prototype, each of at most `(d_min + the stack's half diagonal + |tool offset|) /
+/// mean_speed` plus the settle, the returns at the finer internal step of the empty
+/// robot (at least [`RETURN_SUBSTEPS`] per output period): its prototype steps against
+/// the limit (when `[compare] prototype` is on).
+/// Internal steps per output period of the empty returns on the shipped robot
+/// (`experiments::pick_point::compare::resolving_substeps`: 40 at 1 ms, for joint 4
+/// without the payload).
+const RETURN_SUBSTEPS: f64 = 40.0;
+
 fn whole_stack_work(s: &Scenario, c: &pp::Config, boxes: f64) -> Result<(), ScenarioError> {
     if !c.compare.as_ref().and_then(|x| x.prototype).unwrap_or(true) {
         return Ok(());
@@ -296,7 +303,7 @@ fn whole_stack_work(s: &Scenario, c: &pp::Config, boxes: f64) -> Result<(), Scen
     let dt = get(|x| x.output_dt.as_ref().map(|v| *v.get_ref()), 1e-3);
     let sub = get(|x| x.substeps.as_ref().map(|v| *v.get_ref() as f64), 1.0);
     let seconds = 2.0 * boxes * (d / *v.get_ref() + settle);
-    let steps = seconds / dt * sub;
+    let steps = seconds / dt * (sub + sub.max(RETURN_SUBSTEPS));
     work(
         s,
         "search.mean_speed",
@@ -593,6 +600,21 @@ fn pick_point(s: &Scenario, c: &pp::Config) -> Result<(), ScenarioError> {
     }
     if let Some(v) = &se.place_zone {
         within(s, "search.place_zone", v, 0.0, limits::MAX_LENGTH, false)?;
+    }
+    match (&se.lift, &se.approach) {
+        (None, None) => {}
+        (Some(l), Some(a)) => {
+            // a vertical move as the energy comparison's `[task]` takes it
+            within(s, "search.lift", l, 0.0, 1.0, true)?;
+            within(s, "search.approach", a, 0.0, 1.0, true)?;
+        }
+        (Some(v), None) | (None, Some(v)) => {
+            return Err(s.err(
+                "search",
+                v,
+                "give both 'lift' and 'approach' (m), or neither",
+            ));
+        }
     }
     whole_stack_work(s, c, boxes.unwrap_or(0) as f64)?;
     if let Some(v) = c.compare.as_ref().and_then(|c| c.edge_point.as_ref()) {

@@ -18,6 +18,7 @@
 //! clearance is checked; without a `[cell]` there is then nothing to certify.
 
 use super::clearance::{ABOVE_OPTIMUM, CHECKED, INFEASIBLE, Mode, STOPPED, SearchCell};
+use super::moves;
 use super::search::{Candidate, Context, Objective};
 use crate::experiments::Progress;
 use rayon::prelude::*;
@@ -34,6 +35,8 @@ pub struct Certification {
     pub mode: Mode,
     /// The J objective's tasks were re-planned with the link speed limits.
     pub speed_limits: bool,
+    /// The palletizing moves the tasks were re-planned with: lift and approach, m.
+    pub moves: Option<[f64; 2]>,
     /// With a `[cell]`: the safety distance and the place zone, m.
     pub safety_distance_m: Option<f64>,
     pub place_zone_m: Option<f64>,
@@ -49,13 +52,23 @@ pub struct Certification {
     pub refined_failure: Option<String>,
 }
 
-/// Whether `ctx` re-plans the J objective's tasks with speed limits.
+/// Whether `ctx` re-plans the tasks: with palletizing moves, or the J objective's with
+/// speed limits.
 pub fn replans(ctx: &Context) -> bool {
-    matches!(ctx.objective, Objective::J) && ctx.speed_limits.is_some()
+    ctx.moves.is_some() || (matches!(ctx.objective, Objective::J) && ctx.speed_limits.is_some())
 }
 
-/// Certify one candidate with `ctx` (speed limits) and `cell`, recording the result in it.
+/// Certify one candidate with `ctx` (speed limits, moves) and `cell`, recording the
+/// result in it. With moves the tasks are re-planned with them and checked against the
+/// cell's rule of the moves (`super::moves`); without, re-planned as one transfer each
+/// and checked with the place zone (`super::clearance`).
 pub fn apply(ctx: &Context, cell: Option<&SearchCell>, c: &mut Candidate) {
+    if let Some(m) = &ctx.moves {
+        let result = moves::evaluate(ctx, m, cell, c.point);
+        *c = Candidate::of(c.e, c.f, c.alpha, c.beta, c.point, result);
+        c.clearance = CHECKED.to_string();
+        return;
+    }
     if replans(ctx) {
         let mut warm = vec![None; ctx.boxes.len()];
         let result = ctx.evaluate(c.point, &mut warm);
@@ -136,6 +149,7 @@ pub fn certify(
     Some(Certification {
         mode,
         speed_limits: replans(ctx),
+        moves: ctx.moves.as_ref().map(|m| [m.lift, m.approach]),
         safety_distance_m: cell.map(|c| c.safety_distance),
         place_zone_m: cell.map(|c| c.place_zone),
         checked,

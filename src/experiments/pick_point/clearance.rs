@@ -34,13 +34,16 @@
 //! in ascending score until the optimum is certified, or every feasible candidate. A
 //! candidate that fails becomes infeasible, the reason naming the box and the link.
 
+use super::GRID_YAW;
 use super::config::Config;
 use super::infeasible::{Infeasible, TaskFailure};
 use super::search::{Candidate, Context};
 use crate::cell::sweep::CONTACT_TOLERANCE;
-use crate::cell::{Checker, StackLayout};
+use crate::cell::{Checker, ContactSet, StackLayout};
 use crate::energy_optimal::PlanError;
+use crate::energy_optimal::direct::BasisTrajectory;
 use crate::experiments::config::{Robot, value_or};
+use crate::experiments::path_clearance::CellPath;
 use crate::experiments::{RunError, clearance};
 use rayon::prelude::*;
 use serde::Serialize;
@@ -71,6 +74,8 @@ pub enum Mode {
 /// The search's cell: one checker per task (box n with boxes 1..n-1 present).
 pub struct SearchCell {
     checkers: Vec<Checker>,
+    /// The stack as built (no gap), for the contact sets of the moves.
+    layout: StackLayout,
     pub safety_distance: f64,
     pub place_zone: f64,
 }
@@ -81,12 +86,13 @@ impl SearchCell {
         let Some(c) = &cfg.cell else { return Ok(None) };
         let load = |e: crate::cell::CellError| RunError::Load(e.to_string());
         let mut spec = clearance::spec(c);
-        spec.stack = Some(StackLayout {
+        let layout = StackLayout {
             box_size: ctx.stack.box_size,
             counts: ctx.stack.counts,
             center: ctx.stack.center,
             gap: 0.0,
-        });
+        };
+        spec.stack = Some(layout.clone());
         let (shapes, acm) = clearance::robot_parts(robot)?;
         let mut checkers = Vec::with_capacity(ctx.boxes.len());
         for b in 0..ctx.boxes.len() {
@@ -95,9 +101,75 @@ impl SearchCell {
         }
         Ok(Some(SearchCell {
             checkers,
+            layout,
             safety_distance: spec.safety_distance,
             place_zone: value_or(&cfg.search.place_zone, DEFAULT_PLACE_ZONE),
         }))
+    }
+
+    /// Task `b`'s cell as a path constraint of the moves planner: the carried box may
+    /// touch nothing in the lift (the conveyor is not a solid here) and its support and
+    /// the boxes around its place in the approach (`cell::contacts`); joint 4 keeps the
+    /// grid's yaw.
+    pub fn path(&self, b: usize) -> CellPath<'_> {
+        let ch = &self.checkers[b];
+        CellPath {
+            checker: ch,
+            lift: ContactSet::pick(&ch.robot, &ch.cell),
+            approach: ContactSet::place(&ch.robot, &ch.cell, &self.layout, b),
+            transfer: ContactSet::none(),
+            keep_yaw: Some(GRID_YAW),
+            held: 0.0,
+        }
+    }
+
+    /// Check a task planned with moves against the contact rule of its segments, every
+    /// [`SAMPLE_DT`] (conservative advancement, which queries every sample that
+    /// violates the rule): the planner's own guarantee checked independently of its
+    /// check points.
+    pub fn check_moves(
+        &self,
+        ctx: &Context,
+        b: usize,
+        traj: &BasisTrajectory,
+        (t_lift, t_approach): (f64, f64),
+    ) -> Result<(), Infeasible> {
+        let index = ctx.boxes[b].index;
+        let fail = |why| Infeasible::Task { index, why };
+        let (times, thetas) = sampled(traj);
+        let path = self.path(b);
+        let per: Vec<&ContactSet> = (times.iter())
+            .map(|&t| {
+                if t <= t_lift {
+                    &path.lift
+                } else if t >= t_approach {
+                    &path.approach
+                } else {
+                    &path.transfer
+                }
+            })
+            .collect();
+        let ch = &self.checkers[b];
+        let tc = ch
+            .sweep_conservative_with(&times, &thetas, &per)
+            .map_err(|e| {
+                fail(TaskFailure::Solver(PlanError::BadInput(format!(
+                    "clearance samples: {e}"
+                ))))
+            })?;
+        match tc.below_safety {
+            None => Ok(()),
+            Some(w) => {
+                let pair = w.clearance.margin_pair.as_ref();
+                Err(fail(TaskFailure::Clearance {
+                    link: pair.map_or(String::new(), |p| p.body1.clone()),
+                    other: pair.map_or(String::new(), |p| p.body2.clone()),
+                    distance: pair.map_or(w.clearance.distance, |p| p.distance),
+                    t: w.time,
+                    safety: pair.map_or(self.safety_distance, |p| p.required),
+                }))
+            }
+        }
     }
 
     /// The sampled configurations of task `b` from `pick`: (times, active angles).
@@ -108,22 +180,7 @@ impl SearchCell {
         b: usize,
     ) -> Result<(Vec<f64>, Vec<Vec<f64>>), Infeasible> {
         let r = ctx.task(pick, b, None)?;
-        let dur = r.traj.poly7.duration;
-        let n = (dur / SAMPLE_DT).floor() as usize;
-        let mut times: Vec<f64> = (0..=n).map(|k| k as f64 * SAMPLE_DT).collect();
-        if dur - times[n] > 1e-9 {
-            times.push(dur);
-        } else if n > 0 {
-            times[n] = dur;
-        }
-        let mut st = vec![[0.0; 4]; 3];
-        let thetas = (times.iter())
-            .map(|&t| {
-                r.traj.state(t, &mut st);
-                vec![st[0][0], st[1][0], st[2][0], -st[0][0]]
-            })
-            .collect();
-        Ok((times, thetas))
+        Ok(sampled(&r.traj))
     }
 
     /// Check task `b` from `pick` (see the module doc for the rule).
@@ -185,4 +242,25 @@ impl SearchCell {
         }
         c.clearance = CHECKED.to_string();
     }
+}
+
+/// A task's configurations every [`SAMPLE_DT`] from the pick to the place (the end
+/// included): (times, active angles, theta4 keeping the grid's yaw).
+fn sampled(traj: &BasisTrajectory) -> (Vec<f64>, Vec<Vec<f64>>) {
+    let dur = traj.poly7.duration;
+    let n = (dur / SAMPLE_DT).floor() as usize;
+    let mut times: Vec<f64> = (0..=n).map(|k| k as f64 * SAMPLE_DT).collect();
+    if dur - times[n] > 1e-9 {
+        times.push(dur);
+    } else if n > 0 {
+        times[n] = dur;
+    }
+    let mut st = vec![[0.0; 4]; 3];
+    let thetas = (times.iter())
+        .map(|&t| {
+            traj.state(t, &mut st);
+            vec![st[0][0], st[1][0], st[2][0], GRID_YAW - st[0][0]]
+        })
+        .collect();
+    (times, thetas)
 }

@@ -54,6 +54,15 @@ pub struct SearchSection {
     /// (default 0.1; see [`super::clearance`]).
     #[serde(default)]
     pub place_zone: Option<Spanned<f64>>,
+    /// Palletizing moves (issue 11): the tool rises vertically by `lift` m after the
+    /// pick and descends vertically over the last `approach` m to the place (both or
+    /// neither; without them a task is one transfer). The grid stage plans without them
+    /// (its J_S a lower bound); the certification re-plans with them
+    /// ([`super::certify`]).
+    #[serde(default)]
+    pub lift: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub approach: Option<Spanned<f64>>,
 }
 
 /// `[compare]`: what the search's optimum is compared with.

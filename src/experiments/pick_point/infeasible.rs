@@ -42,6 +42,13 @@ pub enum TaskFailure {
     NoConvergence { residual: f64 },
     /// The planner failed otherwise.
     Solver(PlanError),
+    /// The palletizing-move planner found no plan keeping the clearance rule
+    /// (`PlanError::PathInfeasible`): at `t` s in `segment`, `what` is closest.
+    PathInfeasible {
+        t: f64,
+        segment: String,
+        what: String,
+    },
     /// The task does not keep its clearance ([`super::clearance`]): at `t` s, robot
     /// link `link` is `distance` m (negative: penetration depth) from `other` (an
     /// obstacle or stack box, or another link); `safety` is the safety distance, m.
@@ -132,7 +139,9 @@ impl Infeasible {
                 TaskFailure::CombinedLimit { .. } => Category::CombinedLimit,
                 TaskFailure::NoConvergence { .. } => Category::NoConvergence,
                 TaskFailure::Solver(_) => Category::SolverFailure,
-                TaskFailure::Clearance { .. } => Category::Clearance,
+                TaskFailure::Clearance { .. } | TaskFailure::PathInfeasible { .. } => {
+                    Category::Clearance
+                }
             },
         }
     }
@@ -180,6 +189,10 @@ impl fmt::Display for TaskFailure {
                 write!(f, "no convergence, residual {residual:.3e}")
             }
             TaskFailure::Solver(e) => write!(f, "{e}"),
+            TaskFailure::PathInfeasible { t, segment, what } => write!(
+                f,
+                "no plan with moves keeps the clearance rule: comes within the required distance at t = {t:.3} s ({segment}): {what}"
+            ),
             TaskFailure::Clearance {
                 link,
                 other,

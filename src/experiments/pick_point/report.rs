@@ -120,6 +120,9 @@ fn reasons(s: &mut String, v: &SearchOutcome) {
 fn clearance(s: &mut String, v: &SearchOutcome) {
     let Some(c) = &v.certification else { return };
     let what = match (c.speed_limits, c.safety_distance_m) {
+        _ if c.moves.is_some() => {
+            "re-planned cold with palletizing moves under the drive limits (speed included) and swept at 1 ms"
+        }
         (true, Some(_)) => "re-planned cold with the link speed limits and swept at 1 ms",
         (true, None) => "re-planned cold with the link speed limits",
         (false, _) => "re-planned cold and swept at 1 ms",
@@ -141,7 +144,18 @@ fn clearance(s: &mut String, v: &SearchOutcome) {
             "  the grid stage planned without the link speed limits: its J_S is a lower bound of the speed-limited J_S, which the checked candidates carry"
         );
     }
-    if let (Some(d), Some(z)) = (c.safety_distance_m, c.place_zone_m) {
+    if let Some([l, a]) = c.moves {
+        let _ = writeln!(
+            s,
+            "  palletizing moves: lift {l} m, approach {a} m (one continuous motion per task, the tool vertical over both); the grid stage planned one transfer per task: its J_S is a lower bound"
+        );
+        if let Some(d) = c.safety_distance_m {
+            let _ = writeln!(
+                s,
+                "  clearance: safety distance {d} m; in the approach the carried box may touch its support and the boxes around its place (no penetration); no conveyor solid (its end is the candidate); theta4 = -theta1 (the box keeps the grid's yaw)."
+            );
+        }
+    } else if let (Some(d), Some(z)) = (c.safety_distance_m, c.place_zone_m) {
         let _ = writeln!(
             s,
             "  clearance: safety distance {d} m, place zone {z} m (within it: no penetration only). Not modelled: lift and approach moves, the conveyor; theta4 = -theta1 (the box keeps the grid's yaw)."
@@ -280,6 +294,7 @@ fn whole_stack(s: &mut String, v: &SearchOutcome) {
             s,
             "  paper (measured): 472.93 vs 582.69 kJ, 18.84 % less (the paper prints 30.21 %, which does not follow from its own numbers)"
         );
+        returns(s, c);
         if c.optimal_e_grid.is_some() {
             let _ = writeln!(
                 s,
@@ -294,5 +309,73 @@ fn whole_stack(s: &mut String, v: &SearchOutcome) {
                 h.limit, h.first_time_s, h.last_time_s, h.worst_value, h.lower, h.upper
             );
         }
+    }
+}
+
+/// The return moves and the cycle totals (tasks plus returns) of the whole stack.
+fn returns(s: &mut String, c: &super::StackComparison) {
+    let r = &c.returns;
+    let red = |a: f64, b: f64| {
+        if b > 0.0 {
+            format!("{:.2} % less", 100.0 * (b - a) / b)
+        } else {
+            String::from("net returned to the grid")
+        }
+    };
+    let _ = writeln!(
+        s,
+        "  return moves (empty gripper, place back to pick, same durations; not in J_S, E_S of eq. (19)): energy-optimal vs poly7"
+    );
+    let _ = writeln!(
+        s,
+        "    J {:.1} vs {:.1} N^2 m^2 s, E {:.1} vs {:.1} J, grid ({}, model) {:.1} vs {:.1} J",
+        r.optimal_j,
+        r.poly7_j,
+        r.optimal_e,
+        r.poly7_e,
+        c.policy,
+        r.optimal_e_grid_model,
+        r.poly7_e_grid_model
+    );
+    if let (Some(a), Some(b)) = (r.optimal_e_grid, r.poly7_e_grid) {
+        let _ = writeln!(
+            s,
+            "    grid (prototype, {} internal steps per ms for the empty robot's stiffer joint-4 mode): brake_resistor {:.1} vs {:.1} J, regenerate {:.1} vs {:.1} J",
+            r.substeps, a[0], b[0], a[1], b[1]
+        );
+    }
+    let (oj, pj) = (c.optimal_j_s + r.optimal_j, c.poly7_j_s + r.poly7_j);
+    let (oe, pe) = (c.optimal_e_s + r.optimal_e, c.poly7_e_s + r.poly7_e);
+    let (og, pg) = (
+        c.optimal_e_grid_model + r.optimal_e_grid_model,
+        c.poly7_e_grid_model + r.poly7_e_grid_model,
+    );
+    let _ = writeln!(
+        s,
+        "  cycle totals (tasks + returns): J {oj:.1} vs {pj:.1} N^2 m^2 s ({}), E {oe:.1} vs {pe:.1} J ({}), grid ({}, model) {og:.1} vs {pg:.1} J ({})",
+        red(oj, pj),
+        red(oe, pe),
+        c.policy,
+        red(og, pg)
+    );
+    if let (Some(a), Some(b), Some(ra), Some(rb)) = (
+        c.optimal_e_grid,
+        c.poly7_e_grid,
+        r.optimal_e_grid,
+        r.poly7_e_grid,
+    ) {
+        let (o, p) = ([a[0] + ra[0], a[1] + ra[1]], [b[0] + rb[0], b[1] + rb[1]]);
+        let _ = writeln!(
+            s,
+            "  cycle totals (prototype): brake_resistor {:.1} vs {:.1} J ({}), regenerate {:.1} vs {:.1} J ({}); {:.4} vs {:.4} kWh for the stack (brake_resistor)",
+            o[0],
+            p[0],
+            red(o[0], p[0]),
+            o[1],
+            p[1],
+            red(o[1], p[1]),
+            o[0] / 3.6e6,
+            p[0] / 3.6e6
+        );
     }
 }

@@ -5,19 +5,20 @@
 
 use super::certify;
 use super::clearance::{Mode, SearchCell};
-use super::compare::{self, Bench};
+use super::compare::{self, Bench, Empty};
 use super::config::{Config, PlaceKind, vec3};
-use super::search::{CHECK_POINTS, Candidate, Context, Objective, best};
+use super::search::{CHECK_POINTS, Candidate, Context, Objective, SearchMoves, best};
 use super::stack::{Grid, Stack};
 use super::{GRID_YAW, SearchOutcome};
+use crate::dynamics::core::CoreKind;
 use crate::dynamics::rnea::Rdm;
 use crate::energy_optimal::RobotModel;
-use crate::energy_optimal::direct::DirectOptions;
+use crate::energy_optimal::direct::{DirectOptions, MovesOptions};
 use crate::energy_optimal::grid::GridModel;
 use crate::experiments::config::{ObjectiveKind, Robot, value_or};
 use crate::experiments::defaults::{self, STACK_CLEARANCE};
 use crate::experiments::playback::{feedforward_of, vpm_settings};
-use crate::experiments::robot::{kinematics, rdm};
+use crate::experiments::robot::{empty_gripper, kinematics, rdm};
 use crate::experiments::{Progress, RunError, planning};
 use crate::kinematics::PalletizerKinematics;
 
@@ -32,7 +33,10 @@ pub struct Job<'a> {
 }
 
 /// `[stack]`  =>  the stack, and the IK of every place point.
-fn stack(cfg: &Config, kin: &PalletizerKinematics) -> Result<(Stack, Vec<[f64; 4]>), RunError> {
+pub fn stack_and_places(
+    cfg: &Config,
+    kin: &PalletizerKinematics,
+) -> Result<(Stack, Vec<[f64; 4]>), RunError> {
     let st = &cfg.stack;
     let stack = Stack {
         box_size: vec3(&st.box_size),
@@ -75,7 +79,7 @@ pub fn run(job: Job, robot: &Robot, progress: &dyn Progress) -> Result<SearchOut
     let cfg = job.config;
     // robot, [stack]  =>  kinematics, stack, place-point IK
     let kin = kinematics(robot)?;
-    let (stack, box_theta) = stack(cfg, &kin)?;
+    let (stack, box_theta) = stack_and_places(cfg, &kin)?;
     let boxes = stack.boxes();
     // [planning]  =>  planning model
     let p = cfg.planning.as_ref();
@@ -105,6 +109,7 @@ pub fn run(job: Job, robot: &Robot, progress: &dyn Progress) -> Result<SearchOut
     // the certification and the last stages plan with the link speed limits
     let ctx_limited = Context {
         speed_limits: Some(planning::speed_limits(&robot.desc, &robot.drives)),
+        moves: search_moves(cfg, robot, &ctx),
         ..ctx.clone()
     };
     let certification = if complete {
@@ -234,7 +239,9 @@ fn finish(
         let mut warm = vec![None; ctx.boxes.len()];
         let result = ctx.evaluate(point, &mut warm);
         let mut edge = Candidate::of(usize::MAX, usize::MAX, f64::NAN, f64::NAN, point, result);
-        if let Some(cell) = cell.filter(|_| edge.feasible) {
+        if ctx.moves.is_some() && edge.feasible {
+            certify::apply(ctx, cell, &mut edge);
+        } else if let Some(cell) = cell.filter(|_| edge.feasible) {
             // evaluated with the speed limits already (`ctx` has them)
             cell.apply(ctx, &mut edge);
         }
@@ -261,7 +268,22 @@ fn finish(
                 .unwrap_or(defaults::settle::PICK_POINT),
             feedforward: feedforward_of(sim),
         });
-        match compare::whole_stack(ctx, r.point, bench.as_ref(), progress) {
+        // the empty gripper  =>  the return moves' model (the RNEA of the URDF without
+        // the payload: the paper publishes no model of the empty robot) and prototype
+        let empty_robot = empty_gripper(robot)?;
+        let empty_rdm = crate::experiments::robot::rdm(&empty_robot)?;
+        let empty_core = planning::reduced_core(CoreKind::Urdf, &empty_rdm)?;
+        let empty_model =
+            RobotModel::palletizer_keeping_yaw(&empty_core, &empty_robot.drives, GRID_YAW);
+        let empty = Empty {
+            ctx: Context {
+                model: &empty_model,
+                ..ctx.clone()
+            },
+            robot: &empty_robot,
+            nominal: &empty_rdm,
+        };
+        match compare::whole_stack(ctx, &empty, r.point, bench.as_ref(), progress) {
             Ok(c) => out.comparison = Some(c),
             Err(RunError::Interrupted) => out.interrupted = true,
             Err(e) => return Err(e),
@@ -270,8 +292,9 @@ fn finish(
     Ok(())
 }
 
-/// `[search]`, `[planning]`  =>  everything a candidate evaluation needs.
-fn context<'a>(
+/// `[search]`, `[planning]`  =>  everything a candidate evaluation needs (the grid
+/// stage's: no speed rows).
+pub fn context<'a>(
     cfg: &Config,
     robot: &Robot,
     model: &'a RobotModel<'a>,
@@ -329,5 +352,35 @@ fn context<'a>(
             )),
         },
         grid_model: GridModel::new(&robot.drives, 3, robot.drives.bus().regeneration()),
+        // the grid stage plans one transfer per task; the certification the moves
+        moves: None,
     }
+}
+
+/// `[search] lift, approach`  =>  the certification's palletizing moves (None without
+/// them): the drive limits of every plan (peak torque as `[planning] torque_limits`
+/// says, torque-speed line, link speed), the direct method's basis, 1 ms output.
+pub fn search_moves(cfg: &Config, robot: &Robot, ctx: &Context) -> Option<SearchMoves> {
+    let se = &cfg.search;
+    let (l, a) = (se.lift.as_ref()?, se.approach.as_ref()?);
+    let basis = ctx.options.basis;
+    Some(SearchMoves {
+        lift: *l.get_ref(),
+        approach: *a.get_ref(),
+        limits: planning::joint_limits(
+            &robot.desc,
+            &robot.drives,
+            3,
+            planning::torque_limits(cfg.planning.as_ref()),
+        ),
+        options: MovesOptions {
+            direct: DirectOptions {
+                basis,
+                quadrature: (3 * basis).max(40),
+                output_dt: 1e-3,
+                ..Default::default()
+            },
+            ..Default::default()
+        },
+    })
 }

@@ -16,7 +16,9 @@
 
 use super::infeasible::{Category, Infeasible, TaskFailure};
 use super::stack::{Grid, Stack, StackBox};
-use crate::energy_optimal::direct::{self, BasisTrajectory, DirectOptions, JointLimits};
+use crate::energy_optimal::direct::{
+    self, BasisTrajectory, DirectOptions, JointLimits, MovesOptions,
+};
 use crate::energy_optimal::grid::GridModel;
 use crate::energy_optimal::{Boundary, PlanError, PlanningModel, Problem, RobotModel};
 use crate::experiments::Progress;
@@ -84,6 +86,19 @@ pub struct Context<'a> {
     pub objective: Objective,
     /// The drive model of `e_grid_s` (and of the grid objective).
     pub grid_model: GridModel,
+    /// Palletizing moves of the certification's plans (None: one transfer per task).
+    pub moves: Option<SearchMoves>,
+}
+
+/// The search's palletizing moves (`super::moves`).
+#[derive(Debug, Clone)]
+pub struct SearchMoves {
+    /// Vertical lift after the pick and approach height above the place, m.
+    pub lift: f64,
+    pub approach: f64,
+    /// The drive limits of every task's plan, joints 1-3.
+    pub limits: Vec<JointLimits>,
+    pub options: MovesOptions,
 }
 
 /// The objective of every task's plan.
@@ -120,6 +135,45 @@ pub struct TaskResult {
     pub peak: [f64; 3],
 }
 
+/// A planner's failure as a task's.
+pub(super) fn failure(e: PlanError) -> TaskFailure {
+    match e {
+        PlanError::LimitsInfeasible {
+            joint,
+            needed,
+            limit,
+        } => TaskFailure::TorqueLimit {
+            joint,
+            needed,
+            limit,
+        },
+        PlanError::NoConvergence { residual, .. } => TaskFailure::NoConvergence { residual },
+        PlanError::SpeedInfeasible {
+            joint,
+            needed,
+            limit,
+        } => TaskFailure::SpeedLimit {
+            joint,
+            needed,
+            limit,
+        },
+        PlanError::NlpNoConvergence { gradient, .. } => {
+            TaskFailure::NoConvergence { residual: gradient }
+        }
+        PlanError::PathInfeasible {
+            time,
+            segment,
+            what,
+            ..
+        } => TaskFailure::PathInfeasible {
+            t: time,
+            segment: segment.to_string(),
+            what,
+        },
+        e => TaskFailure::Solver(e),
+    }
+}
+
 impl Context<'_> {
     /// Plan one task from pick angles to box b, warm-started from `warm` coefficients.
     pub fn task(
@@ -128,17 +182,59 @@ impl Context<'_> {
         b: usize,
         warm: Option<&[f64]>,
     ) -> Result<TaskResult, Infeasible> {
-        let goal = self.box_theta[b];
+        self.plan(pick, b, false, warm)
+    }
+
+    /// Plan the return move from box b's place back to the pick angles, of the task's
+    /// duration (the same distance at the same mean speed), on this context's model (the
+    /// empty gripper's for return moves, `compare`).
+    pub fn return_task(
+        &self,
+        pick: &[f64; 4],
+        b: usize,
+        warm: Option<&[f64]>,
+    ) -> Result<TaskResult, Infeasible> {
+        self.plan(pick, b, true, warm)
+    }
+
+    /// The duration of box b's task from `pick`: the pick-place distance over the mean
+    /// speed (eq. (11)), s.
+    pub fn duration(&self, pick: &[f64; 4], b: usize) -> f64 {
         let pp = self.kin.tool_position(pick);
         let gp = self.boxes[b].place;
         let d = ((0..3).map(|i| (pp[i] - gp[i]).powi(2)).sum::<f64>()).sqrt();
-        let duration = d / self.mean_speed;
+        d / self.mean_speed
+    }
+
+    /// The pick angles of a candidate point, unless it lies in the stack's bounding box
+    /// grown by the clearance or has no valid inverse kinematics.
+    pub fn pick(&self, point: [f64; 3]) -> Result<[f64; 4], Infeasible> {
+        let (lo, hi) = self.stack.bounds();
+        let c = self.clearance;
+        if (0..3).all(|a| point[a] > lo[a] - c && point[a] < hi[a] + c) {
+            return Err(Infeasible::InsideStack { clearance: c });
+        }
+        self.kin.inverse(point, 0.0).map_err(Infeasible::PickPoint)
+    }
+
+    /// Plan from the pick to box b's place (`back`: from the place to the pick); the
+    /// duration is the pick-place distance over the mean speed.
+    fn plan(
+        &self,
+        pick: &[f64; 4],
+        b: usize,
+        back: bool,
+        warm: Option<&[f64]>,
+    ) -> Result<TaskResult, Infeasible> {
+        let place = &self.box_theta[b];
+        let (from, to) = if back { (place, pick) } else { (pick, place) };
+        let duration = self.duration(pick, b);
         let index = self.boxes[b].index;
         let fail = |why| Infeasible::Task { index, why };
         let mut p = Problem {
             model: self.model,
-            start: pick[..3].to_vec(),
-            goal: goal[..3].to_vec(),
+            start: from[..3].to_vec(),
+            goal: to[..3].to_vec(),
             duration,
             boundary: self.boundary,
             torque_limits: self.limits.clone(),
@@ -151,36 +247,8 @@ impl Context<'_> {
                     .map(|g| (g.traj, g.solution.j))
             }
         };
-        let (traj, j) = solved.map_err(|e| {
-            fail(match e {
-                PlanError::LimitsInfeasible {
-                    joint,
-                    needed,
-                    limit,
-                } => TaskFailure::TorqueLimit {
-                    joint,
-                    needed,
-                    limit,
-                },
-                PlanError::NoConvergence { residual, .. } => {
-                    TaskFailure::NoConvergence { residual }
-                }
-                PlanError::SpeedInfeasible {
-                    joint,
-                    needed,
-                    limit,
-                } => TaskFailure::SpeedLimit {
-                    joint,
-                    needed,
-                    limit,
-                },
-                PlanError::NlpNoConvergence { gradient, .. } => {
-                    TaskFailure::NoConvergence { residual: gradient }
-                }
-                e => TaskFailure::Solver(e),
-            })
-        })?;
-        let (peak, e, e_grid) = self.check_task(&traj, pick, duration).map_err(fail)?;
+        let (traj, j) = solved.map_err(|e| fail(failure(e)))?;
+        let (peak, e, e_grid) = self.check_task(&traj, from, duration).map_err(fail)?;
         Ok(TaskResult {
             traj,
             j,
@@ -225,10 +293,10 @@ impl Context<'_> {
 
     /// Joint limits, torque peaks, E and the model's grid energy (trapezoidal rule) of a
     /// planned task at `CHECK_POINTS + 1` uniform points.
-    fn check_task(
+    pub(super) fn check_task(
         &self,
         traj: &BasisTrajectory,
-        pick: &[f64; 4],
+        start: &[f64; 4],
         duration: f64,
     ) -> Result<([f64; 3], f64, f64), TaskFailure> {
         let n = 3;
@@ -254,7 +322,7 @@ impl Context<'_> {
                     });
                 }
             }
-            let full = [q[0], q[1], q[2], pick[3]];
+            let full = [q[0], q[1], q[2], start[3]];
             if let Err((name, v, _, _)) = self.kin.check_combined(&full) {
                 return Err(TaskFailure::CombinedLimit {
                     name,
@@ -297,15 +365,7 @@ impl Context<'_> {
         point: [f64; 3],
         warm: &mut [Option<Vec<f64>>],
     ) -> Result<StackValues, Infeasible> {
-        let (lo, hi) = self.stack.bounds();
-        let c = self.clearance;
-        if (0..3).all(|a| point[a] > lo[a] - c && point[a] < hi[a] + c) {
-            return Err(Infeasible::InsideStack { clearance: c });
-        }
-        let pick = self
-            .kin
-            .inverse(point, 0.0)
-            .map_err(Infeasible::PickPoint)?;
+        let pick = self.pick(point)?;
         let (mut js, mut es, mut egs, mut worst) = (0.0, 0.0, 0.0, 0.0f64);
         for b in 0..self.boxes.len() {
             let r = self.task(&pick, b, warm[b].as_deref())?;

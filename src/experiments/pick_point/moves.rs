@@ -1,0 +1,124 @@
+//! The search's tasks with palletizing moves (issue 11, `[search] lift` and `approach`):
+//! pick, lift vertically, transfer, approach vertically, place, as one continuous
+//! motion per task (`energy_optimal::direct::solve_moves`), planned with the search's
+//! objective under the drive limits (peak torque, torque-speed line, link speed) and,
+//! with a `[cell]`, the clearance rule of the moves as its path constraint
+//! ([`SearchCell::path`]: the carried box may touch its support and the boxes around its
+//! place in the approach; everything else keeps the safety distance). Each planned task
+//! is then swept against that rule every 1 ms ([`SearchCell::check_moves`]), independently
+//! of the planner's check points.
+//!
+//! Only the certification plans with moves. The grid stage plans each task as one
+//! transfer: the moves' plans lie in the same trajectory family with added equalities
+//! and limits, so their J_S is at least the grid stage's (up to the solvers' tolerance,
+//! which `super::certify::BOUND_MARGIN` covers), and the lazy certification in
+//! ascending grid J_S stays exact. Every task is planned cold (from poly7, the segment
+//! ends at the options' initial values), so a candidate's values do not depend on the
+//! thread count or the shard.
+
+use super::clearance::SearchCell;
+use super::infeasible::Infeasible;
+use super::search::{Context, Objective, SearchMoves, StackValues, failure};
+use crate::energy_optimal::direct::{MovesObjective, MovesProblem, solve_moves};
+use crate::energy_optimal::path::PathConstraint;
+use crate::energy_optimal::{PlanningModel, Problem};
+use rayon::prelude::*;
+
+/// One task planned with moves: J, E, model grid energy, torque peaks.
+#[derive(Debug, Clone, Copy)]
+pub struct MovesTask {
+    pub j: f64,
+    pub e: f64,
+    pub e_grid: f64,
+    pub peak: [f64; 3],
+    /// End of the lift and start of the approach, s.
+    pub t_lift: f64,
+    pub t_approach: f64,
+}
+
+/// Plan task `b` from `pick` with moves (cold), and check it against the cell's rule.
+pub fn task(
+    ctx: &Context,
+    m: &SearchMoves,
+    cell: Option<&SearchCell>,
+    pick: &[f64; 4],
+    b: usize,
+) -> Result<MovesTask, Infeasible> {
+    let goal = &ctx.box_theta[b];
+    let duration = ctx.duration(pick, b);
+    let index = ctx.boxes[b].index;
+    let fail = |why| Infeasible::Task { index, why };
+    let path = cell.map(|c| c.path(b));
+    let problem = MovesProblem {
+        base: Problem {
+            model: ctx.model,
+            start: pick[..3].to_vec(),
+            goal: goal[..3].to_vec(),
+            duration,
+            boundary: ctx.boundary,
+            torque_limits: None,
+            speed_limits: None,
+        },
+        tool: ctx.kin,
+        lift: m.lift,
+        approach: m.approach,
+        grid: &ctx.grid_model,
+        limits: m.limits.clone(),
+        objective: match ctx.objective {
+            Objective::J => MovesObjective::J,
+            Objective::GridEnergy(_) => MovesObjective::GridEnergy,
+        },
+        path: path.as_ref().map(|p| p as &dyn PathConstraint),
+    };
+    debug_assert_eq!(ctx.model.n(), 3);
+    let plan = solve_moves(&problem, &m.options, None).map_err(|e| fail(failure(e)))?;
+    let (peak, e, e_grid) = ctx.check_task(&plan.traj, pick, duration).map_err(fail)?;
+    if let Some(c) = cell {
+        c.check_moves(ctx, b, &plan.traj, (plan.t_lift, plan.t_approach))?;
+    }
+    Ok(MovesTask {
+        j: plan.j,
+        e,
+        e_grid,
+        peak,
+        t_lift: plan.t_lift,
+        t_approach: plan.t_approach,
+    })
+}
+
+/// Evaluate the candidate at `point` with moves: every task planned (in parallel over
+/// the boxes, each cold) and checked; the first failure in stacking order is reported.
+pub fn evaluate(
+    ctx: &Context,
+    m: &SearchMoves,
+    cell: Option<&SearchCell>,
+    point: [f64; 3],
+) -> Result<StackValues, Infeasible> {
+    let pick = ctx.pick(point)?;
+    let tasks: Vec<Result<MovesTask, Infeasible>> = (0..ctx.boxes.len())
+        .into_par_iter()
+        .map(|b| task(ctx, m, cell, &pick, b))
+        .collect();
+    let tasks: Vec<MovesTask> = tasks.into_iter().collect::<Result<_, _>>()?;
+    let mut worst = 0.0f64;
+    if let Some(l) = &ctx.limits {
+        for t in &tasks {
+            for k in 0..3 {
+                worst = worst.max(t.peak[k] / l[k]);
+            }
+        }
+    }
+    let (j_s, e_s, e_grid_s) = tasks.iter().fold((0.0, 0.0, 0.0), |a, t| {
+        (a.0 + t.j, a.1 + t.e, a.2 + t.e_grid)
+    });
+    Ok(StackValues {
+        j_s,
+        e_s,
+        e_grid_s,
+        score: match ctx.objective {
+            Objective::J => j_s,
+            Objective::GridEnergy(_) => e_grid_s,
+        },
+        worst_torque_ratio: worst,
+    })
+}
