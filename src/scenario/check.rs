@@ -608,9 +608,16 @@ fn pick_point(s: &Scenario, c: &pp::Config) -> Result<(), ScenarioError> {
             within(s, "search.lift", l, 0.0, 1.0, true)?;
             within(s, "search.approach", a, 0.0, 1.0, true)?;
         }
-        (Some(v), None) | (None, Some(v)) => {
+        (Some(v), None) => {
             return Err(s.err(
-                "search",
+                "search.lift",
+                v,
+                "give both 'lift' and 'approach' (m), or neither",
+            ));
+        }
+        (None, Some(v)) => {
+            return Err(s.err(
+                "search.approach",
                 v,
                 "give both 'lift' and 'approach' (m), or neither",
             ));

@@ -20,15 +20,18 @@
 //! task's place point: there the carried box has to come to rest on its support beside
 //! its neighbours, so those samples may come closer than the safety distance but not
 //! penetrate (deeper than `cell::sweep::CONTACT_TOLERANCE`). The clearance is swept with
-//! conservative advancement (`cell::sweep`), which queries every sample below the
-//! safety distance, so the rule sees every sample the dense check would.
+//! the sparse conservative advancement of `cell::sweep`: it skips the samples that
+//! certainly keep the rule and those that certainly violate it, and still knows for
+//! every sample whether it violates, and the first penetration, as the dense check
+//! does; that is all the rule needs.
 //!
-//! What the check cannot see: the lift and approach moves are not modelled (a task is
+//! What the check cannot see without `[search] lift, approach` (`super::moves`): the lift
+//! and approach moves (a task is
 //! one straight transfer from the pick to the place), so within the place zone any
 //! pair, not only the carried box against its support and neighbours, is held only to
 //! no penetration; the conveyor is not a solid (its end is the candidate pick point);
 //! the prototype's played angles are not checked here (the whole-stack comparison
-//! plays theta4 constant).
+//! checks them against the joint limits only).
 //!
 //! Which candidates are checked, and in what order, is `super::certify`'s: the lazy mode
 //! in ascending score until the optimum is certified, or every feasible candidate. A
@@ -38,7 +41,6 @@ use super::GRID_YAW;
 use super::config::Config;
 use super::infeasible::{Infeasible, TaskFailure};
 use super::search::{Candidate, Context};
-use crate::cell::sweep::CONTACT_TOLERANCE;
 use crate::cell::{Checker, ContactSet, StackLayout};
 use crate::energy_optimal::PlanError;
 use crate::energy_optimal::direct::BasisTrajectory;
@@ -124,9 +126,8 @@ impl SearchCell {
     }
 
     /// Check a task planned with moves against the contact rule of its segments, every
-    /// [`SAMPLE_DT`] (conservative advancement, which queries every sample that
-    /// violates the rule): the planner's own guarantee checked independently of its
-    /// check points.
+    /// [`SAMPLE_DT`] (the sparse sweep: its first violation is the dense check's): the
+    /// planner's own guarantee checked independently of its check points.
     pub fn check_moves(
         &self,
         ctx: &Context,
@@ -150,13 +151,11 @@ impl SearchCell {
             })
             .collect();
         let ch = &self.checkers[b];
-        let tc = ch
-            .sweep_conservative_with(&times, &thetas, &per)
-            .map_err(|e| {
-                fail(TaskFailure::Solver(PlanError::BadInput(format!(
-                    "clearance samples: {e}"
-                ))))
-            })?;
+        let tc = ch.sweep_sparse_with(&times, &thetas, &per).map_err(|e| {
+            fail(TaskFailure::Solver(PlanError::BadInput(format!(
+                "clearance samples: {e}"
+            ))))
+        })?;
         match tc.below_safety {
             None => Ok(()),
             Some(w) => {
@@ -189,35 +188,41 @@ impl SearchCell {
         let fail = |why| Infeasible::Task { index, why };
         let (times, thetas) = self.samples(ctx, pick, b)?;
         let ch = &self.checkers[b];
-        let tc = ch.sweep_conservative(&times, &thetas).map_err(|e| {
+        let tc = ch.sweep_sparse(&times, &thetas).map_err(|e| {
             fail(TaskFailure::Solver(PlanError::BadInput(format!(
                 "clearance samples: {e}"
             ))))
         })?;
+        // the first sample below the safety distance outside the place zone, or the
+        // first penetration (the sparse sweep has both exactly, `cell::sweep`)
         let place = ctx.boxes[b].place;
-        let s = self.safety_distance;
-        for (k, d) in tc.samples.iter().enumerate() {
-            let Some(d) = *d else { continue };
-            if d >= s {
-                continue;
-            }
+        let outside = |k: usize| {
             let p = ctx.kin.tool_position(&thetas[k]);
-            let r = (0..3)
+            (0..3)
                 .map(|a| (p[a] - place[a]).powi(2))
                 .sum::<f64>()
-                .sqrt();
-            if d < -CONTACT_TOLERANCE || r > self.place_zone {
+                .sqrt()
+                > self.place_zone
+        };
+        let first = (0..thetas.len()).find(|&k| tc.violating[k] && outside(k));
+        let pen = tc.below_zero.as_ref().map(|w| w.sample);
+        let worst = match (first, pen) {
+            (Some(a), Some(b)) => Some(a.min(b)),
+            (a, b) => a.or(b),
+        };
+        match worst {
+            None => Ok(()),
+            Some(k) => {
                 let c = ch.clearance(&thetas[k]);
-                return Err(fail(TaskFailure::Clearance {
+                Err(fail(TaskFailure::Clearance {
                     link: c.body1,
                     other: c.body2,
                     distance: c.distance,
                     t: times[k],
-                    safety: s,
-                }));
+                    safety: self.safety_distance,
+                }))
             }
         }
-        Ok(())
     }
 
     /// Check every task of the candidate at `point` (in parallel over the boxes; the

@@ -19,13 +19,13 @@
 use super::clearance::SearchCell;
 use super::infeasible::Infeasible;
 use super::search::{Context, Objective, SearchMoves, StackValues, failure};
-use crate::energy_optimal::direct::{MovesObjective, MovesProblem, solve_moves};
+use crate::energy_optimal::direct::{BasisTrajectory, MovesObjective, MovesProblem, solve_moves};
 use crate::energy_optimal::path::PathConstraint;
 use crate::energy_optimal::{PlanningModel, Problem};
 use rayon::prelude::*;
 
-/// One task planned with moves: J, E, model grid energy, torque peaks.
-#[derive(Debug, Clone, Copy)]
+/// One task planned with moves: J, E, model grid energy, torque peaks, the plan.
+#[derive(Debug, Clone)]
 pub struct MovesTask {
     pub j: f64,
     pub e: f64,
@@ -34,6 +34,8 @@ pub struct MovesTask {
     /// End of the lift and start of the approach, s.
     pub t_lift: f64,
     pub t_approach: f64,
+    /// Joints 1-3 (joint 4 keeps the grid's yaw).
+    pub traj: BasisTrajectory,
 }
 
 /// Plan task `b` from `pick` with moves (cold), and check it against the cell's rule.
@@ -83,6 +85,7 @@ pub fn task(
         peak,
         t_lift: plan.t_lift,
         t_approach: plan.t_approach,
+        traj: plan.traj,
     })
 }
 
