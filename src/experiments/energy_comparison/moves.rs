@@ -248,7 +248,8 @@ pub fn plan_segments(p: &MovesPlan) -> SegmentTimes {
 pub fn planner_report(c: &Certified, core: crate::dynamics::core::CoreKind) -> PlannerReport {
     let s = &c.plan.solution;
     PlannerReport {
-        method: "direct (palletizing moves, augmented Lagrangian over BFGS)".into(),
+        method: "direct (palletizing moves, the augmented Lagrangian over Levenberg-Marquardt)"
+            .into(),
         boundary: s.boundary.label(),
         core,
         iterations: s.iterations,
