@@ -38,13 +38,8 @@ pub const DEFAULT_VERTICAL_SPEED: f64 = 1.0;
 /// Points at which a vertical line's IK is checked when the move is built.
 pub const LINE_CHECKS: usize = 1001;
 
-/// Which segment a time lies in.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Segment {
-    Lift,
-    Transfer,
-    Approach,
-}
+/// Which segment a time lies in: the planner's own (one enum for both kinds of move).
+pub use crate::energy_optimal::path::Segment;
 
 /// The transfer's time law.
 #[derive(Debug, Clone, Copy, PartialEq)]
