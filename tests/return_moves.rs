@@ -197,3 +197,33 @@ fn the_whole_stack_reports_the_returns_apart_from_j_s() {
     );
     println!("{c:#?}");
 }
+
+#[test]
+fn the_returns_step_resolves_the_empty_joint_4_and_refuses_an_unresolvable_one() {
+    use palletizer_energy::experiments::pick_point::compare::{MAX_SUBSTEPS, resolving_substeps};
+    use palletizer_energy::virtual_prototype::VpmSettings;
+    let p = scenario(false);
+    let robot = Scenario::from_file(&p).unwrap().load_robot().unwrap();
+    let settings = VpmSettings::default();
+    let theta = [0.3, 1.0, 2.0, -0.3];
+    let steps = |r: &Robot| resolving_substeps(r, &Rdm::new(&r.desc).unwrap(), &theta, &settings);
+    // loaded: joint 4 turns the 110 kg box (M_44 about 2.3 kg m^2): the default step
+    assert_eq!(steps(&robot).unwrap(), settings.substeps);
+    // empty: the flange alone; the rule restated on its own M_44 (a check of the plumbing:
+    // joint 4 is the one that sets the step)
+    let empty = empty_gripper(&robot).unwrap();
+    let m44 = Rdm::new(&empty.desc).unwrap().mass_matrix(&theta)[(3, 3)];
+    let d = &empty.drives[3];
+    let h = (m44 / d.stiffness()).sqrt().min(0.5 * m44 / d.damping());
+    let n = steps(&empty).unwrap();
+    assert_eq!(n, (settings.output_dt / h).ceil() as usize);
+    assert!(n > settings.substeps && n <= MAX_SUBSTEPS, "{n}");
+    // a flange of 1 g: no step the prototype accepts resolves it: an error naming joint 4
+    let mut bare = empty.clone();
+    bare.desc.set_link_mass("flange", 1e-3).unwrap();
+    let e = steps(&bare).unwrap_err().to_string();
+    assert!(
+        e.contains("joint 4") && e.contains("gripper's inertia"),
+        "{e}"
+    );
+}

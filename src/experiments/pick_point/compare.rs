@@ -156,7 +156,7 @@ pub fn whole_stack(
         let ro = play_all(&optimal_sampled(&tasks), full, bench, progress)?;
         let rp = play_all(&p7s, full, bench, progress)?;
         // the empty robot's reducer modes are stiffer: a finer internal step resolves them
-        let substeps = resolving_substeps(empty.robot, empty.nominal, &pick, &bench.settings);
+        let substeps = resolving_substeps(empty.robot, empty.nominal, &pick, &bench.settings)?;
         let fine = Bench {
             settings: VpmSettings {
                 substeps,
@@ -298,18 +298,32 @@ pub fn resolving_substeps(
     rdm: &Rdm,
     theta: &[f64; 4],
     settings: &VpmSettings,
-) -> usize {
+) -> Result<usize, RunError> {
     let m = rdm.mass_matrix(theta);
     let mut h = settings.output_dt / settings.substeps as f64;
     for (k, d) in robot.drives.iter().enumerate().take(m.nrows()) {
         let i = m[(k, k)];
-        h = h.min((i / d.stiffness()).sqrt());
-        if d.damping() > 0.0 {
-            h = h.min(0.5 * i / d.damping());
+        let hk = (i / d.stiffness()).sqrt().min(if d.damping() > 0.0 {
+            0.5 * i / d.damping()
+        } else {
+            f64::INFINITY
+        });
+        if !(hk * MAX_SUBSTEPS as f64 >= settings.output_dt) {
+            return Err(RunError::Model(format!(
+                "joint {} of the empty robot: its reducer mode (link-side inertia {i:.3e} kg m^2, stiffness {:.3e} N m/rad, damping {:.3e} N m s/rad) needs an internal step of {hk:.3e} s, more than {MAX_SUBSTEPS} per output period: give the gripper's inertia in the URDF",
+                k + 1,
+                d.stiffness(),
+                d.damping()
+            )));
         }
+        h = h.min(hk);
     }
-    ((settings.output_dt / h).ceil() as usize).max(settings.substeps)
+    Ok(((settings.output_dt / h).ceil() as usize).max(settings.substeps))
 }
+
+/// Most internal steps per output period [`resolving_substeps`] accepts (the shipped
+/// robot's empty returns need 40).
+pub const MAX_SUBSTEPS: usize = 1000;
 
 /// One played task: E_a signed and positive, grid energy per policy, limit hits.
 type Played = (f64, f64, [f64; 2], Vec<LimitHit>);
