@@ -22,8 +22,10 @@ use palletizer_energy::experiments::robot::{empty_gripper, kinematics};
 use palletizer_energy::experiments::{Silent, planning};
 use palletizer_energy::scenario::{ExperimentConfig, Scenario};
 
-fn scenario(prototype: bool) -> std::path::PathBuf {
-    let dir = std::env::temp_dir().join(format!("pe-ret-{}-{prototype}", std::process::id()));
+/// The test scenario in a directory of its own per test (`name`): the tests run in
+/// parallel.
+fn scenario(name: &str, prototype: bool) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("pe-ret-{}-{name}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let root = env!("CARGO_MANIFEST_DIR");
     let text = format!(
@@ -99,7 +101,7 @@ fn search(p: &std::path::Path, robot: &Robot) -> pick_point::SearchOutcome {
 
 #[test]
 fn a_return_is_the_task_reversed_in_time_and_the_empty_model_is_another_model() {
-    let p = scenario(false);
+    let p = scenario("reversal", false);
     let robot = Scenario::from_file(&p).unwrap().load_robot().unwrap();
     let empty = empty_gripper(&robot).unwrap();
     let point = search(&p, &robot).comparison.unwrap().pick_point;
@@ -134,7 +136,7 @@ fn a_return_is_the_task_reversed_in_time_and_the_empty_model_is_another_model() 
 
 #[test]
 fn the_whole_stack_reports_the_returns_apart_from_j_s() {
-    let p = scenario(true);
+    let p = scenario("sums", true);
     let robot = Scenario::from_file(&p).unwrap().load_robot().unwrap();
     let c = search(&p, &robot)
         .comparison
@@ -202,7 +204,7 @@ fn the_whole_stack_reports_the_returns_apart_from_j_s() {
 fn the_returns_step_resolves_the_empty_joint_4_and_refuses_an_unresolvable_one() {
     use palletizer_energy::experiments::pick_point::compare::{MAX_SUBSTEPS, resolving_substeps};
     use palletizer_energy::virtual_prototype::VpmSettings;
-    let p = scenario(false);
+    let p = scenario("step", false);
     let robot = Scenario::from_file(&p).unwrap().load_robot().unwrap();
     let settings = VpmSettings::default();
     let theta = [0.3, 1.0, 2.0, -0.3];
