@@ -663,3 +663,65 @@ fn the_grid_objective_ranks_by_grid_energy_and_draws_no_more_than_the_j_plans() 
         bj.e, bj.f, bj.j_s, bj.e_grid_s, bg.e, bg.f, bg.e_grid_s, bg.j_s
     );
 }
+
+/// Stops once the certification has begun and polled `after` times.
+struct StopInCertification {
+    certifying: std::sync::atomic::AtomicBool,
+    polls: std::sync::atomic::AtomicUsize,
+    after: usize,
+}
+
+impl palletizer_energy::experiments::Progress for StopInCertification {
+    fn stage(&self, name: &str) {
+        if name == "certification" {
+            self.certifying
+                .store(true, std::sync::atomic::Ordering::SeqCst);
+        }
+    }
+    fn stopped(&self) -> bool {
+        use std::sync::atomic::Ordering::SeqCst;
+        self.certifying.load(SeqCst) && self.polls.fetch_add(1, SeqCst) + 1 >= self.after
+    }
+}
+
+#[test]
+fn a_stop_inside_a_candidates_certification_leaves_it_not_checked_with_its_grid_values() {
+    // the lazy loop polls before a candidate's re-plan (1st poll: go on) and after it (2nd
+    // poll: stopped): the re-planned values are dropped, the grid stage's stand
+    let grid = run_cell((0, 2), 2, pick_point::ClearanceMode::Lazy, None).candidates;
+    let mut grid2 = run_cell((1, 2), 2, pick_point::ClearanceMode::Lazy, None).candidates;
+    let mut bounds = grid;
+    bounds.append(&mut grid2);
+    bounds.sort_by_key(|c| (c.e, c.f));
+    let scn = Scenario::from_file(&repo("tests/data/pick_point_cell.toml")).unwrap();
+    let ExperimentConfig::PickPointSearch(config) = &scn.experiment else {
+        panic!("a pick-point search")
+    };
+    let robot = scn.load_robot().unwrap();
+    let job = Job {
+        config,
+        shard: (0, 1),
+        merged: None,
+        clearance: pick_point::ClearanceMode::Lazy,
+    };
+    let stop = StopInCertification {
+        certifying: false.into(),
+        polls: 0.into(),
+        after: 2,
+    };
+    let out = pick_point::run(job, &robot, &stop).unwrap();
+    assert!(out.interrupted);
+    let cert = out.certification.expect("the certification began");
+    assert_eq!(cert.checked, 0);
+    assert!(
+        out.candidates
+            .iter()
+            .all(|c| c.clearance != pick_point::clearance::CHECKED)
+    );
+    let stopped: Vec<&Candidate> = (out.candidates.iter())
+        .filter(|c| c.clearance == pick_point::clearance::STOPPED)
+        .collect();
+    assert!(!stopped.is_empty());
+    // every candidate, the one stopped inside included, keeps its grid-stage values
+    assert_eq!(bits(&out.candidates), bits(&bounds));
+}

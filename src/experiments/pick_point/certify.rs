@@ -14,6 +14,9 @@
 //! values (bounds). [`Mode::All`] certifies every feasible candidate. A candidate that
 //! fails becomes infeasible with the reason (the limit, or the box and the link).
 //!
+//! A stop (Ctrl-C) inside a candidate's re-plan drops that re-plan: the candidate keeps
+//! its grid values and is `not checked: interrupted`, like every candidate after it.
+//!
 //! With the grid objective the tasks already carry their speed limits, so only the
 //! clearance is checked; without a `[cell]` there is then nothing to certify.
 
@@ -115,7 +118,13 @@ pub fn certify(
                 if progress.stopped() {
                     break;
                 }
+                let before = cands[i].clone();
                 apply(ctx, cell, &mut cands[i]);
+                if progress.stopped() {
+                    // stopped inside: the re-plan is incomplete, the grid values stand
+                    cands[i] = before;
+                    break;
+                }
                 checked += 1;
                 if cands[i].feasible {
                     best = best.min(cands[i].score);
@@ -128,6 +137,10 @@ pub fn certify(
                     let mut c = cands[i].clone();
                     if !progress.stopped() {
                         apply(ctx, cell, &mut c);
+                        if progress.stopped() {
+                            // stopped inside: the grid values stand, not checked
+                            c = cands[i].clone();
+                        }
                     }
                     c
                 })
