@@ -8,18 +8,15 @@
 //! `experiments::planning::joint_limits`.
 
 mod common;
-use common::*;
-use palletizer_energy::drives::Regeneration;
+use common::fig6_moves::{self, Setting};
+use palletizer_energy::energy_optimal::PlanError;
 use palletizer_energy::energy_optimal::direct::{
     self, DirectOptions, MovesMethod, MovesObjective, MovesOptions, MovesPlan, MovesProblem,
 };
-use palletizer_energy::energy_optimal::grid::GridModel;
-use palletizer_energy::energy_optimal::{Boundary, PlanError, Problem, RobotModel};
-use palletizer_energy::kinematics::PalletizerKinematics;
 
 const BOX_325: [f64; 3] = [1.85, 0.0, 1.0];
 const BOX_115: [f64; 3] = [1.15, -0.35, 1.0];
-const FIG6_PLACE: [f64; 3] = [1.85, 0.35, 1.0];
+const FIG6_PLACE: [f64; 3] = fig6_moves::PLACE;
 
 struct Task {
     place: [f64; 3],
@@ -40,42 +37,25 @@ struct Outcome {
 }
 
 fn run(t: &Task, opt: &MovesOptions) -> Outcome {
-    let d = palletizer();
-    let l = loops(&d);
-    let kin = PalletizerKinematics::from_description(&d, "tcp", &l.combined_limit).unwrap();
-    let dr = drives(&d);
-    let core = planning_core(&d);
-    let model = RobotModel::palletizer_keeping_yaw(&core, &dr, 0.0);
-    let grid = GridModel::new(&dr, 3, Regeneration::BrakeResistor);
-    let mut limits = palletizer_energy::experiments::planning::joint_limits(&d, &dr, 3, true);
+    let fig = Setting::new();
+    let model = fig.model();
+    let mut p = MovesProblem {
+        lift: t.lift,
+        approach: t.approach,
+        ..fig.problem(&model, t.place, t.duration, MovesObjective::J)
+    };
     if !t.limits {
-        for l in &mut limits {
+        for l in &mut p.limits {
             l.speed *= 10.0;
             l.torque = false;
         }
     }
-    let a = kin.inverse_yaw([0.0, 1.6, 1.0], 0.0).unwrap();
-    let b = kin.inverse_yaw(t.place, 0.0).unwrap();
-    let base = Problem {
-        model: &model,
-        start: a[..3].to_vec(),
-        goal: b[..3].to_vec(),
-        duration: t.duration,
-        boundary: Boundary::Full { jerk_penalty: 1e-2 },
-        torque_limits: None,
-        speed_limits: None,
-    };
-    let (free, _) = direct::solve(&base, &opt.direct, None).unwrap();
-    let p = MovesProblem {
-        base,
-        tool: &kin,
-        lift: t.lift,
-        approach: t.approach,
-        grid: &grid,
-        limits,
-        objective: MovesObjective::J,
-        path: None,
-    };
+    let kin = &fig.kin;
+    let (a, b) = (
+        kin.inverse_yaw(fig6_moves::PICK, 0.0).unwrap(),
+        kin.inverse_yaw(t.place, 0.0).unwrap(),
+    );
+    let (free, _) = direct::solve(&p.base, &opt.direct, None).unwrap();
     let plan = direct::solve_moves(&p, opt, None);
     let deviation = plan.as_ref().ok().map(|m| {
         let ends = [kin.tool_position(&a), kin.tool_position(&b)];
@@ -230,34 +210,9 @@ fn levenberg_marquardt_and_bfgs_agree() {
 /// The grid energy is not a sum of squares: Levenberg-Marquardt on it is bad input.
 #[test]
 fn levenberg_marquardt_refuses_the_grid_objective() {
-    let d = palletizer();
-    let l = loops(&d);
-    let kin = PalletizerKinematics::from_description(&d, "tcp", &l.combined_limit).unwrap();
-    let dr = drives(&d);
-    let core = planning_core(&d);
-    let model = RobotModel::palletizer_keeping_yaw(&core, &dr, 0.0);
-    let grid = GridModel::new(&dr, 3, Regeneration::BrakeResistor);
-    let limits = palletizer_energy::experiments::planning::joint_limits(&d, &dr, 3, true);
-    let a = kin.inverse_yaw([0.0, 1.6, 1.0], 0.0).unwrap();
-    let b = kin.inverse_yaw(FIG6_PLACE, 0.0).unwrap();
-    let p = MovesProblem {
-        base: Problem {
-            model: &model,
-            start: a[..3].to_vec(),
-            goal: b[..3].to_vec(),
-            duration: 1.0,
-            boundary: Boundary::Full { jerk_penalty: 1e-2 },
-            torque_limits: None,
-            speed_limits: None,
-        },
-        tool: &kin,
-        lift: 0.1,
-        approach: 0.1,
-        grid: &grid,
-        limits,
-        objective: MovesObjective::GridEnergy,
-        path: None,
-    };
+    let fig = Setting::new();
+    let model = fig.model();
+    let p = fig.problem(&model, FIG6_PLACE, 1.0, MovesObjective::GridEnergy);
     let opt = MovesOptions {
         method: MovesMethod::LevenbergMarquardt,
         direct: DirectOptions {
@@ -323,35 +278,10 @@ fn basis_and_nodes_study() {
 #[test]
 #[ignore]
 fn basis8_study() {
-    let d = palletizer();
-    let l = loops(&d);
-    let kin = PalletizerKinematics::from_description(&d, "tcp", &l.combined_limit).unwrap();
-    let dr = drives(&d);
-    let core = planning_core(&d);
-    let model = RobotModel::palletizer_keeping_yaw(&core, &dr, 0.0);
-    let grid = GridModel::new(&dr, 3, Regeneration::BrakeResistor);
-    let limits = palletizer_energy::experiments::planning::joint_limits(&d, &dr, 3, true);
+    let fig = Setting::new();
+    let model = fig.model();
     for (place, tt) in [(FIG6_PLACE, 1.0), (BOX_115, 1.5)] {
-        let a = kin.inverse_yaw([0.0, 1.6, 1.0], 0.0).unwrap();
-        let b = kin.inverse_yaw(place, 0.0).unwrap();
-        let p = MovesProblem {
-            base: Problem {
-                model: &model,
-                start: a[..3].to_vec(),
-                goal: b[..3].to_vec(),
-                duration: tt,
-                boundary: Boundary::Full { jerk_penalty: 1e-2 },
-                torque_limits: None,
-                speed_limits: None,
-            },
-            tool: &kin,
-            lift: 0.1,
-            approach: 0.1,
-            grid: &grid,
-            limits: limits.clone(),
-            objective: MovesObjective::J,
-            path: None,
-        };
+        let p = fig.problem(&model, place, tt, MovesObjective::J);
         for basis in [8, 10, 12] {
             let opt = MovesOptions {
                 direct: DirectOptions {

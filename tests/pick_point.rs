@@ -438,6 +438,17 @@ fn run_cell(
     mode: pick_point::ClearanceMode,
     merged: Option<Vec<Candidate>>,
 ) -> pick_point::SearchOutcome {
+    run_cell_with(shard, threads, mode, merged, &Silent)
+}
+
+/// The same, reporting to (and stopped by) `progress`.
+fn run_cell_with(
+    shard: (usize, usize),
+    threads: usize,
+    mode: pick_point::ClearanceMode,
+    merged: Option<Vec<Candidate>>,
+    progress: &dyn palletizer_energy::experiments::Progress,
+) -> pick_point::SearchOutcome {
     let scn = Scenario::from_file(&repo("tests/data/pick_point_cell.toml")).unwrap();
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
@@ -453,7 +464,7 @@ fn run_cell(
         merged,
         clearance: mode,
     };
-    pool.install(|| pick_point::run(job, &robot, &Silent))
+    pool.install(|| pick_point::run(job, &robot, progress))
         .unwrap()
 }
 
@@ -693,23 +704,12 @@ fn a_stop_inside_a_candidates_certification_leaves_it_not_checked_with_its_grid_
     let mut bounds = grid;
     bounds.append(&mut grid2);
     bounds.sort_by_key(|c| (c.e, c.f));
-    let scn = Scenario::from_file(&repo("tests/data/pick_point_cell.toml")).unwrap();
-    let ExperimentConfig::PickPointSearch(config) = &scn.experiment else {
-        panic!("a pick-point search")
-    };
-    let robot = scn.load_robot().unwrap();
-    let job = Job {
-        config,
-        shard: (0, 1),
-        merged: None,
-        clearance: pick_point::ClearanceMode::Lazy,
-    };
     let stop = StopInCertification {
         certifying: false.into(),
         polls: 0.into(),
         after: 2,
     };
-    let out = pick_point::run(job, &robot, &stop).unwrap();
+    let out = run_cell_with((0, 1), 2, pick_point::ClearanceMode::Lazy, None, &stop);
     assert!(out.interrupted);
     let cert = out.certification.expect("the certification began");
     assert_eq!(cert.checked, 0);

@@ -1,6 +1,7 @@
 //! Shared helpers of the integration tests: paths of the shipped files.
 #![allow(dead_code)]
 
+pub mod fig6_moves;
 pub mod moves_stop;
 pub mod mutate;
 pub mod rrd;

@@ -1,14 +1,10 @@
 //! The stop-request test of the palletizing-moves solve, shared by the binaries that run
 //! it once per objective (the request is process-wide: one test per binary).
 
-use super::*;
-use palletizer_energy::drives::Regeneration;
+use palletizer_energy::energy_optimal::PlanError;
 use palletizer_energy::energy_optimal::direct::{self, MovesObjective, MovesOptions, MovesProblem};
-use palletizer_energy::energy_optimal::grid::GridModel;
 use palletizer_energy::energy_optimal::path::{PathConstraint, Segment};
-use palletizer_energy::energy_optimal::{Boundary, PlanError, Problem, RobotModel};
 use palletizer_energy::interrupt;
-use palletizer_energy::kinematics::PalletizerKinematics;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// Always satisfied (`g = -1`); raises the stop request at its `after`-th evaluation.
@@ -38,37 +34,15 @@ impl PathConstraint for Raising {
 /// route: hundreds of BFGS evaluations, about 70 Levenberg-Marquardt iterations each
 /// evaluating the path rows at least twice); the solve must end with `Interrupted`.
 pub fn assert_a_stop_ends_the_moves_solve(objective: MovesObjective) {
-    let d = palletizer();
-    let l = loops(&d);
-    let kin = PalletizerKinematics::from_description(&d, "tcp", &l.combined_limit).unwrap();
-    let dr = drives(&d);
-    let core = planning_core(&d);
-    let model = RobotModel::palletizer_keeping_yaw(&core, &dr, 0.0);
-    let grid = GridModel::new(&dr, 3, Regeneration::BrakeResistor);
-    let limits = palletizer_energy::experiments::planning::joint_limits(&d, &dr, 3, true);
-    let a = kin.inverse_yaw([0.0, 1.6, 1.0], 0.0).unwrap();
-    let b = kin.inverse_yaw([1.85, 0.35, 1.0], 0.0).unwrap();
+    let fig = super::fig6_moves::Setting::new();
+    let model = fig.model();
     let path = Raising {
         calls: AtomicUsize::new(0),
         after: 400,
     };
     let p = MovesProblem {
-        base: Problem {
-            model: &model,
-            start: a[..3].to_vec(),
-            goal: b[..3].to_vec(),
-            duration: 1.0,
-            boundary: Boundary::Full { jerk_penalty: 1e-2 },
-            torque_limits: None,
-            speed_limits: None,
-        },
-        tool: &kin,
-        lift: 0.1,
-        approach: 0.1,
-        grid: &grid,
-        limits,
-        objective,
         path: Some(&path),
+        ..fig.problem(&model, super::fig6_moves::PLACE, 1.0, objective)
     };
     let r = direct::solve_moves(&p, &MovesOptions::default(), None);
     interrupt::clear();
