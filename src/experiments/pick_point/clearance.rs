@@ -109,6 +109,11 @@ impl SearchCell {
         }))
     }
 
+    /// Task `b`'s checker (box b with boxes 0..b present, the payload carried).
+    pub fn checker(&self, b: usize) -> &Checker {
+        &self.checkers[b]
+    }
+
     /// Task `b`'s cell as a path constraint of the moves planner: the carried box may
     /// touch nothing in the lift (the conveyor is not a solid here) and its support and
     /// the boxes around its place in the approach (`cell::contacts`); joint 4 keeps the

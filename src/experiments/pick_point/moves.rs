@@ -17,12 +17,13 @@
 //! thread count or the shard.
 
 use super::clearance::SearchCell;
-use super::infeasible::Infeasible;
+use super::infeasible::{Infeasible, TaskFailure};
 use super::search::{Context, Objective, SearchMoves, StackValues, failure};
 use crate::energy_optimal::direct::{BasisTrajectory, MovesObjective, MovesProblem, solve_moves};
-use crate::energy_optimal::path::PathConstraint;
+use crate::energy_optimal::path::{PathConstraint, Segment};
 use crate::energy_optimal::{PlanningModel, Problem};
 use rayon::prelude::*;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// One task planned with moves: J, E, model grid energy, torque peaks, the plan.
 #[derive(Debug, Clone)]
@@ -36,6 +37,11 @@ pub struct MovesTask {
     pub t_approach: f64,
     /// Joints 1-3 (joint 4 keeps the grid's yaw).
     pub traj: BasisTrajectory,
+    /// The solver's effort: iterations, solves (1 + rounds of added check points), the
+    /// final check points of the path rows.
+    pub iterations: usize,
+    pub solves: usize,
+    pub check_points: usize,
 }
 
 /// Plan task `b` from `pick` with moves (cold), and check it against the cell's rule.
@@ -85,12 +91,57 @@ pub fn task(
         peak,
         t_lift: plan.t_lift,
         t_approach: plan.t_approach,
+        iterations: plan.solution.iterations,
+        solves: plan.solves,
+        check_points: plan.check_points,
         traj: plan.traj,
     })
 }
 
+/// The cell's rule at task `b`'s two end poses (the pick in the lift, the place in the
+/// approach), the check `solve_moves` makes before it plans, without planning: a pose
+/// that violates it makes the task infeasible whatever the motion.
+pub fn end_poses(
+    ctx: &Context,
+    m: &SearchMoves,
+    cell: &SearchCell,
+    pick: &[f64; 4],
+    b: usize,
+) -> Result<(), Infeasible> {
+    let path = cell.path(b);
+    let index = ctx.boxes[b].index;
+    let ends = [
+        (0.0, Segment::Lift, &pick[..3]),
+        (
+            ctx.duration(pick, b),
+            Segment::Approach,
+            &ctx.box_theta[b][..3],
+        ),
+    ];
+    for (t, seg, th) in ends {
+        let g = path.value(seg, th, None);
+        if !(g <= m.options.path_tolerance) {
+            return Err(Infeasible::Task {
+                index,
+                why: TaskFailure::PathInfeasible {
+                    t,
+                    segment: seg.to_string(),
+                    what: path.describe(seg, th),
+                },
+            });
+        }
+    }
+    Ok(())
+}
+
 /// Evaluate the candidate at `point` with moves: every task planned (in parallel over
 /// the boxes, each cold) and checked; the first failure in stacking order is reported.
+///
+/// Cheap checks first: with a cell, every task's end poses ([`end_poses`], in stacking
+/// order; the first that fails is the candidate's reason, no task is planned). Then the
+/// plans, where a task after the earliest failure found so far is skipped: every task
+/// before it is still planned, so the first failure in stacking order, and with it the
+/// candidate's result, does not depend on the thread count or the scheduling.
 pub fn evaluate(
     ctx: &Context,
     m: &SearchMoves,
@@ -98,11 +149,29 @@ pub fn evaluate(
     point: [f64; 3],
 ) -> Result<StackValues, Infeasible> {
     let pick = ctx.pick(point)?;
-    let tasks: Vec<Result<MovesTask, Infeasible>> = (0..ctx.boxes.len())
+    if let Some(c) = cell {
+        for b in 0..ctx.boxes.len() {
+            end_poses(ctx, m, c, &pick, b)?;
+        }
+    }
+    let first_failure = AtomicUsize::new(usize::MAX);
+    let tasks: Vec<Option<Result<MovesTask, Infeasible>>> = (0..ctx.boxes.len())
         .into_par_iter()
-        .map(|b| task(ctx, m, cell, &pick, b))
+        .map(|b| {
+            if b > first_failure.load(Ordering::SeqCst) {
+                return None;
+            }
+            let r = task(ctx, m, cell, &pick, b);
+            if r.is_err() {
+                first_failure.fetch_min(b, Ordering::SeqCst);
+            }
+            Some(r)
+        })
         .collect();
-    let tasks: Vec<MovesTask> = tasks.into_iter().collect::<Result<_, _>>()?;
+    // a skipped task lies after a failure, which comes first in this order
+    let tasks: Vec<MovesTask> = (tasks.into_iter())
+        .map(|t| t.expect("a task before the first failure is planned"))
+        .collect::<Result<_, _>>()?;
     let mut worst = 0.0f64;
     if let Some(l) = &ctx.limits {
         for t in &tasks {
