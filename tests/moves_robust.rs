@@ -140,16 +140,21 @@ fn box_325_with_a_long_approach_converges() {
 
 /// In T = 1 s, box (3, 2, 5) (approach 0.3 m) and box (1, 1, 5) (approach 0.1 m) do not
 /// converge with the drive limits, and that is a finding, not the bug: their last
-/// iterates violate the joint-1 speed limit along most of the transfer (joint 1 turns
-/// 1.57 rad, resp. 2.0 rad, while the lift and the approach hold it still). Without the
-/// drive limits both converge; with them the solve fails with the typed error and its
-/// violation (never a plan).
+/// iterates violate joint 1's limits along the transfer (joint 1 turns 1.57 rad, resp.
+/// 2.0 rad, while the lift and the approach hold it still). Without the drive limits
+/// both converge, and that plan needs more than joint 1's link speed limit or peak
+/// torque (an independent sign that the limits bind); with them the solve fails with the
+/// typed limit error naming the joint whose limit its last iterate violates most, the
+/// value above the limit (never a plan). Measured 2026-12-12: box (3, 2, 5) joint 1's
+/// peak torque, 110.4 against 100 N m; box (1, 1, 5) joint 3's, 73.4 against 70 N m.
 #[test]
 fn one_second_tasks_converge_without_the_drive_limits_and_fail_typed_with_them() {
     let opt = MovesOptions {
         vertical_nodes: 4,
         ..Default::default()
     };
+    let fig = Setting::new();
+    let limit = fig.limits()[0];
     for (name, place, approach) in [
         ("box (3, 2, 5), 1 s", BOX_325, 0.3),
         ("box (1, 1, 5), 1 s", BOX_115, 0.1),
@@ -161,12 +166,42 @@ fn one_second_tasks_converge_without_the_drive_limits_and_fail_typed_with_them()
             approach,
             limits: false,
         };
-        check(name, &run(&t, &opt));
+        let free = run(&t, &opt);
+        check(name, &free);
+        let m = free.plan.unwrap();
+        let tr = &m.solution.trajectory;
+        let (mut q, mut dq, mut ddq) = (vec![0.0; 3], vec![0.0; 3], vec![0.0; 3]);
+        let mut speed = 0.0f64;
+        for i in 0..=1000 {
+            palletizer_energy::trajectory::Trajectory::eval(
+                tr,
+                i as f64 * 1e-3,
+                &mut q,
+                &mut dq,
+                &mut ddq,
+            );
+            speed = speed.max(dq[0].abs());
+        }
+        assert!(
+            speed > limit.speed || m.solution.max_abs_tm[0] > limit.peak,
+            "{name}: the plan without limits keeps joint 1's ({speed} rad/s, {} N m)",
+            m.solution.max_abs_tm[0]
+        );
         t.limits = true;
         match run(&t, &opt).plan {
-            Err(PlanError::NlpNoConvergence { violation, .. }) => {
-                println!("{name} with the drive limits: violation {violation:.3e}");
-                assert!(violation > 1e-4, "{violation}");
+            Err(PlanError::LimitsInfeasible {
+                joint,
+                needed,
+                limit,
+            })
+            | Err(PlanError::SpeedInfeasible {
+                joint,
+                needed,
+                limit,
+            }) => {
+                println!("{name} with the drive limits: joint {joint} {needed:.4} > {limit:.4}");
+                assert!((1..=3).contains(&joint), "{name}: joint {joint}");
+                assert!(needed > limit, "{name}: {needed} {limit}");
             }
             other => panic!("{name}: {:?}", other.map(|m| m.solution.objective)),
         }

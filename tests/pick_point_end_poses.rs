@@ -161,7 +161,7 @@ fn the_candidates_failure_is_its_first_failing_task_in_stacking_order() {
     let s = Setup::new(&repo("tests/data/pick_point_moves.toml"));
     s.with(|ctx, m, cell| {
         // beside the stack (candidate (1, 1) of the 3 x 4 grid): box (1, 1, 1) plans,
-        // box (2, 1, 1) does not (measured 2026-12-12: no convergence)
+        // box (2, 1, 1) does not (measured 2026-12-12)
         let point = [1.4, 1.0, 0.35];
         let pick = ctx.pick(point).unwrap();
         let first = (0..ctx.boxes.len())

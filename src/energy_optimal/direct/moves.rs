@@ -64,8 +64,13 @@
 //! [`MovesOptions::max_rounds`] times. The returned plan keeps `g <= path_tolerance` at
 //! every output sample, or the solve fails with [`PathInfeasible`](crate::energy_optimal::PlanError::PathInfeasible) (time,
 //! segment and the constraint's description of the worst sample; also when a fixed end
-//! point violates it, or when the NLP stopped with it violated). Otherwise a solve that
-//! does not converge fails with [`NlpNoConvergence`](crate::energy_optimal::PlanError::NlpNoConvergence); a last iterate is never
+//! point violates it, or when the NLP stopped with it violated). A solve that stopped
+//! with a drive limit violated at its check points fails with that limit
+//! ([`LimitsInfeasible`](crate::energy_optimal::PlanError::LimitsInfeasible) or
+//! [`SpeedInfeasible`](crate::energy_optimal::PlanError::SpeedInfeasible), the joint and
+//! the last iterate's value: measured on the shipped pick-point stack, most tasks that
+//! did not converge needed 1.1-1.9 times joint 1's peak torque at their durations).
+//! Otherwise a solve that does not converge fails with [`NlpNoConvergence`](crate::energy_optimal::PlanError::NlpNoConvergence); a last iterate is never
 //! returned. [`crate::interrupt`] ends the solve with [`Interrupted`](crate::energy_optimal::PlanError::Interrupted).
 //!
 //! This file owns the problem, options and result types; the NLP is in `moves_nlp`,

@@ -238,7 +238,8 @@ fn path_error<M: PlanningModel>(nlp: &mut MovesNlp<'_, '_, M>, x: &[f64], s: Sam
 }
 
 /// An NLP failure as the plan error: interrupted; the path constraint violated at the
-/// last iterate's output samples; else no convergence.
+/// last iterate's output samples; a drive limit violated at its check points
+/// ([`limit_error`]); else no convergence.
 fn failure<M: PlanningModel>(
     nlp: &mut MovesNlp<'_, '_, M>,
     f: NlpFailure,
@@ -257,6 +258,9 @@ fn failure<M: PlanningModel>(
         if let Some(w) = worst.filter(|w| w.g > opt.path_tolerance) {
             return path_error(nlp, &f.last, w);
         }
+        if let Some(e) = limit_error(nlp, &f.last) {
+            return e;
+        }
     }
     PlanError::NlpNoConvergence {
         method: METHOD,
@@ -264,6 +268,48 @@ fn failure<M: PlanningModel>(
         gradient: f.gradient,
         violation: f.violation,
     }
+}
+
+/// The drive limit the last iterate `x` of a failed solve violates most (scaled, at
+/// the check points, by more than [`GRID_CONSTRAINT_TOLERANCE`]): the peak torque or the
+/// torque-speed line as [`PlanError::LimitsInfeasible`] (motor side, with the friction
+/// estimate of the limit rows; for the line, `limit` is the line's torque at that
+/// speed), the link speed as [`PlanError::SpeedInfeasible`]; None when every limit row
+/// holds (the failure is then the vertical rows' or the solver's).
+fn limit_error<M: PlanningModel>(nlp: &mut MovesNlp<'_, '_, M>, x: &[f64]) -> Option<PlanError> {
+    let np = nlp.np();
+    let n = nlp.grid.fit.n;
+    let mut g = vec![0.0; Nlp::m(&nlp.grid)];
+    Nlp::constraints(&mut nlp.grid, &x[..np], &mut g);
+    nlp.set(x);
+    // rows (k * n + i) * 3 + kind: kind 0 |T_m| / peak - 1, 1 the torque-speed line,
+    // 2 |dq| / speed - 1 (`GridNlp`)
+    let (r, v) = (g.iter().copied().enumerate())
+        .filter(|(_, v)| *v > GRID_CONSTRAINT_TOLERANCE)
+        .max_by(|a, b| a.1.total_cmp(&b.1))?;
+    let (i, kind) = ((r / 3) % n, r % 3);
+    let l = nlp.grid.limits[i];
+    let joint = i + 1;
+    Some(match kind {
+        2 => PlanError::SpeedInfeasible {
+            joint,
+            needed: (1.0 + v) * l.speed,
+            limit: l.speed,
+        },
+        _ => {
+            // |T_m| at that check point, from its peak row
+            let needed = (1.0 + g[r - kind]) * l.peak;
+            PlanError::LimitsInfeasible {
+                joint,
+                needed,
+                limit: if kind == 0 {
+                    l.peak
+                } else {
+                    needed - v * l.peak
+                },
+            }
+        }
+    })
 }
 
 /// Plan a palletizing task (module doc of `moves`). `warm`: coefficients, optionally
