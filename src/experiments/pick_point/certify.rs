@@ -46,9 +46,13 @@ pub struct Certification {
     /// Candidates certified, and of them failed.
     pub checked: usize,
     pub failed: usize,
-    /// Of the failures, those that failed on a limit (the rest on the clearance).
+    /// Of the failures, those that failed on a limit, and those the solver found no plan
+    /// for without naming a limit or a pair (no convergence, a solver failure); the rest
+    /// failed on the clearance.
     pub failed_limits: usize,
-    /// Task evaluations (plans, and sweeps with a cell) and their wall time, s.
+    pub failed_solver: usize,
+    /// The checked candidates' tasks (with moves, those after a candidate's first
+    /// failure are skipped, `moves::evaluate`) and the certification's wall time, s.
     pub tasks: usize,
     pub wall_s: f64,
     /// The refined optimum's failure, when it failed (the grid optimum is used instead).
@@ -155,10 +159,19 @@ pub fn certify(
         .map(|&i| &cands[i])
         .filter(|c| c.clearance == CHECKED && !c.feasible)
         .collect();
-    let failed_limits = failed
-        .iter()
-        .filter(|c| c.category != Some(super::infeasible::Category::Clearance))
-        .count();
+    use super::infeasible::Category;
+    let count = |f: &dyn Fn(Category) -> bool| {
+        (failed.iter())
+            .filter(|c| c.category.is_some_and(f))
+            .count()
+    };
+    let failed_solver = count(&|k| matches!(k, Category::NoConvergence | Category::SolverFailure));
+    let failed_limits = count(&|k| {
+        !matches!(
+            k,
+            Category::NoConvergence | Category::SolverFailure | Category::Clearance
+        )
+    });
     Some(Certification {
         mode,
         speed_limits: replans(ctx),
@@ -168,6 +181,7 @@ pub fn certify(
         checked,
         failed: failed.len(),
         failed_limits,
+        failed_solver,
         tasks: checked * ctx.boxes.len(),
         wall_s: t0.elapsed().as_secs_f64(),
         refined_failure: None,

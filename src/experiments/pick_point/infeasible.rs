@@ -191,7 +191,7 @@ impl fmt::Display for TaskFailure {
             TaskFailure::Solver(e) => write!(f, "{e}"),
             TaskFailure::PathInfeasible { t, segment, what } => write!(
                 f,
-                "no plan with moves keeps the clearance rule: comes within the required distance at t = {t:.3} s ({segment}): {what}"
+                "the moves' planner found no plan that keeps the clearance rule (an end pose breaking it: none exists): comes within the required distance at t = {t:.3} s ({segment}): {what}"
             ),
             TaskFailure::Clearance {
                 link,

@@ -129,14 +129,15 @@ fn clearance(s: &mut String, v: &SearchOutcome) {
     };
     let _ = writeln!(
         s,
-        "certification ({:?} mode): {} candidates checked ({} tasks, each {what}, in {:.1} s), {} failed ({} on a limit, {} on the clearance)",
+        "certification ({:?} mode): {} candidates checked ({} tasks, each {what}; with moves the tasks after a candidate's first failure are skipped; in {:.1} s), {} failed ({} on a limit, {} on the clearance, {} without a plan from the solver)",
         c.mode,
         c.checked,
         c.tasks,
         c.wall_s,
         c.failed,
         c.failed_limits,
-        c.failed - c.failed_limits
+        c.failed - c.failed_limits - c.failed_solver,
+        c.failed_solver
     );
     if c.speed_limits {
         let _ = writeln!(
