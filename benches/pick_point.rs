@@ -75,6 +75,7 @@ fn bench(c: &mut Criterion) {
             setup.drives.bus().regeneration(),
         ),
         moves: None,
+        prune: false,
     };
     // near the optimum of the shipped search, (0.8436, -0.6677, 0.3489) m
     let p0 = [0.84, -0.67, 0.35];

@@ -228,6 +228,7 @@ fn warm_started_search_equals_cold_exhaustive_evaluation() {
             setup.drives.bus().regeneration(),
         ),
         moves: None,
+        prune: false,
     };
     let limited = pick_point::Context {
         speed_limits: Some(speed.clone()),

@@ -6,7 +6,8 @@
 //! (`super::clearance`, on the same re-planned tasks).
 //!
 //! Modes: lazy ([`Mode::Lazy`]) takes the feasible candidates in ascending score (the
-//! grid stage's, ties in grid order) and stops when the next one's score is at least the
+//! grid stage's, ties in grid order; a pruned candidate, `super::prune`, comes in with its
+//! partial score, a lower bound too, and is evaluated in full when reached) and stops when the next one's score is at least the
 //! best certified score times `1 +` [`BOUND_MARGIN`]: every candidate left has a bound
 //! above it, so none can beat it. (The margin covers the solver: a bound is a warm-started
 //! local optimum, and with active torque limits a cold re-plan of the same tasks was
@@ -72,7 +73,9 @@ pub fn apply(ctx: &Context, cell: Option<&SearchCell>, c: &mut Candidate) {
         c.clearance = CHECKED.to_string();
         return;
     }
-    if replans(ctx) {
+    // a pruned candidate (`super::prune`) has no grid values to keep: evaluate it
+    let pruned = c.category == Some(super::infeasible::Category::Pruned);
+    if replans(ctx) || pruned {
         let mut warm = vec![None; ctx.boxes.len()];
         let result = ctx.evaluate(c.point, &mut warm);
         *c = Candidate::of(c.e, c.f, c.alpha, c.beta, c.point, result);
@@ -96,7 +99,10 @@ pub fn certify(
         return None;
     }
     let t0 = std::time::Instant::now();
-    let mut order: Vec<usize> = (0..cands.len()).filter(|&i| cands[i].feasible).collect();
+    // feasible candidates, and pruned ones: their score is a lower bound too
+    let candidate =
+        |c: &Candidate| c.feasible || c.category == Some(super::infeasible::Category::Pruned);
+    let mut order: Vec<usize> = (0..cands.len()).filter(|&i| candidate(&cands[i])).collect();
     order.sort_by(|&a, &b| {
         let (x, y) = (&cands[a], &cands[b]);
         x.score
@@ -104,7 +110,7 @@ pub fn certify(
             .then((x.e, x.f).cmp(&(y.e, y.f)))
     });
     for c in cands.iter_mut() {
-        c.clearance = if c.feasible { STOPPED } else { INFEASIBLE }.to_string();
+        c.clearance = if candidate(c) { STOPPED } else { INFEASIBLE }.to_string();
     }
     let mut checked = 0;
     match mode {

@@ -46,6 +46,11 @@ pub struct SearchSection {
     /// Refine the best grid point by a continuous local search (default true).
     #[serde(default)]
     pub refine: Option<bool>,
+    /// Prune the grid stage: stop planning a candidate's boxes once their score is
+    /// above the best of a coarse pass (default false: every candidate to the end;
+    /// [`super::prune`]).
+    #[serde(default)]
+    pub prune: Option<bool>,
     /// Clearance kept between a pick point and the stack's bounding box, m (default 0.1).
     #[serde(default)]
     pub clearance: Option<Spanned<f64>>,

@@ -16,6 +16,15 @@ pub enum Infeasible {
     PickPoint(IkError),
     /// The task to box `index` (1-based, as in the paper) fails.
     Task { index: [usize; 3], why: TaskFailure },
+    /// Not evaluated to the end (`super::prune`): the score over `done` of the `boxes`
+    /// tasks, `partial`, is above the pruning bound `bound`. Not a verdict on
+    /// feasibility: the candidate cannot be the optimum.
+    Pruned {
+        partial: f64,
+        bound: f64,
+        done: usize,
+        boxes: usize,
+    },
 }
 
 /// Why one task fails.
@@ -76,6 +85,7 @@ pub enum Category {
     NoConvergence,
     SolverFailure,
     Clearance,
+    Pruned,
 }
 
 impl Category {
@@ -89,6 +99,7 @@ impl Category {
             Category::SpeedLimit => "a task exceeds a joint speed limit",
             Category::JointRange => "a task leaves a joint's range",
             Category::PickJointLimit => "pick point outside the joint limits",
+            Category::Pruned => "pruned: its partial score is above the bound (not an optimum)",
             Category::CombinedLimit => "parallelogram limit (theta3 - theta2)",
             Category::NoConvergence => "solver did not converge",
             Category::SolverFailure => "solver failure",
@@ -100,7 +111,8 @@ impl Category {
     /// `pick_points.csv`, which keeps the text and not the type: first match wins, in
     /// this order.
     pub fn of_text(reason: &str) -> Category {
-        const NEEDLES: [(&[&str], Category); 11] = [
+        const NEEDLES: [(&[&str], Category); 12] = [
+            (&["pruned"], Category::Pruned),
             (&["inside the stack"], Category::InsideStack),
             (&["comes within", "penetrates"], Category::Clearance),
             (&["singular"], Category::Singular),
@@ -125,6 +137,7 @@ impl Infeasible {
     pub fn category(&self) -> Category {
         match self {
             Infeasible::InsideStack { .. } => Category::InsideStack,
+            Infeasible::Pruned { .. } => Category::Pruned,
             Infeasible::PickPoint(e) => match e {
                 IkError::OnAxis { .. } => Category::OnWaistAxis,
                 IkError::Unreachable { .. } => Category::OutOfReach,
@@ -155,6 +168,15 @@ impl fmt::Display for Infeasible {
             }
             Infeasible::PickPoint(e) => write!(f, "{e}"),
             Infeasible::Task { index, why } => write!(f, "box {index:?}: {why}"),
+            Infeasible::Pruned {
+                partial,
+                bound,
+                done,
+                boxes,
+            } => write!(
+                f,
+                "pruned: score {partial:.1} over {done} of {boxes} boxes, above the bound {bound:.1}"
+            ),
         }
     }
 }

@@ -18,6 +18,7 @@ pub mod compare;
 pub mod config;
 pub mod infeasible;
 pub mod moves;
+pub mod prune;
 pub mod recording;
 pub mod refine;
 pub mod report;
@@ -76,7 +77,10 @@ pub struct SearchOutcome {
     /// With a `[cell]` and a complete search: the clearance check.
     pub certification: Option<Certification>,
     pub search_wall_s: f64,
+    /// Task solves of the grid stage (the coarse pass not included).
     pub solves: usize,
+    /// The grid stage's pruning (`[search] prune`): its bound and coarse pass.
+    pub prune: Option<search::Prune>,
     pub us_per_solve: f64,
     pub threads: usize,
 }

@@ -93,6 +93,28 @@ fn header(s: &mut String, v: &SearchOutcome) {
         v.search_wall_s,
         v.threads,
     );
+    if let Some(p) = &v.prune {
+        let pruned = v
+            .candidates
+            .iter()
+            .filter(|c| c.category == Some(Category::Pruned))
+            .count();
+        let _ = writeln!(
+            s,
+            "pruned: {pruned} candidates stopped once their partial {} exceeded {:.1} (+{} %), the score of candidate {:?}: the best of a coarse pass over every {}th row and column ({} candidates, {} feasible) after {} steps of descent on the grid; their values are lower bounds, their feasibility unknown",
+            match v.objective {
+                ObjectiveKind::J => "J_S",
+                ObjectiveKind::GridEnergy => "E_grid_S",
+            },
+            p.bound,
+            super::search::PRUNE_MARGIN * 100.0,
+            p.at,
+            super::prune::COARSE_STEP,
+            p.coarse,
+            p.coarse_feasible,
+            p.descent_steps
+        );
+    }
     if v.complete() && v.feasible_candidates == 0 {
         let _ = writeln!(
             s,
@@ -105,7 +127,12 @@ fn header(s: &mut String, v: &SearchOutcome) {
 fn reasons(s: &mut String, v: &SearchOutcome) {
     let mut reasons: std::collections::BTreeMap<&'static str, usize> =
         std::collections::BTreeMap::new();
-    for c in v.candidates.iter().filter(|c| !c.feasible) {
+    let pruned = Some(Category::Pruned);
+    for c in v
+        .candidates
+        .iter()
+        .filter(|c| !c.feasible && c.category != pruned)
+    {
         *reasons
             .entry(c.category.unwrap_or(Category::SolverFailure).label())
             .or_default() += 1;
@@ -161,13 +188,25 @@ fn clearance(s: &mut String, v: &SearchOutcome) {
             "  clearance: safety distance {d} m, place zone {z} m (within it: no penetration only). Not modelled: lift and approach moves, the conveyor; theta4 = -theta1 (the box keeps the grid's yaw)."
         );
     }
-    let unchecked = (v.candidates.iter())
-        .filter(|x| x.clearance == super::clearance::ABOVE_OPTIMUM)
+    let above = |x: &&super::search::Candidate| x.clearance == super::clearance::ABOVE_OPTIMUM;
+    let unchecked = v
+        .candidates
+        .iter()
+        .filter(above)
+        .filter(|x| x.feasible)
         .count();
+    let pruned = v.candidates.iter().filter(above).count() - unchecked;
     if unchecked > 0 {
         let _ = writeln!(
             s,
             "  {unchecked} feasible candidates {} (counted feasible, with their grid-stage values: their certification is unknown)",
+            super::clearance::ABOVE_OPTIMUM
+        );
+    }
+    if pruned > 0 {
+        let _ = writeln!(
+            s,
+            "  {pruned} pruned candidates {} (their partial score is already above it)",
             super::clearance::ABOVE_OPTIMUM
         );
     }

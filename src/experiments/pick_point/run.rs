@@ -7,6 +7,7 @@ use super::certify;
 use super::clearance::{Mode, SearchCell};
 use super::compare::{self, Bench, Empty};
 use super::config::{Config, PlaceKind, vec3};
+use super::prune;
 use super::search::{CHECK_POINTS, Candidate, Context, Objective, SearchMoves, best};
 use super::stack::{Grid, Stack};
 use super::{GRID_YAW, SearchOutcome};
@@ -92,16 +93,23 @@ pub fn run(job: Job, robot: &Robot, progress: &dyn Progress) -> Result<SearchOut
     // context  =>  candidates (searched, or merged from shards)
     progress.stage("search");
     let t0 = std::time::Instant::now();
-    let (mut candidates, complete_rows) = match job.merged {
+    let (mut candidates, complete_rows, prune) = match job.merged {
         Some(c) => {
             let rows: std::collections::BTreeSet<usize> = c.iter().map(|x| x.e).collect();
-            (c, rows.into_iter().collect())
+            (c, rows.into_iter().collect(), None)
         }
-        None => ctx.search(job.shard, progress),
+        None => {
+            // [search] prune  =>  the bound of a coarse pass, the same in every shard
+            let prune = (ctx.prune && prune::prunable(&ctx))
+                .then(|| prune::coarse(&ctx, progress))
+                .flatten();
+            let (c, rows) = ctx.search(job.shard, prune.as_ref(), progress);
+            (c, rows, prune)
+        }
     };
     candidates.sort_by_key(|c| (c.e, c.f));
     let search_wall = t0.elapsed().as_secs_f64();
-    let solves = candidates.iter().filter(|c| c.feasible).count() * boxes.len();
+    let solves = prune::solves(&candidates, boxes.len());
     // complete search, [cell]  =>  optimum certified clearance-feasible
     let complete =
         job.shard.1 == 1 && !progress.stopped() && complete_rows.len() == ctx.grid.elevations;
@@ -149,6 +157,7 @@ pub fn run(job: Job, robot: &Robot, progress: &dyn Progress) -> Result<SearchOut
         certification,
         search_wall_s: search_wall,
         solves,
+        prune,
         us_per_solve: if solves > 0 {
             search_wall * 1e6 / solves as f64
         } else {
@@ -341,6 +350,7 @@ pub fn context<'a>(
             output_dt: 1e-3,
         },
         clearance: value_or(&se.clearance, STACK_CLEARANCE),
+        prune: se.prune.unwrap_or(false),
         joint_limits: (0..3).map(|k| (kin.lower[k], kin.upper[k])).collect(),
         objective: match p.and_then(|p| p.objective).unwrap_or(ObjectiveKind::J) {
             ObjectiveKind::J => Objective::J,

@@ -88,6 +88,8 @@ pub struct Context<'a> {
     pub grid_model: GridModel,
     /// Palletizing moves of the certification's plans (None: one transfer per task).
     pub moves: Option<SearchMoves>,
+    /// Prune the grid stage (`[search] prune`, `super::prune`).
+    pub prune: bool,
 }
 
 /// The search's palletizing moves (`super::moves`).
@@ -109,6 +111,50 @@ pub enum Objective {
     /// The model's grid energy, under these drive limits per joint (peak torque,
     /// torque-speed line, link speed).
     GridEnergy(Vec<JointLimits>),
+}
+
+/// A candidate evaluated over the stack: to the end, with its sums and every task's
+/// share of the score (box order), or pruned after `done` of its boxes with the partial
+/// score `partial` above `bound` (`super::prune`).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Evaluated {
+    Full {
+        values: StackValues,
+        tasks: Vec<f64>,
+    },
+    Pruned {
+        partial: f64,
+        bound: f64,
+        done: usize,
+    },
+}
+
+/// Relative margin of the pruning test over the bound (`super::prune`): 0.5 %, the
+/// certification's `BOUND_MARGIN`. A candidate's J_S depends on its warm start by up to
+/// 0.15 % with active torque limits (`super::certify`) and 0.17 % measured in
+/// tests/pick_point_prune.rs (the bound's candidate in the coarse pass against its row).
+pub const PRUNE_MARGIN: f64 = 5e-3;
+
+/// What the rows are pruned with.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Prune {
+    /// The best score of the coarse pass.
+    pub bound: f64,
+    /// Box indices in the order they are planned.
+    pub order: Vec<usize>,
+    /// Candidates of the coarse pass, and of them feasible.
+    pub coarse: usize,
+    pub coarse_feasible: usize,
+    /// Steps of the descent, and the grid indices (e, f) of the bound's candidate.
+    pub descent_steps: usize,
+    pub at: [usize; 2],
+}
+
+impl Prune {
+    /// Whether a partial sum proves the candidate above the bound.
+    pub fn exceeded(&self, partial: f64) -> bool {
+        partial > self.bound * (1.0 + PRUNE_MARGIN)
+    }
 }
 
 /// A feasible candidate's sums over the stack.
@@ -365,10 +411,43 @@ impl Context<'_> {
         point: [f64; 3],
         warm: &mut [Option<Vec<f64>>],
     ) -> Result<StackValues, Infeasible> {
+        match self.evaluate_tasks(point, warm, None)? {
+            Evaluated::Full { values, .. } => Ok(values),
+            Evaluated::Pruned { .. } => unreachable!("no pruning without a bound"),
+        }
+    }
+
+    /// Evaluate a pick point over the stack, its boxes in `prune`'s order, stopping when
+    /// the partial score proves it above `prune`'s bound (`super::prune`). The sums are
+    /// taken in box order whatever the planning order.
+    pub fn evaluate_tasks(
+        &self,
+        point: [f64; 3],
+        warm: &mut [Option<Vec<f64>>],
+        prune: Option<&Prune>,
+    ) -> Result<Evaluated, Infeasible> {
         let pick = self.pick(point)?;
-        let (mut js, mut es, mut egs, mut worst) = (0.0, 0.0, 0.0, 0.0f64);
-        for b in 0..self.boxes.len() {
+        let nb = self.boxes.len();
+        let natural: Vec<usize> = (0..nb).collect();
+        let order = prune.map_or(&natural, |p| &p.order);
+        let mut tasks: Vec<Option<TaskResult>> = vec![None; nb];
+        let mut partial = 0.0;
+        for (done, &b) in order.iter().enumerate() {
             let r = self.task(&pick, b, warm[b].as_deref())?;
+            warm[b] = Some(r.traj.coeffs.clone());
+            partial += self.score_of(&r);
+            tasks[b] = Some(r);
+            if let Some(p) = prune.filter(|p| done + 1 < nb && p.exceeded(partial)) {
+                return Ok(Evaluated::Pruned {
+                    partial,
+                    bound: p.bound,
+                    done: done + 1,
+                });
+            }
+        }
+        let tasks: Vec<TaskResult> = tasks.into_iter().flatten().collect();
+        let (mut js, mut es, mut egs, mut worst) = (0.0, 0.0, 0.0, 0.0f64);
+        for r in &tasks {
             js += r.j;
             es += r.e;
             egs += r.e_grid;
@@ -377,18 +456,28 @@ impl Context<'_> {
                     worst = worst.max(r.peak[k] / l[k]);
                 }
             }
-            warm[b] = Some(r.traj.coeffs);
         }
-        Ok(StackValues {
-            j_s: js,
-            e_s: es,
-            e_grid_s: egs,
-            score: match self.objective {
-                Objective::J => js,
-                Objective::GridEnergy(_) => egs,
+        Ok(Evaluated::Full {
+            values: StackValues {
+                j_s: js,
+                e_s: es,
+                e_grid_s: egs,
+                score: match self.objective {
+                    Objective::J => js,
+                    Objective::GridEnergy(_) => egs,
+                },
+                worst_torque_ratio: worst,
             },
-            worst_torque_ratio: worst,
+            tasks: tasks.iter().map(|r| self.score_of(r)).collect(),
         })
+    }
+
+    /// A task's share of the score.
+    fn score_of(&self, r: &TaskResult) -> f64 {
+        match self.objective {
+            Objective::J => r.j,
+            Objective::GridEnergy(_) => r.e_grid,
+        }
     }
 
     /// The candidate at (alpha, beta); `e`, `f` are its grid indices.
@@ -399,18 +488,45 @@ impl Context<'_> {
         alpha: f64,
         beta: f64,
         warm: &mut [Option<Vec<f64>>],
+        prune: Option<&Prune>,
     ) -> Candidate {
         let point = self.grid.point(self.stack.center, alpha, beta);
-        let result = self.evaluate(point, warm);
-        if result.is_err() {
-            // a failed candidate leaves no warm start behind
-            warm.iter_mut().for_each(|w| *w = None);
+        let (result, partial) = match self.evaluate_tasks(point, warm, prune) {
+            Ok(Evaluated::Full { values, .. }) => (Ok(values), None),
+            Ok(Evaluated::Pruned {
+                partial,
+                bound,
+                done,
+            }) => {
+                let boxes = self.boxes.len();
+                let why = Infeasible::Pruned {
+                    partial,
+                    bound,
+                    done,
+                    boxes,
+                };
+                (Err(why), Some(partial))
+            }
+            Err(why) => {
+                // a failed candidate leaves no warm start behind
+                warm.iter_mut().for_each(|w| *w = None);
+                (Err(why), None)
+            }
+        };
+        let mut c = Candidate::of(e, f, alpha, beta, point, result);
+        if let Some(p) = partial {
+            c.score = p;
         }
-        Candidate::of(e, f, alpha, beta, point, result)
+        c
     }
 
     /// One elevation row, cold start at its first column.
-    pub fn row(&self, e: usize, progress: &dyn Progress) -> Option<Vec<Candidate>> {
+    pub fn row(
+        &self,
+        e: usize,
+        prune: Option<&Prune>,
+        progress: &dyn Progress,
+    ) -> Option<Vec<Candidate>> {
         let mut warm: Vec<Option<Vec<f64>>> = vec![None; self.boxes.len()];
         let alpha = self.grid.alpha(e);
         let mut out = Vec::with_capacity(self.grid.columns(e));
@@ -418,7 +534,7 @@ impl Context<'_> {
             if progress.stopped() {
                 return None;
             }
-            out.push(self.candidate(e, f, alpha, self.grid.beta(f), &mut warm));
+            out.push(self.candidate(e, f, alpha, self.grid.beta(f), &mut warm, prune));
             progress.advance(self.boxes.len() as u64);
         }
         // a stop during the last candidate cut its solve short: the row is incomplete
@@ -430,10 +546,12 @@ impl Context<'_> {
 
     /// Evaluate the rows of a shard (`shard = (k, n)`: rows with e % n == k), in
     /// parallel; rows interrupted by a stop are left out (the result says which rows
-    /// are complete).
+    /// are complete). With `prune` (the coarse pass's, `super::prune`) the rows are
+    /// pruned with its bound.
     pub fn search(
         &self,
         shard: (usize, usize),
+        prune: Option<&Prune>,
         progress: &dyn Progress,
     ) -> (Vec<Candidate>, Vec<usize>) {
         let rows: Vec<usize> = (0..self.grid.elevations)
@@ -441,7 +559,7 @@ impl Context<'_> {
             .collect();
         let results: Vec<(usize, Option<Vec<Candidate>>)> = rows
             .par_iter()
-            .map(|&e| (e, self.row(e, progress)))
+            .map(|&e| (e, self.row(e, prune, progress)))
             .collect();
         let mut cands = Vec::new();
         let mut complete = Vec::new();
