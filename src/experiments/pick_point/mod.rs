@@ -26,6 +26,7 @@ pub mod run;
 pub mod search;
 pub mod stack;
 pub mod table;
+pub mod warm;
 
 pub use certify::Certification;
 pub use clearance::Mode as ClearanceMode;

@@ -4,24 +4,22 @@
 //! some of its boxes exceeds the score of a known feasible candidate, the candidate
 //! cannot be the optimum and its remaining boxes are not planned.
 //!
-//! The known score ([`Prune::bound`]) is the best of a coarse pass over every
-//! [`COARSE_STEP`]-th row and column of the grid followed by a descent on the full grid
-//! from its best ([`coarse`]), run before the rows and the same in every shard, so which candidates are pruned does not depend on the thread count or
-//! the shard. A candidate is pruned when its partial sum exceeds the bound by more than
-//! [`super::search::PRUNE_MARGIN`] (relative): a coarse candidate re-planned in its row from other warm
-//! starts can come out slightly above its coarse value, and must never be pruned. The
-//! boxes are planned in descending order of their value at the coarse optimum, so the
-//! partial sums of poor candidates rise above the bound early; the sums themselves are
-//! still taken in box order, so a candidate evaluated to the end has the sums of an
-//! unpruned search from the same warm starts, bit for bit.
-//!
-//! The pass is run by `super::run` before the rows ([`Context::search`] takes its
-//! result).
-//!
-//! A pruned candidate is reported as `pruned` ([`super::infeasible::Infeasible::Pruned`]),
-//! with its partial sum as its score: a lower bound of its score, which the lazy
-//! certification uses like any other bound. Its feasibility is unknown (the boxes left
-//! might have failed).
+//! - The known score ([`Prune::bound`]) is the best of a coarse pass over every
+//!   [`COARSE_STEP`]-th row and column of the grid, followed by a descent on the full
+//!   grid from its best ([`coarse`]). `super::run` runs it before the rows, the same in
+//!   every shard, so which candidates are pruned does not depend on the thread count or
+//!   the shard.
+//! - A candidate is pruned when its partial sum exceeds the bound by more than
+//!   [`super::search::PRUNE_MARGIN`] (relative): the bound's candidate, re-planned in its
+//!   row from other warm starts, can come out slightly above its value here, and must
+//!   never be pruned.
+//! - The boxes are planned in descending order of their value where last planned in the
+//!   row (unknown ones first, in the bound's order), so the partial sums of poor
+//!   candidates rise above the bound early. The sums are still taken in box order.
+//! - A pruned candidate is reported as `pruned`
+//!   ([`super::infeasible::Infeasible::Pruned`]) with its partial sum as its score: a
+//!   lower bound, which the lazy certification takes like any other bound. Its
+//!   feasibility is unknown (the boxes left might have failed).
 
 use super::infeasible::Category;
 
@@ -54,9 +52,8 @@ struct Known {
 }
 
 /// The bound: the coarse pass (every [`COARSE_STEP`]-th row and column, each coarse row
-/// from a cold start, in parallel), then a descent on the full grid from its best (to
-/// the best of the 8 neighbours while one is better, each warm-started from the current
-/// point, at most [`DESCENT_STEPS`] steps). None when stopped or when no coarse
+/// from a cold start, in parallel), then a descent on the full grid ([`descend`]) from
+/// each of its [`DESCENTS`] best; the bound is the best end. None when stopped or when no coarse
 /// candidate is feasible (the rows are then searched without pruning).
 pub fn coarse(ctx: &Context, progress: &dyn Progress) -> Option<Prune> {
     let rows: Vec<usize> = (0..ctx.grid.elevations)
@@ -87,11 +84,50 @@ pub fn coarse(ctx: &Context, progress: &dyn Progress) -> Option<Prune> {
     let coarse = results.iter().map(Vec::len).sum();
     let feasible = results.iter().flatten().flatten().count();
     // the best in row-major order (ties: the first)
-    let mut best = results
-        .into_iter()
-        .flatten()
-        .flatten()
-        .reduce(|a, b| if b.score < a.score { b } else { a })?;
+    // the DESCENTS best coarse candidates (score, then row-major order), each descended
+    let mut starts: Vec<Known> = results.into_iter().flatten().flatten().collect();
+    starts.sort_by(|a, b| {
+        a.score
+            .total_cmp(&b.score)
+            .then((a.e, a.f).cmp(&(b.e, b.f)))
+    });
+    starts.truncate(DESCENTS);
+    let mut steps = 0;
+    let mut best: Option<Known> = None;
+    for start in starts {
+        let (end, n) = descend(ctx, start, progress);
+        steps += n;
+        if best.as_ref().is_none_or(|b| end.score < b.score) {
+            best = Some(end);
+        }
+    }
+    let best = best?;
+    if progress.stopped() {
+        return None;
+    }
+    let mut order: Vec<usize> = (0..ctx.boxes.len()).collect();
+    order.sort_by(|&a, &b| best.tasks[b].total_cmp(&best.tasks[a]).then(a.cmp(&b)));
+    Some(Prune {
+        bound: best.score,
+        order,
+        coarse,
+        coarse_feasible: feasible,
+        descent_steps: steps,
+        at: [best.e, best.f],
+    })
+}
+
+/// Most steps of each descent.
+pub const DESCENT_STEPS: usize = 50;
+
+/// Descents, from the best coarse candidates.
+pub const DESCENTS: usize = 1;
+
+/// From `start`, to the best of its grid neighbours while one is better (each
+/// warm-started from the current point), at most [`DESCENT_STEPS`] steps: the end and
+/// the steps taken.
+fn descend(ctx: &Context, start: Known, progress: &dyn Progress) -> (Known, usize) {
+    let mut best = start;
     let mut steps = 0;
     while steps < DESCENT_STEPS && !progress.stopped() {
         let around = neighbours(ctx, best.e, best.f);
@@ -112,30 +148,15 @@ pub fn coarse(ctx: &Context, progress: &dyn Progress) -> Option<Prune> {
         }
         steps += 1;
     }
-    if progress.stopped() {
-        return None;
-    }
-    let mut order: Vec<usize> = (0..ctx.boxes.len()).collect();
-    order.sort_by(|&a, &b| best.tasks[b].total_cmp(&best.tasks[a]).then(a.cmp(&b)));
-    Some(Prune {
-        bound: best.score,
-        order,
-        coarse,
-        coarse_feasible: feasible,
-        descent_steps: steps,
-        at: [best.e, best.f],
-    })
+    (best, steps)
 }
-
-/// Most steps of the descent from the coarse optimum.
-pub const DESCENT_STEPS: usize = 50;
 
 /// Candidate (e, f) evaluated from `warm` (updated), None when infeasible.
 fn known(ctx: &Context, e: usize, f: usize, warm: &mut [Option<Vec<f64>>]) -> Option<Known> {
     let point = ctx
         .grid
         .point(ctx.stack.center, ctx.grid.alpha(e), ctx.grid.beta(f));
-    match ctx.evaluate_tasks(point, warm, None) {
+    match ctx.evaluate_tasks(point, warm, None, &mut vec![None; ctx.boxes.len()]) {
         Ok(Evaluated::Full { values, tasks }) => Some(Known {
             e,
             f,

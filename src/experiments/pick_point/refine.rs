@@ -22,7 +22,8 @@ impl Context<'_> {
         let f = |x: [f64; 2], warm: &mut Vec<Option<Vec<f64>>>, best: &mut Candidate| -> f64 {
             evals.set(evals.get() + 1);
             let a = x[0].clamp(-PI / 2.0, PI / 2.0);
-            let c = self.candidate(usize::MAX, usize::MAX, a, x[1], warm, None);
+            let values = &mut vec![None; self.boxes.len()];
+            let c = self.candidate(usize::MAX, usize::MAX, a, x[1], warm, None, values);
             let v = if c.feasible { c.score } else { f64::INFINITY };
             if c.feasible && c.score < best.score {
                 *best = c;

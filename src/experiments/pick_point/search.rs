@@ -1,6 +1,6 @@
 //! The search over the candidate grid (Sec. 4, eq. (19)-(22)): for every candidate,
 //! every box's task is planned energy-optimally (direct method, warm-started from the
-//! neighbouring candidate of the same elevation row) in `t_f = d / v_mean,max`
+//! neighbouring candidates of the same elevation row, `super::warm`) in `t_f = d / v_mean,max`
 //! (eq. (11)); `J_S` and `E_S` sum J and E over the stack (eq. (19)), `E_grid,S` the
 //! model's grid energy (drive file's policy). The objective ([`Objective`]) is J
 //! (eq. (10), the paper's) or the grid energy (the direct method's grid objective under
@@ -16,6 +16,7 @@
 
 use super::infeasible::{Category, Infeasible, TaskFailure};
 use super::stack::{Grid, Stack, StackBox};
+use super::warm::RowWarm;
 use crate::energy_optimal::direct::{
     self, BasisTrajectory, DirectOptions, JointLimits, MovesOptions,
 };
@@ -411,30 +412,43 @@ impl Context<'_> {
         point: [f64; 3],
         warm: &mut [Option<Vec<f64>>],
     ) -> Result<StackValues, Infeasible> {
-        match self.evaluate_tasks(point, warm, None)? {
+        match self.evaluate_tasks(point, warm, None, &mut vec![None; self.boxes.len()])? {
             Evaluated::Full { values, .. } => Ok(values),
             Evaluated::Pruned { .. } => unreachable!("no pruning without a bound"),
         }
     }
 
-    /// Evaluate a pick point over the stack, its boxes in `prune`'s order, stopping when
-    /// the partial score proves it above `prune`'s bound (`super::prune`). The sums are
-    /// taken in box order whatever the planning order.
+    /// Evaluate a pick point over the stack, stopping when the partial score proves it
+    /// above `prune`'s bound (`super::prune`). With `prune` the boxes are planned in
+    /// descending order of `values` (every box's task value where it was last planned,
+    /// updated here; boxes without one first); the sums are taken in box order whatever
+    /// the planning order.
     pub fn evaluate_tasks(
         &self,
         point: [f64; 3],
         warm: &mut [Option<Vec<f64>>],
         prune: Option<&Prune>,
+        values: &mut [Option<f64>],
     ) -> Result<Evaluated, Infeasible> {
         let pick = self.pick(point)?;
         let nb = self.boxes.len();
-        let natural: Vec<usize> = (0..nb).collect();
-        let order = prune.map_or(&natural, |p| &p.order);
+        let order: Vec<usize> = match prune {
+            None => (0..nb).collect(),
+            Some(p) => {
+                // boxes not planned yet first (in the bound's order), then by descending
+                // value where last planned (a stable sort of the bound's order)
+                let key = |b: usize| values[b].unwrap_or(f64::INFINITY);
+                let mut o = p.order.clone();
+                o.sort_by(|&a, &b| key(b).total_cmp(&key(a)));
+                o
+            }
+        };
         let mut tasks: Vec<Option<TaskResult>> = vec![None; nb];
         let mut partial = 0.0;
         for (done, &b) in order.iter().enumerate() {
             let r = self.task(&pick, b, warm[b].as_deref())?;
             warm[b] = Some(r.traj.coeffs.clone());
+            values[b] = Some(self.score_of(&r));
             partial += self.score_of(&r);
             tasks[b] = Some(r);
             if let Some(p) = prune.filter(|p| done + 1 < nb && p.exceeded(partial)) {
@@ -489,9 +503,10 @@ impl Context<'_> {
         beta: f64,
         warm: &mut [Option<Vec<f64>>],
         prune: Option<&Prune>,
+        values: &mut [Option<f64>],
     ) -> Candidate {
         let point = self.grid.point(self.stack.center, alpha, beta);
-        let (result, partial) = match self.evaluate_tasks(point, warm, prune) {
+        let (result, partial) = match self.evaluate_tasks(point, warm, prune, values) {
             Ok(Evaluated::Full { values, .. }) => (Ok(values), None),
             Ok(Evaluated::Pruned {
                 partial,
@@ -520,21 +535,27 @@ impl Context<'_> {
         c
     }
 
-    /// One elevation row, cold start at its first column.
+    /// One elevation row, cold start at its first column, then warm starts
+    /// extrapolated along the row (`super::warm`).
     pub fn row(
         &self,
         e: usize,
         prune: Option<&Prune>,
         progress: &dyn Progress,
     ) -> Option<Vec<Candidate>> {
-        let mut warm: Vec<Option<Vec<f64>>> = vec![None; self.boxes.len()];
+        let mut starts = RowWarm::new(self.boxes.len());
         let alpha = self.grid.alpha(e);
         let mut out = Vec::with_capacity(self.grid.columns(e));
         for f in 0..self.grid.columns(e) {
             if progress.stopped() {
                 return None;
             }
-            out.push(self.candidate(e, f, alpha, self.grid.beta(f), &mut warm, prune));
+            let given = starts.starts(f);
+            let mut warm = given.clone();
+            let beta = self.grid.beta(f);
+            let values = &mut starts.values;
+            out.push(self.candidate(e, f, alpha, beta, &mut warm, prune, values));
+            starts.record(f, &given, &warm);
             progress.advance(self.boxes.len() as u64);
         }
         // a stop during the last candidate cut its solve short: the row is incomplete
