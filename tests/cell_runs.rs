@@ -88,7 +88,11 @@ fn door_velocity_is_collision_free_and_reports_its_clearance() {
     assert!(series.iter().zip(&rows).all(|((_, v), r)| v[0] == *r));
 }
 
-/// energy_optimal_vs_poly7 against layers 1-4 of its stack (36 boxes, no gap): issue 11
+/// The earlier Fig. 6 task of energy_optimal_vs_poly7 (conveyor (0, 1.6, 1.0) m to the
+/// top face (1.85, 0.35, 1.0) m of box (3, 3, 5), no lift or approach; the shipped
+/// scenario now transfers between via points above the pick and the place, see
+/// tests/fig6_cell.rs), rebuilt here from the shipped file with its old ends and
+/// without the shipped [cell], against layers 1-4 of its stack (36 boxes, no gap): issue 11
 /// measured with an independent collision library that the energy-optimal trajectory's
 /// carried box penetrates the layer-4 box centred at (1.50, 0.35, 0.70) m by about
 /// 6 cm at t = 0.67 s, while poly7 and the trapezoid only touch at the place. That was
@@ -101,7 +105,19 @@ fn door_velocity_is_collision_free_and_reports_its_clearance() {
 fn a_colliding_energy_comparison_exits_1_and_says_so() {
     let cell = "\n[cell]\nsafety_distance = 0.05\n\n[cell.stack]\nbox_size = [0.35, 0.35, 0.2]\ncounts = [3, 3, 10]\ncenter = [1.5, 0.0, 1.0]\ngap = 0.0\nplaced = 36\n";
     let p = variant("energy_optimal_vs_poly7", "ec", |t| {
-        t.replace("count = 10", "count = 0") + cell
+        let (a, b) = (t.find("\n[cell]").unwrap(), t.find("\n[bounds]").unwrap());
+        let t = format!("{}{}", &t[..a], &t[b..]);
+        let ends = |t: &str| {
+            (t.lines())
+                .filter(|l| l.starts_with("pick = ") || l.starts_with("place = "))
+                .map(str::to_string)
+                .collect::<Vec<_>>()
+        };
+        let [pick, place] = <[String; 2]>::try_from(ends(&t)).unwrap();
+        t.replace(&pick, "pick = { point = [0.0, 1.6, 1.0], yaw = 0.0 }")
+            .replace(&place, "place = { point = [1.85, 0.35, 1.0], yaw = 0.0 }")
+            .replace("count = 10", "count = 0")
+            + cell
     });
     let out = p.parent().unwrap().join("out");
     let (code, stdout, stderr) = validate(&[

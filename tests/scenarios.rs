@@ -438,7 +438,7 @@ fn out_of_range_values_exit_2_naming_file_key_and_line() {
         ),
         (
             "energy_optimal_vs_poly7",
-            "min_reduction_j = 50.0",
+            "min_reduction_j = 45.0",
             "min_reduction_j = nan",
             "bounds.min_reduction_j",
         ),

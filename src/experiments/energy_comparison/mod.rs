@@ -12,10 +12,14 @@
 //! three-segment baselines, and J- and grid-optimal moves planned under the `[cell]`'s
 //! clearance rule, certified by perturbed re-solves instead of the other method.
 //!
+//! With a `[cell]` and no moves, each optimum is checked to keep the clearance rule
+//! (`clearance_constraint`: the point-to-point planner takes no path constraint).
+//!
 //! `config` is what the scenario gives; `plan` solves the energy-optimal problem (and
 //! checks it with the other method), `moves` the palletizing moves; `run` drives the stages; `trials` is Table 2;
 //! `report` and `recording` present the result.
 
+pub mod clearance_constraint;
 pub mod config;
 pub mod grid_report;
 pub mod moves;
@@ -221,12 +225,20 @@ pub struct EnergyComparison {
     /// trajectory's segment times (same order as `metrics`).
     pub moves: Option<moves::Moves>,
     pub segments: Vec<Option<SegmentTimes>>,
+    /// The point-to-point task's clearance constraint at each optimum (empty with moves,
+    /// whose planner takes it, or without a `[cell]`).
+    pub clearance_constraint: Vec<clearance_constraint::ConstraintStatus>,
 }
 
 impl EnergyComparison {
     /// Whether a played trajectory collides with the cell.
     pub fn collides(&self) -> bool {
         self.checks.iter().any(TrajectoryChecks::collides)
+    }
+    /// Whether an optimum of the point-to-point task violates the clearance rule (it is
+    /// then not the clearance-feasible optimum).
+    pub fn constraint_violated(&self) -> bool {
+        self.clearance_constraint.iter().any(|c| !c.inactive)
     }
 }
 
@@ -258,4 +270,6 @@ impl EnergyComparison {
     }
 }
 
-super::timeseries_experiment!(EnergyComparison, |v| v.bounds.all_hold && !v.collides());
+super::timeseries_experiment!(EnergyComparison, |v| {
+    v.bounds.all_hold && !v.collides() && !v.constraint_violated()
+});

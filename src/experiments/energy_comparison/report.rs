@@ -238,9 +238,10 @@ fn bounds(s: &mut String, v: &EnergyComparison) {
             .unwrap_or_else(|| "-".into())
     );
     crate::experiments::clearance::report(s, &v.checks);
+    super::clearance_constraint::report(s, &v.clearance_constraint);
     let _ = writeln!(
         s,
-        "result: {}{}",
+        "result: {}{}{}",
         if b.all_hold {
             "all bounds hold"
         } else {
@@ -248,6 +249,11 @@ fn bounds(s: &mut String, v: &EnergyComparison) {
         },
         if v.collides() {
             "; a trajectory COLLIDES with the cell (exit 1)"
+        } else {
+            ""
+        },
+        if v.constraint_violated() {
+            "; an optimum VIOLATES the clearance rule (exit 1)"
         } else {
             ""
         }
@@ -376,6 +382,10 @@ pub struct Summary<'a> {
     /// and, per trajectory, when its lift ends and its approach starts (s).
     pub moves: Option<super::moves::Moves>,
     pub segments: &'a [Option<super::SegmentTimes>],
+    /// Point-to-point task with a `[cell]`: per optimum, whether the clearance rule holds
+    /// at every sample (`inactive`: the unconstrained optimum is the constrained one),
+    /// its least margin (m), time and pair; empty otherwise.
+    pub clearance_constraint: &'a [super::clearance_constraint::ConstraintStatus],
 }
 
 /// `summary.json` of an energy comparison.
@@ -419,6 +429,7 @@ pub fn summary(v: &EnergyComparison) -> Summary<'_> {
         collides: v.collides(),
         moves: v.moves,
         segments: &v.segments,
+        clearance_constraint: &v.clearance_constraint,
     }
 }
 

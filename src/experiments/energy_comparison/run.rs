@@ -107,6 +107,9 @@ pub fn run(
     for (c, rec) in v.checks.iter_mut().zip(&v.records) {
         clearance::add_measured(c, robot, rec);
     }
+    if v.moves.is_none() {
+        v.clearance_constraint = super::clearance_constraint::status(&v.checks);
+    }
     Ok(v)
 }
 
@@ -225,6 +228,7 @@ fn compare(
         cell: Vec::new(),
         moves: mv,
         segments,
+        clearance_constraint: Vec::new(),
     })
 }
 
