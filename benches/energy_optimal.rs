@@ -45,7 +45,8 @@ fn bench(c: &mut Criterion) {
     }
 }
 
-/// The palletizing-moves solve (issue 11) of the Fig. 6 task of `energy_optimal_vs_poly7`
+/// The palletizing-moves solve (issue 11) of the earlier Fig. 6 task of
+/// `energy_optimal_vs_poly7`, (0, 1.6, 1.0) m to (1.85, 0.35, 1.0) m
 /// (yaw kept, lift = approach = 0.1 m, the drive limits), basis 12, cold: J and the grid
 /// energy as objectives.
 fn moves(c: &mut Criterion) {

@@ -1,6 +1,7 @@
 //! Speed of the grid-energy direct solve against the J solve at the same settings
 //! (issue 10: at most 2x), in the two configurations the harness uses:
-//! * comparison: the Fig. 6 task of `energy_optimal_vs_poly7`, basis 12, cold start,
+//! * comparison: the earlier Fig. 6 task of `energy_optimal_vs_poly7` ((0, 1.6, 1.0) m
+//!   to (1.85, 0.35, 1.0) m), basis 12, cold start,
 //!   torque limits on (as `validate` runs it);
 //! * search: a task of the pick-point search, basis 8 with 16 Gauss points, warm started
 //!   from the optimum of a neighbouring task (as the search's rows are).

@@ -13,7 +13,9 @@ use palletizer_energy::energy_optimal::{
 use palletizer_energy::kinematics::PalletizerKinematics;
 use palletizer_energy::trajectory::{Poly7, Sampled, Trajectory, Trapezoid};
 
-/// The Fig. 6 task of `scenarios/energy_optimal_vs_poly7.toml`: joints 1-3 at both ends.
+/// The earlier Fig. 6 task of `scenarios/energy_optimal_vs_poly7.toml` (conveyor
+/// (0, 1.6, 1.0) m to (1.85, 0.35, 1.0) m; the shipped file now transfers between via
+/// points): joints 1-3 at both ends.
 fn task() -> ([f64; 4], [f64; 4]) {
     let d = palletizer();
     let l = loops(&d);

@@ -1,5 +1,5 @@
-//! Palletizing moves (issue 11): the tool Jacobian, the moves solve on the Fig. 6 task
-//! of `energy_optimal_vs_poly7` (vertical lift and approach, the segment times, both
+//! Palletizing moves (issue 11): the tool Jacobian, the moves solve on the earlier Fig. 6
+//! task of `energy_optimal_vs_poly7`, (0, 1.6, 1.0) m to (1.85, 0.35, 1.0) m (vertical lift and approach, the segment times, both
 //! objectives, local optimality), and path constraints of known geometry (kept at
 //! every 1 ms sample; an impossible one fails with the typed error).
 
