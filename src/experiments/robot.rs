@@ -1,12 +1,14 @@
 //! The loaded robot as the experiments use it: its rigid-body dynamics (and those of its
 //! empty gripper, for return moves), the
 //! closed-form kinematics of its tool frame, and trajectory ends resolved to joint angles (checked against the joint and
-//! combined limits, or through the inverse kinematics).
+//! combined limits, or through the inverse kinematics), and the prototype's internal
+//! steps that resolve the empty robot's reducer modes ([`resolving_substeps`]).
 
 use super::RunError;
 use super::config::{EndPoint, Robot};
 use crate::dynamics::rnea::Rdm;
 use crate::kinematics::PalletizerKinematics;
+use crate::virtual_prototype::VpmSettings;
 use toml::Spanned;
 
 /// The closed-form kinematics of the robot's tool frame.
@@ -77,3 +79,45 @@ pub fn endpoint(
         Err(RunError::input(key, e, "give 'joints' or 'point'"))
     }
 }
+
+/// Internal steps per output period that resolve the reducer modes of `robot` at
+/// `theta` under the explicit spring scheme (`virtual_prototype`): for every driven
+/// joint k with the link-side inertia `M_kk` (the URDF's mass matrix at `theta`),
+/// `h <= sqrt(M_kk / K_k)` (`omega h <= 1`, stability needing `< 2`) and
+/// `h <= 0.5 M_kk / B_k` (the damper with its extrapolated rate `1.5 v_k - 0.5 v_(k-1)`
+/// alone has the roots of `z^2 - (1 - 1.5 a) z - 0.5 a`, `a = B h / M`: marginal at
+/// `a = 1`); never fewer than `settings.substeps`. The loaded robot keeps its default
+/// (joint 4: `M_44` about 2.3 kg m^2); without the payload joint 4 carries only the
+/// flange (`M_44` about 0.015 kg m^2), a mode the default 0.5 ms step does not resolve
+/// (the run diverges within its first steps).
+pub fn resolving_substeps(
+    robot: &Robot,
+    rdm: &Rdm,
+    theta: &[f64; 4],
+    settings: &VpmSettings,
+) -> Result<usize, RunError> {
+    let m = rdm.mass_matrix(theta);
+    let mut h = settings.output_dt / settings.substeps as f64;
+    for (k, d) in robot.drives.iter().enumerate().take(m.nrows()) {
+        let i = m[(k, k)];
+        let hk = (i / d.stiffness()).sqrt().min(if d.damping() > 0.0 {
+            0.5 * i / d.damping()
+        } else {
+            f64::INFINITY
+        });
+        if !(hk * MAX_SUBSTEPS as f64 >= settings.output_dt) {
+            return Err(RunError::Model(format!(
+                "joint {} of the empty robot: its reducer mode (link-side inertia {i:.3e} kg m^2, stiffness {:.3e} N m/rad, damping {:.3e} N m s/rad) needs an internal step of {hk:.3e} s, more than {MAX_SUBSTEPS} per output period: give the gripper's inertia in the URDF",
+                k + 1,
+                d.stiffness(),
+                d.damping()
+            )));
+        }
+        h = h.min(hk);
+    }
+    Ok(((settings.output_dt / h).ceil() as usize).max(settings.substeps))
+}
+
+/// Most internal steps per output period [`resolving_substeps`] accepts (the shipped
+/// robot's empty returns need 40).
+pub const MAX_SUBSTEPS: usize = 1000;

@@ -276,9 +276,32 @@ fn motion_work(
 /// robot (at least [`RETURN_SUBSTEPS`] per output period): its prototype steps against
 /// the limit (when `[compare] prototype` is on).
 /// Internal steps per output period of the empty returns on the shipped robot
-/// (`experiments::pick_point::compare::resolving_substeps`: 40 at 1 ms, for joint 4
+/// (`experiments::robot::resolving_substeps`: 40 at 1 ms, for joint 4
 /// without the payload).
 const RETURN_SUBSTEPS: f64 = 40.0;
+
+/// The energy comparison's return moves play the task's duration again in the empty
+/// prototype, at the empty robot's finer internal step (at least [`RETURN_SUBSTEPS`] per
+/// output period): their prototype steps per return against the limit.
+fn return_work(
+    s: &Scenario,
+    v: &Spanned<f64>,
+    sim: Option<&SimulationSection>,
+) -> Result<(), ScenarioError> {
+    let get = |f: fn(&SimulationSection) -> Option<f64>, d: f64| sim.and_then(f).unwrap_or(d);
+    let t = *v.get_ref() + get(|x| x.settle.as_ref().map(|v| *v.get_ref()), 0.0);
+    let dt = get(|x| x.output_dt.as_ref().map(|v| *v.get_ref()), 1e-3);
+    let sub = get(|x| x.substeps.as_ref().map(|v| *v.get_ref() as f64), 1.0);
+    let steps = t / dt * sub.max(RETURN_SUBSTEPS);
+    work(
+        s,
+        "task.duration",
+        v,
+        "prototype steps of a return move",
+        steps,
+        limits::MAX_STEPS,
+    )
+}
 
 fn whole_stack_work(s: &Scenario, c: &pp::Config, boxes: f64) -> Result<(), ScenarioError> {
     if !c.compare.as_ref().and_then(|x| x.prototype).unwrap_or(true) {
@@ -480,6 +503,7 @@ fn energy_comparison(s: &Scenario, c: &ec::Config) -> Result<(), ScenarioError> 
         (Some(d), None) => {
             within(s, "task.duration", d, 0.0, limits::MAX_DURATION, true)?;
             motion_work(s, "task.duration", d, c.simulation.as_ref(), false)?;
+            return_work(s, d, c.simulation.as_ref())?;
         }
         (None, Some(v)) => {
             let (lo, hi) = limits::MEAN_SPEED;

@@ -15,6 +15,9 @@
 //! With a `[cell]` and no moves, each optimum is checked to keep the clearance rule
 //! (`clearance_constraint`: the point-to-point planner takes no path constraint).
 //!
+//! After the tasks, each trajectory kind's return move (place -> pick, empty gripper) is
+//! planned and played (`returns`), reported apart with the cycle totals.
+//!
 //! `config` is what the scenario gives; `plan` solves the energy-optimal problem (and
 //! checks it with the other method), `moves` the palletizing moves; `run` drives the stages; `trials` is Table 2;
 //! `report` and `recording` present the result.
@@ -26,6 +29,7 @@ pub mod moves;
 pub mod plan;
 pub mod recording;
 pub mod report;
+pub mod returns;
 pub mod run;
 pub mod trials;
 
@@ -228,6 +232,8 @@ pub struct EnergyComparison {
     /// The point-to-point task's clearance constraint at each optimum (empty with moves,
     /// whose planner takes it, or without a `[cell]`).
     pub clearance_constraint: Vec<clearance_constraint::ConstraintStatus>,
+    /// The return moves (place -> pick, empty gripper) and the cycle totals.
+    pub returns: Option<returns::Returns>,
 }
 
 impl EnergyComparison {

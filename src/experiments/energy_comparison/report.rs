@@ -19,6 +19,9 @@ pub fn text(v: &EnergyComparison) -> String {
     table(&mut s, v);
     super::grid_report::text(&mut s, v);
     trials(&mut s, v);
+    if let Some(r) = &v.returns {
+        super::returns::report(&mut s, r, v.policy);
+    }
     bounds(&mut s, v);
     s
 }
@@ -386,6 +389,10 @@ pub struct Summary<'a> {
     /// at every sample (`inactive`: the unconstrained optimum is the constrained one),
     /// its least margin (m), time and pair; empty otherwise.
     pub clearance_constraint: &'a [super::clearance_constraint::ConstraintStatus],
+    /// The return moves (place -> pick, empty gripper): per trajectory kind J, E, the
+    /// model's and the prototype's grid energy per policy, E_a; and `cycle`, the task
+    /// plus its return.
+    pub returns: Option<&'a super::returns::Returns>,
 }
 
 /// `summary.json` of an energy comparison.
@@ -430,6 +437,7 @@ pub fn summary(v: &EnergyComparison) -> Summary<'_> {
         moves: v.moves,
         segments: &v.segments,
         clearance_constraint: &v.clearance_constraint,
+        returns: v.returns.as_ref(),
     }
 }
 

@@ -110,6 +110,7 @@ pub fn run(
     if v.moves.is_none() {
         v.clearance_constraint = super::clearance_constraint::status(&v.checks);
     }
+    v.returns = Some(super::returns::run(cfg, robot, &v, progress)?);
     Ok(v)
 }
 
@@ -229,6 +230,7 @@ fn compare(
         moves: mv,
         segments,
         clearance_constraint: Vec::new(),
+        returns: None,
     })
 }
 
