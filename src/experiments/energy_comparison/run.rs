@@ -107,6 +107,10 @@ pub fn run(
     for (c, rec) in v.checks.iter_mut().zip(&v.records) {
         clearance::add_measured(c, robot, rec);
     }
+    if v.moves.is_none() {
+        v.clearance_constraint = super::clearance_constraint::status(&v.checks);
+    }
+    v.returns = Some(super::returns::run(cfg, robot, &v, progress)?);
     Ok(v)
 }
 
@@ -225,6 +229,8 @@ fn compare(
         cell: Vec::new(),
         moves: mv,
         segments,
+        clearance_constraint: Vec::new(),
+        returns: None,
     })
 }
 

@@ -1,6 +1,6 @@
 //! The search over the candidate grid (Sec. 4, eq. (19)-(22)): for every candidate,
 //! every box's task is planned energy-optimally (direct method, warm-started from the
-//! neighbouring candidate of the same elevation row) in `t_f = d / v_mean,max`
+//! neighbouring candidates of the same elevation row, `super::warm`) in `t_f = d / v_mean,max`
 //! (eq. (11)); `J_S` and `E_S` sum J and E over the stack (eq. (19)), `E_grid,S` the
 //! model's grid energy (drive file's policy). The objective ([`Objective`]) is J
 //! (eq. (10), the paper's) or the grid energy (the direct method's grid objective under
@@ -16,6 +16,7 @@
 
 use super::infeasible::{Category, Infeasible, TaskFailure};
 use super::stack::{Grid, Stack, StackBox};
+use super::warm::RowWarm;
 use crate::energy_optimal::direct::{
     self, BasisTrajectory, DirectOptions, JointLimits, MovesOptions,
 };
@@ -88,6 +89,8 @@ pub struct Context<'a> {
     pub grid_model: GridModel,
     /// Palletizing moves of the certification's plans (None: one transfer per task).
     pub moves: Option<SearchMoves>,
+    /// Prune the grid stage (`[search] prune`, `super::prune`).
+    pub prune: bool,
 }
 
 /// The search's palletizing moves (`super::moves`).
@@ -109,6 +112,50 @@ pub enum Objective {
     /// The model's grid energy, under these drive limits per joint (peak torque,
     /// torque-speed line, link speed).
     GridEnergy(Vec<JointLimits>),
+}
+
+/// A candidate evaluated over the stack: to the end, with its sums and every task's
+/// share of the score (box order), or pruned after `done` of its boxes with the partial
+/// score `partial` above `bound` (`super::prune`).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Evaluated {
+    Full {
+        values: StackValues,
+        tasks: Vec<f64>,
+    },
+    Pruned {
+        partial: f64,
+        bound: f64,
+        done: usize,
+    },
+}
+
+/// Relative margin of the pruning test over the bound (`super::prune`): 0.5 %, the
+/// certification's `BOUND_MARGIN`. A candidate's J_S depends on its warm start by up to
+/// 0.15 % with active torque limits (`super::certify`) and 0.17 % measured in
+/// tests/pick_point_prune.rs (the bound's candidate in the coarse pass against its row).
+pub const PRUNE_MARGIN: f64 = 5e-3;
+
+/// What the rows are pruned with.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Prune {
+    /// The best score of the coarse pass.
+    pub bound: f64,
+    /// Box indices in the order they are planned.
+    pub order: Vec<usize>,
+    /// Candidates of the coarse pass, and of them feasible.
+    pub coarse: usize,
+    pub coarse_feasible: usize,
+    /// Steps of the descent, and the grid indices (e, f) of the bound's candidate.
+    pub descent_steps: usize,
+    pub at: [usize; 2],
+}
+
+impl Prune {
+    /// Whether a partial sum proves the candidate above the bound.
+    pub fn exceeded(&self, partial: f64) -> bool {
+        partial > self.bound * (1.0 + PRUNE_MARGIN)
+    }
 }
 
 /// A feasible candidate's sums over the stack.
@@ -365,10 +412,56 @@ impl Context<'_> {
         point: [f64; 3],
         warm: &mut [Option<Vec<f64>>],
     ) -> Result<StackValues, Infeasible> {
+        match self.evaluate_tasks(point, warm, None, &mut vec![None; self.boxes.len()])? {
+            Evaluated::Full { values, .. } => Ok(values),
+            Evaluated::Pruned { .. } => unreachable!("no pruning without a bound"),
+        }
+    }
+
+    /// Evaluate a pick point over the stack, stopping when the partial score proves it
+    /// above `prune`'s bound (`super::prune`). With `prune` the boxes are planned in
+    /// descending order of `values` (every box's task value where it was last planned,
+    /// updated here; boxes without one first); the sums are taken in box order whatever
+    /// the planning order.
+    pub fn evaluate_tasks(
+        &self,
+        point: [f64; 3],
+        warm: &mut [Option<Vec<f64>>],
+        prune: Option<&Prune>,
+        values: &mut [Option<f64>],
+    ) -> Result<Evaluated, Infeasible> {
         let pick = self.pick(point)?;
-        let (mut js, mut es, mut egs, mut worst) = (0.0, 0.0, 0.0, 0.0f64);
-        for b in 0..self.boxes.len() {
+        let nb = self.boxes.len();
+        let order: Vec<usize> = match prune {
+            None => (0..nb).collect(),
+            Some(p) => {
+                // boxes not planned yet first (in the bound's order), then by descending
+                // value where last planned (a stable sort of the bound's order)
+                let key = |b: usize| values[b].unwrap_or(f64::INFINITY);
+                let mut o = p.order.clone();
+                o.sort_by(|&a, &b| key(b).total_cmp(&key(a)));
+                o
+            }
+        };
+        let mut tasks: Vec<Option<TaskResult>> = vec![None; nb];
+        let mut partial = 0.0;
+        for (done, &b) in order.iter().enumerate() {
             let r = self.task(&pick, b, warm[b].as_deref())?;
+            warm[b] = Some(r.traj.coeffs.clone());
+            values[b] = Some(self.score_of(&r));
+            partial += self.score_of(&r);
+            tasks[b] = Some(r);
+            if let Some(p) = prune.filter(|p| done + 1 < nb && p.exceeded(partial)) {
+                return Ok(Evaluated::Pruned {
+                    partial,
+                    bound: p.bound,
+                    done: done + 1,
+                });
+            }
+        }
+        let tasks: Vec<TaskResult> = tasks.into_iter().flatten().collect();
+        let (mut js, mut es, mut egs, mut worst) = (0.0, 0.0, 0.0, 0.0f64);
+        for r in &tasks {
             js += r.j;
             es += r.e;
             egs += r.e_grid;
@@ -377,18 +470,28 @@ impl Context<'_> {
                     worst = worst.max(r.peak[k] / l[k]);
                 }
             }
-            warm[b] = Some(r.traj.coeffs);
         }
-        Ok(StackValues {
-            j_s: js,
-            e_s: es,
-            e_grid_s: egs,
-            score: match self.objective {
-                Objective::J => js,
-                Objective::GridEnergy(_) => egs,
+        Ok(Evaluated::Full {
+            values: StackValues {
+                j_s: js,
+                e_s: es,
+                e_grid_s: egs,
+                score: match self.objective {
+                    Objective::J => js,
+                    Objective::GridEnergy(_) => egs,
+                },
+                worst_torque_ratio: worst,
             },
-            worst_torque_ratio: worst,
+            tasks: tasks.iter().map(|r| self.score_of(r)).collect(),
         })
+    }
+
+    /// A task's share of the score.
+    fn score_of(&self, r: &TaskResult) -> f64 {
+        match self.objective {
+            Objective::J => r.j,
+            Objective::GridEnergy(_) => r.e_grid,
+        }
     }
 
     /// The candidate at (alpha, beta); `e`, `f` are its grid indices.
@@ -399,26 +502,60 @@ impl Context<'_> {
         alpha: f64,
         beta: f64,
         warm: &mut [Option<Vec<f64>>],
+        prune: Option<&Prune>,
+        values: &mut [Option<f64>],
     ) -> Candidate {
         let point = self.grid.point(self.stack.center, alpha, beta);
-        let result = self.evaluate(point, warm);
-        if result.is_err() {
-            // a failed candidate leaves no warm start behind
-            warm.iter_mut().for_each(|w| *w = None);
+        let (result, partial) = match self.evaluate_tasks(point, warm, prune, values) {
+            Ok(Evaluated::Full { values, .. }) => (Ok(values), None),
+            Ok(Evaluated::Pruned {
+                partial,
+                bound,
+                done,
+            }) => {
+                let boxes = self.boxes.len();
+                let why = Infeasible::Pruned {
+                    partial,
+                    bound,
+                    done,
+                    boxes,
+                };
+                (Err(why), Some(partial))
+            }
+            Err(why) => {
+                // a failed candidate leaves no warm start behind
+                warm.iter_mut().for_each(|w| *w = None);
+                (Err(why), None)
+            }
+        };
+        let mut c = Candidate::of(e, f, alpha, beta, point, result);
+        if let Some(p) = partial {
+            c.score = p;
         }
-        Candidate::of(e, f, alpha, beta, point, result)
+        c
     }
 
-    /// One elevation row, cold start at its first column.
-    pub fn row(&self, e: usize, progress: &dyn Progress) -> Option<Vec<Candidate>> {
-        let mut warm: Vec<Option<Vec<f64>>> = vec![None; self.boxes.len()];
+    /// One elevation row, cold start at its first column, then warm starts
+    /// extrapolated along the row (`super::warm`).
+    pub fn row(
+        &self,
+        e: usize,
+        prune: Option<&Prune>,
+        progress: &dyn Progress,
+    ) -> Option<Vec<Candidate>> {
+        let mut starts = RowWarm::new(self.boxes.len());
         let alpha = self.grid.alpha(e);
         let mut out = Vec::with_capacity(self.grid.columns(e));
         for f in 0..self.grid.columns(e) {
             if progress.stopped() {
                 return None;
             }
-            out.push(self.candidate(e, f, alpha, self.grid.beta(f), &mut warm));
+            let given = starts.starts(f);
+            let mut warm = given.clone();
+            let beta = self.grid.beta(f);
+            let values = &mut starts.values;
+            out.push(self.candidate(e, f, alpha, beta, &mut warm, prune, values));
+            starts.record(f, &given, &warm);
             progress.advance(self.boxes.len() as u64);
         }
         // a stop during the last candidate cut its solve short: the row is incomplete
@@ -430,10 +567,12 @@ impl Context<'_> {
 
     /// Evaluate the rows of a shard (`shard = (k, n)`: rows with e % n == k), in
     /// parallel; rows interrupted by a stop are left out (the result says which rows
-    /// are complete).
+    /// are complete). With `prune` (the coarse pass's, `super::prune`) the rows are
+    /// pruned with its bound.
     pub fn search(
         &self,
         shard: (usize, usize),
+        prune: Option<&Prune>,
         progress: &dyn Progress,
     ) -> (Vec<Candidate>, Vec<usize>) {
         let rows: Vec<usize> = (0..self.grid.elevations)
@@ -441,7 +580,7 @@ impl Context<'_> {
             .collect();
         let results: Vec<(usize, Option<Vec<Candidate>>)> = rows
             .par_iter()
-            .map(|&e| (e, self.row(e, progress)))
+            .map(|&e| (e, self.row(e, prune, progress)))
             .collect();
         let mut cands = Vec::new();
         let mut complete = Vec::new();
