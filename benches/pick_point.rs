@@ -1,11 +1,13 @@
 //! Speed of the pick-point search's unit of work: one candidate pick point over the
 //! shipped scenario's 63-box stack (3 x 3 x 7, gripper on the top face; 63
 //! energy-optimal task solves, joint 4 keeping the grid's yaw), warm-started from a
-//! neighbour 1 cm away as in a grid row, and cold. The paper-scale search (100 x 100
-//! candidates) is timed by `validate scenarios/pick_point_search.toml` itself (target:
-//! < 60 s on 2 cores); this bench gives the time per solve on one core. `search_with_cell` times the
-//! whole search of `tests/data/pick_point_cell.toml` (30 candidates, 8 boxes, a
-//! `[cell]`) lazily certified and with `--clearance all`.
+//! neighbour 1 cm away as in a grid row, and cold: the time per solve on one core.
+//! `search_with_cell` times the whole search of `tests/data/pick_point_cell.toml` (30
+//! candidates, 8 boxes, a `[cell]`) lazily certified and with `--clearance all`.
+//! `paper_scale` times the shipped search (`scenarios/pick_point_search.toml`, 100 x 100
+//! candidates, its optimum certified) without its whole-stack comparison, exhaustive and
+//! pruned, on every core (issue 11's target: 120 s on 2 cores); each sample is a whole
+//! search (minutes), so run it alone: `cargo bench --bench pick_point -- paper_scale`.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use palletizer_energy::dynamics::core::{CoreKind, RigidCore};
@@ -130,5 +132,43 @@ fn bench_cell(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench, bench_cell);
+fn bench_paper_scale(c: &mut Criterion) {
+    use palletizer_energy::experiments::Silent;
+    use palletizer_energy::experiments::pick_point::{self, ClearanceMode, Job};
+    use palletizer_energy::scenario::ExperimentConfig;
+    let scn = Scenario::from_file(Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scenarios/pick_point_search.toml"
+    )))
+    .unwrap();
+    let robot = scn.load_robot().unwrap();
+    let ExperimentConfig::PickPointSearch(shipped) = &scn.experiment else {
+        panic!("a pick-point search")
+    };
+    let mut g = c.benchmark_group("paper_scale");
+    g.sample_size(10);
+    for (name, prune) in [("exhaustive", false), ("pruned", true)] {
+        let mut config = shipped.clone();
+        config.search.prune = Some(prune);
+        // the search and its certification, not the whole-stack comparison
+        config
+            .compare
+            .get_or_insert_with(Default::default)
+            .prototype = Some(false);
+        g.bench_function(name, |b| {
+            b.iter(|| {
+                let job = Job {
+                    config: &config,
+                    shard: (0, 1),
+                    merged: None,
+                    clearance: ClearanceMode::Lazy,
+                };
+                pick_point::run(job, &robot, &Silent).unwrap()
+            })
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, bench, bench_cell, bench_paper_scale);
 criterion_main!(benches);
