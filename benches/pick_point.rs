@@ -79,9 +79,9 @@ fn bench(c: &mut Criterion) {
         moves: None,
         prune: false,
     };
-    // near the optimum of the shipped search, (0.8436, -0.6677, 0.3489) m
-    let p0 = [0.84, -0.67, 0.35];
-    let p1 = [0.85, -0.67, 0.35];
+    // near the optimum of the shipped search, (0.9196, -0.8000, 0.5481) m
+    let p0 = [0.92, -0.81, 0.55];
+    let p1 = [0.93, -0.81, 0.55];
     let mut warm = vec![None; boxes.len()];
     ctx.evaluate(p0, &mut warm).unwrap();
     let mut g = c.benchmark_group("pick_point_candidate_63_solves");

@@ -8,8 +8,8 @@
 //!   layer 7 cannot be placed at all (the arm reaches over the boxes placed before them,
 //!   or the waist meets the parallel arm), whatever the pick point;
 //! - a pick point whose carried box lies in the stack (the grid stage's optimum of the
-//!   shipped search, measured by the lead near (0.8433, -0.6678, 0.3497) m) is refused at
-//!   its pick pose with the pair named, without a plan;
+//!   shipped search before its pick test saw the carried box, (0.8433, -0.6678, 0.3497) m)
+//!   is refused by that test, and the cell refuses its pick pose with the pair named;
 //! - on tests/data/pick_point_moves.toml, the candidate's reported failure is the first
 //!   failing task in stacking order, as planning every task one by one finds it.
 
@@ -133,11 +133,19 @@ fn the_shipped_stack_keeps_the_rule_at_every_place_but_the_far_column_of_layer_7
 fn a_pick_point_whose_carried_box_lies_in_the_stack_is_refused_with_the_pair() {
     let s = Setup::new(&shipped_with_cell("pick"));
     s.with(|ctx, m, cell| {
-        // the grid stage's optimum: 0.1 m outside the stack's bounding box (its own
-        // test), but the carried box (0.35 m wide, hanging 0.2 m below the tool point)
-        // reaches into box (1, 1, 1) by 3.2 cm (measured 2026-12-12; bound 2 cm)
+        // the grid stage's optimum before its pick test saw the carried box: the tool
+        // point 0.1 m outside the stack's bounding box, but the carried box (0.35 m
+        // wide, hanging 0.2 m below the tool point) reaches into box (1, 1, 1) by 3.2 cm
+        // (measured 2026-12-12; bound 2 cm). The grid stage now refuses it itself
         let point = [0.8433, -0.6678, 0.3497];
-        let e = moves::evaluate(ctx, m, Some(cell), point)
+        let e = ctx.pick(point).unwrap_err().to_string();
+        assert!(e.contains("carried box inside the stack"), "{e}");
+        // and the cell, independently: box (1, 1, 1) is placed first, with no box
+        // present, so its pick pose keeps the rule; box (2, 1, 1)'s pick pose, with box
+        // (1, 1, 1) placed, does not, and the sweep's own query agrees
+        let pick = ctx.kin.inverse(point, 0.0).unwrap();
+        assert!(moves::end_poses(ctx, m, cell, &pick, 0).is_ok());
+        let e = moves::end_poses(ctx, m, cell, &pick, 1)
             .unwrap_err()
             .to_string();
         assert!(
@@ -147,10 +155,6 @@ fn a_pick_point_whose_carried_box_lies_in_the_stack_is_refused_with_the_pair() {
                 && e.contains("payload / stack: box (1, 1, 1)"),
             "{e}"
         );
-        // box (1, 1, 1) itself is placed first, with no box present: its pick pose keeps
-        // the rule, and the independent query there is clear of the floor
-        let pick = ctx.pick(point).unwrap();
-        assert!(moves::end_poses(ctx, m, cell, &pick, 0).is_ok());
         let c = cell.checker(1).clearance(&cell.path(1).full(&pick[..3]));
         assert!(c.distance < -0.02, "{c:?}");
     });

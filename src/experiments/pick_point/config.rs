@@ -51,7 +51,8 @@ pub struct SearchSection {
     /// [`super::prune`]).
     #[serde(default)]
     pub prune: Option<bool>,
-    /// Clearance kept between a pick point and the stack's bounding box, m (default 0.1).
+    /// Clearance kept between the carried box at the pick and the stack's bounding box,
+    /// m (default 0.1).
     #[serde(default)]
     pub clearance: Option<Spanned<f64>>,
     /// With a `[cell]`: samples whose tool point lies within this distance of the

@@ -10,7 +10,8 @@ use std::fmt;
 /// Why a candidate pick point, or one of its tasks, is infeasible.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Infeasible {
-    /// The pick point lies in the stack's bounding box grown by the clearance (m).
+    /// The carried box at the pick reaches into the stack's bounding box grown by the
+    /// clearance (m).
     InsideStack { clearance: f64 },
     /// The pick point itself has no valid inverse kinematics.
     PickPoint(IkError),
@@ -91,7 +92,7 @@ pub enum Category {
 impl Category {
     pub fn label(self) -> &'static str {
         match self {
-            Category::InsideStack => "pick point inside the stack (or its clearance)",
+            Category::InsideStack => "carried box at the pick inside the stack (or its clearance)",
             Category::Singular => "pick point at the singular full reach",
             Category::OutOfReach => "pick point out of reach",
             Category::OnWaistAxis => "pick point on the waist axis",
@@ -164,7 +165,7 @@ impl fmt::Display for Infeasible {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             Infeasible::InsideStack { clearance } => {
-                write!(f, "inside the stack (clearance {clearance} m)")
+                write!(f, "carried box inside the stack (clearance {clearance} m)")
             }
             Infeasible::PickPoint(e) => write!(f, "{e}"),
             Infeasible::Task { index, why } => write!(f, "box {index:?}: {why}"),

@@ -246,7 +246,13 @@ fn points(s: &mut String, v: &SearchOutcome) {
     };
     let _ = writeln!(s, "{}", row("best grid point", &v.grid_best));
     let _ = writeln!(s, "{}", row("refined optimum", &v.refined));
-    let _ = writeln!(s, "{}", row("worst feasible point", &v.worst_feasible));
+    // with pruning the worst candidates were never evaluated to the end
+    let worst = if v.prune.is_some() {
+        "worst evaluated point (pruned search: the worse ones stopped early)"
+    } else {
+        "worst feasible point"
+    };
+    let _ = writeln!(s, "{}", row(worst, &v.worst_feasible));
     let _ = writeln!(s, "{}", row("workspace-edge point", &v.edge));
     let _ = writeln!(
         s,

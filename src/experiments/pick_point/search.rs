@@ -6,7 +6,7 @@
 //! (eq. (10), the paper's) or the grid energy (the direct method's grid objective under
 //! the drive limits); a candidate's `score` is its sum over the stack, and the search
 //! ranks by it. A candidate
-//! inside the stack, unreachable, outside the joint or torque limits on any task, or
+//! whose carried box is inside the stack, unreachable, outside the joint or torque limits on any task, or
 //! whose solve fails (including a solve that does not converge: "no convergence,
 //! residual r") is infeasible with the reason, never dropped.
 //!
@@ -253,12 +253,21 @@ impl Context<'_> {
         d / self.mean_speed
     }
 
-    /// The pick angles of a candidate point, unless it lies in the stack's bounding box
-    /// grown by the clearance or has no valid inverse kinematics.
+    /// The pick angles of a candidate point, unless the carried box there reaches into
+    /// the stack's bounding box grown by the clearance, or the point has no valid inverse
+    /// kinematics. The carried box at the pick is its place box moved by the pick point
+    /// minus the place point (the grid's yaw at both ends), so the test holds for any
+    /// place kind and tool offset.
     pub fn pick(&self, point: [f64; 3]) -> Result<[f64; 4], Infeasible> {
         let (lo, hi) = self.stack.bounds();
         let c = self.clearance;
-        if (0..3).all(|a| point[a] > lo[a] - c && point[a] < hi[a] + c) {
+        let offset = self
+            .boxes
+            .first()
+            .map_or([0.0; 3], |b| [0, 1, 2].map(|a| b.center[a] - b.place[a]));
+        let half = self.stack.box_size.map(|s| 0.5 * s);
+        let centre = [0, 1, 2].map(|a| point[a] + offset[a]);
+        if (0..3).all(|a| centre[a] + half[a] > lo[a] - c && centre[a] - half[a] < hi[a] + c) {
             return Err(Infeasible::InsideStack { clearance: c });
         }
         self.kin.inverse(point, 0.0).map_err(Infeasible::PickPoint)
