@@ -15,13 +15,10 @@
 
 mod common;
 use common::*;
-use palletizer_energy::dynamics::core::{CoreKind, RigidCore};
-use palletizer_energy::dynamics::rnea::Rdm;
-use palletizer_energy::energy_optimal::RobotModel;
 use palletizer_energy::energy_optimal::path::{PathConstraint, Segment};
 use palletizer_energy::experiments::pick_point::clearance::SearchCell;
 use palletizer_energy::experiments::pick_point::{self, Context, moves, run::search_moves};
-use palletizer_energy::experiments::{planning, robot::kinematics};
+use palletizer_energy::experiments::planning;
 use palletizer_energy::scenario::{ExperimentConfig, Scenario};
 
 /// The shipped search's text with moves (lift 0.1 m, approach 0.3 m) and a [cell]
@@ -63,24 +60,18 @@ impl Setup {
             panic!("a pick-point search")
         };
         let robot = self.scn.load_robot().unwrap();
-        let kin = kinematics(&robot).unwrap();
-        let (stack, places) = pick_point::stack_and_places(cfg, &kin).unwrap();
-        let core = RigidCore::new(CoreKind::Urdf, Rdm::new(&robot.desc).unwrap())
-            .unwrap()
-            .reduced()
-            .unwrap();
-        let model = RobotModel::palletizer_keeping_yaw(&core, &robot.drives, pick_point::GRID_YAW);
-        let grid = pick_point::context(cfg, &robot, &model, &kin, &stack, places);
-        let ctx = Context {
-            speed_limits: Some(planning::speed_limits(&robot.desc, &robot.drives)),
-            moves: search_moves(cfg, &robot, &grid),
-            ..grid.clone()
-        };
-        let m = ctx.moves.clone().expect("the scenario's moves");
-        let cell = SearchCell::new(cfg, &robot, &ctx)
-            .unwrap()
-            .expect("a [cell]");
-        f(&ctx, &m, &cell)
+        common::search_context::with_grid_context(cfg, &robot, |grid| {
+            let ctx = Context {
+                speed_limits: Some(planning::speed_limits(&robot.desc, &robot.drives)),
+                moves: search_moves(cfg, &robot, grid),
+                ..grid.clone()
+            };
+            let m = ctx.moves.clone().expect("the scenario's moves");
+            let cell = SearchCell::new(cfg, &robot, &ctx)
+                .unwrap()
+                .expect("a [cell]");
+            f(&ctx, &m, &cell)
+        })
     }
 }
 

@@ -7,13 +7,11 @@
 //! - bad move keys exit 2 naming the key and its line.
 
 mod common;
+use common::search_context::with_grid_context;
 use common::*;
-use palletizer_energy::dynamics::core::{CoreKind, RigidCore};
-use palletizer_energy::dynamics::rnea::Rdm;
-use palletizer_energy::energy_optimal::RobotModel;
 use palletizer_energy::experiments::pick_point::clearance::SearchCell;
-use palletizer_energy::experiments::pick_point::{self, Context, moves, run::search_moves};
-use palletizer_energy::experiments::{planning, robot::kinematics};
+use palletizer_energy::experiments::pick_point::{Context, moves, run::search_moves};
+use palletizer_energy::experiments::planning;
 use palletizer_energy::scenario::{ExperimentConfig, Scenario};
 use std::process::Command;
 
@@ -34,75 +32,70 @@ fn a_task_with_moves_is_vertical_at_both_ends_clear_of_the_cell_and_above_its_bo
         panic!("a pick-point search")
     };
     let robot = scn.load_robot().unwrap();
-    let kin = kinematics(&robot).unwrap();
-    let (stack, places) = pick_point::stack_and_places(cfg, &kin).unwrap();
-    let core = RigidCore::new(CoreKind::Urdf, Rdm::new(&robot.desc).unwrap())
-        .unwrap()
-        .reduced()
-        .unwrap();
-    let model = RobotModel::palletizer_keeping_yaw(&core, &robot.drives, pick_point::GRID_YAW);
-    let grid = pick_point::context(cfg, &robot, &model, &kin, &stack, places);
-    let ctx = Context {
-        speed_limits: Some(planning::speed_limits(&robot.desc, &robot.drives)),
-        moves: search_moves(cfg, &robot, &grid),
-        ..grid.clone()
-    };
-    let m = ctx.moves.clone().expect("the scenario's moves");
-    let cell = SearchCell::new(cfg, &robot, &ctx)
-        .unwrap()
-        .expect("a [cell]");
-    // candidate (1, 1) of the 3 x 4 grid, beside the stack; box (1, 1, 1) on the pallet
-    let point = [1.4, 1.0, 0.35];
-    let pick = ctx.pick(point).unwrap();
-    let b = 0;
-    let t = moves::task(&ctx, &m, Some(&cell), &pick, b).expect("a plan with moves");
-    let bound = grid.task(&pick, b, None).unwrap().j;
-    assert!(
-        t.j >= bound * (1.0 - 1e-6),
-        "J with moves {} below the one-transfer J {bound}",
-        t.j
-    );
-    let place = ctx.boxes[b].place;
-    let p0 = kin.tool_position(&pick);
-    let dur = t.traj.poly7.duration;
-    let mut st = vec![[0.0; 4]; 3];
-    let at = |time: f64, st: &mut Vec<[f64; 4]>| {
-        t.traj.state(time, st);
-        kin.tool_position(&[st[0][0], st[1][0], st[2][0], -st[0][0]])
-    };
-    let n = (dur / 1e-3).ceil() as usize;
-    for i in 0..=n {
-        let time = dur * i as f64 / n as f64;
-        let x = at(time, &mut st);
-        let end = if time <= t.t_lift {
-            p0
-        } else if time >= t.t_approach {
-            place
-        } else {
-            continue;
+    with_grid_context(cfg, &robot, |grid| {
+        let ctx = Context {
+            speed_limits: Some(planning::speed_limits(&robot.desc, &robot.drives)),
+            moves: search_moves(cfg, &robot, &grid),
+            ..grid.clone()
         };
-        let h = ((x[0] - end[0]).powi(2) + (x[1] - end[1]).powi(2)).sqrt();
+        let m = ctx.moves.clone().expect("the scenario's moves");
+        let cell = SearchCell::new(cfg, &robot, &ctx)
+            .unwrap()
+            .expect("a [cell]");
+        // candidate (1, 1) of the 3 x 4 grid, beside the stack; box (1, 1, 1) on the pallet
+        let point = [1.4, 1.0, 0.35];
+        let pick = ctx.pick(point).unwrap();
+        let b = 0;
+        let t = moves::task(&ctx, &m, Some(&cell), &pick, b).expect("a plan with moves");
+        let bound = grid.task(&pick, b, None).unwrap().j;
         assert!(
-            h <= VERTICAL_TOLERANCE,
-            "t = {time:.3} s: {h} m off the vertical"
+            t.j >= bound * (1.0 - 1e-6),
+            "J with moves {} below the one-transfer J {bound}",
+            t.j
         );
-    }
-    // the segment ends at their heights (the planner's equalities, 1e-4 of 0.01 m scale)
-    let zl = at(t.t_lift, &mut st)[2] - p0[2];
-    let za = at(t.t_approach, &mut st)[2] - place[2];
-    assert!(
-        (zl - m.lift).abs() < 1e-4,
-        "lift ends {zl} m above the pick"
-    );
-    assert!(
-        (za - m.approach).abs() < 1e-4,
-        "approach starts {za} m above the place"
-    );
-    // the sweep at 1 ms (`SearchCell::check_moves`, inside `moves::task`) passed; the
-    // same plan with the lift's contacts everywhere must fail at the place (the carried
-    // box rests on the pallet there, which only the approach allows)
-    let all_lift = cell.check_moves(&ctx, b, &t.traj, (dur, dur));
-    assert!(all_lift.is_err(), "the place's contact is not seen");
+        let place = ctx.boxes[b].place;
+        let p0 = grid.kin.tool_position(&pick);
+        let dur = t.traj.poly7.duration;
+        let mut st = vec![[0.0; 4]; 3];
+        let at = |time: f64, st: &mut Vec<[f64; 4]>| {
+            t.traj.state(time, st);
+            grid.kin
+                .tool_position(&[st[0][0], st[1][0], st[2][0], -st[0][0]])
+        };
+        let n = (dur / 1e-3).ceil() as usize;
+        for i in 0..=n {
+            let time = dur * i as f64 / n as f64;
+            let x = at(time, &mut st);
+            let end = if time <= t.t_lift {
+                p0
+            } else if time >= t.t_approach {
+                place
+            } else {
+                continue;
+            };
+            let h = ((x[0] - end[0]).powi(2) + (x[1] - end[1]).powi(2)).sqrt();
+            assert!(
+                h <= VERTICAL_TOLERANCE,
+                "t = {time:.3} s: {h} m off the vertical"
+            );
+        }
+        // the segment ends at their heights (the planner's equalities, 1e-4 of 0.01 m scale)
+        let zl = at(t.t_lift, &mut st)[2] - p0[2];
+        let za = at(t.t_approach, &mut st)[2] - place[2];
+        assert!(
+            (zl - m.lift).abs() < 1e-4,
+            "lift ends {zl} m above the pick"
+        );
+        assert!(
+            (za - m.approach).abs() < 1e-4,
+            "approach starts {za} m above the place"
+        );
+        // the sweep at 1 ms (`SearchCell::check_moves`, inside `moves::task`) passed; the
+        // same plan with the lift's contacts everywhere must fail at the place (the carried
+        // box rests on the pallet there, which only the approach allows)
+        let all_lift = cell.check_moves(&ctx, b, &t.traj, (dur, dur));
+        assert!(all_lift.is_err(), "the place's contact is not seen");
+    });
 }
 
 fn validate(args: &[&str]) -> (i32, String) {

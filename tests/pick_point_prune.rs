@@ -3,6 +3,7 @@
 //! every candidate evaluated to the end, a lower bound above the pruning bound for every
 //! pruned one, and the same result for any thread count and any split into shards.
 
+mod common;
 use palletizer_energy::experiments::Silent;
 use palletizer_energy::experiments::pick_point::{self, Candidate, Job, SearchOutcome};
 use palletizer_energy::scenario::{ExperimentConfig, Scenario};
@@ -180,10 +181,7 @@ fn one_best(c: &[Candidate]) -> (usize, usize) {
 /// infeasible with a task's reason, never still `pruned`.
 #[test]
 fn the_certification_evaluates_a_pruned_candidate_in_full() {
-    use palletizer_energy::dynamics::core::{CoreKind, RigidCore};
-    use palletizer_energy::dynamics::rnea::Rdm;
-    use palletizer_energy::energy_optimal::RobotModel;
-    use palletizer_energy::experiments::{planning, robot::kinematics};
+    use palletizer_energy::experiments::planning;
     let p = scenario("certify", true);
     let cut = run(&p, (0, 1), 2);
     let scn = Scenario::from_file(&p).unwrap();
@@ -191,36 +189,30 @@ fn the_certification_evaluates_a_pruned_candidate_in_full() {
         panic!("a pick-point search")
     };
     let robot = scn.load_robot().unwrap();
-    let kin = kinematics(&robot).unwrap();
-    let (stack, places) = pick_point::stack_and_places(cfg, &kin).unwrap();
-    let core = RigidCore::new(CoreKind::Urdf, Rdm::new(&robot.desc).unwrap())
-        .unwrap()
-        .reduced()
-        .unwrap();
-    let model = RobotModel::palletizer_keeping_yaw(&core, &robot.drives, pick_point::GRID_YAW);
-    let grid = pick_point::context(cfg, &robot, &model, &kin, &stack, places);
-    let limited = pick_point::Context {
-        speed_limits: Some(planning::speed_limits(&robot.desc, &robot.drives)),
-        ..grid.clone()
-    };
-    // the three pruned candidates with the lowest partial sums
-    let mut pruned: Vec<Candidate> = cut.candidates.into_iter().filter(pruned).collect();
-    pruned.sort_by(|a, b| a.score.total_cmp(&b.score));
-    assert!(pruned.len() >= 3);
-    let contexts = [&grid, &limited];
-    for (i, mut c) in pruned.into_iter().take(3).enumerate() {
-        let ctx = contexts[i % 2];
-        let partial = c.score;
-        pick_point::certify::apply(&ctx, None, &mut c);
-        assert!(!c.reason.starts_with("pruned"), "{}", c.reason);
-        assert_eq!(c.clearance, "checked");
-        if c.feasible {
-            // the speed rows can only raise J_S; the margin covers the warm starts
-            let margin = pick_point::search::PRUNE_MARGIN;
-            assert!(c.j_s >= partial * (1.0 - margin), "{} < {partial}", c.j_s);
-            assert!(c.j_s.is_finite() && c.e_s.is_finite());
-        } else {
-            assert!(c.reason.starts_with("box"), "{}", c.reason);
+    common::search_context::with_grid_context(cfg, &robot, |grid| {
+        let limited = pick_point::Context {
+            speed_limits: Some(planning::speed_limits(&robot.desc, &robot.drives)),
+            ..grid.clone()
+        };
+        // the three pruned candidates with the lowest partial sums
+        let mut pruned: Vec<Candidate> = cut.candidates.into_iter().filter(pruned).collect();
+        pruned.sort_by(|a, b| a.score.total_cmp(&b.score));
+        assert!(pruned.len() >= 3);
+        let contexts = [grid, &limited];
+        for (i, mut c) in pruned.into_iter().take(3).enumerate() {
+            let ctx = contexts[i % 2];
+            let partial = c.score;
+            pick_point::certify::apply(&ctx, None, &mut c);
+            assert!(!c.reason.starts_with("pruned"), "{}", c.reason);
+            assert_eq!(c.clearance, "checked");
+            if c.feasible {
+                // the speed rows can only raise J_S; the margin covers the warm starts
+                let margin = pick_point::search::PRUNE_MARGIN;
+                assert!(c.j_s >= partial * (1.0 - margin), "{} < {partial}", c.j_s);
+                assert!(c.j_s.is_finite() && c.e_s.is_finite());
+            } else {
+                assert!(c.reason.starts_with("box"), "{}", c.reason);
+            }
         }
-    }
+    });
 }

@@ -13,12 +13,11 @@
 //!   draws no more J than the poly7 return of its ends and duration (poly7 is in the
 //!   planner's family), and J_S of eq. (19) stays the tasks' alone.
 
-use palletizer_energy::dynamics::core::{CoreKind, RigidCore};
+mod common;
 use palletizer_energy::dynamics::rnea::Rdm;
-use palletizer_energy::energy_optimal::RobotModel;
 use palletizer_energy::experiments::config::Robot;
 use palletizer_energy::experiments::pick_point::{self, Context, Job};
-use palletizer_energy::experiments::robot::{empty_gripper, kinematics};
+use palletizer_energy::experiments::robot::empty_gripper;
 use palletizer_energy::experiments::{Silent, planning};
 use palletizer_energy::scenario::{ExperimentConfig, Scenario};
 
@@ -65,18 +64,11 @@ fn with_context<R>(p: &std::path::Path, robot: &Robot, f: impl FnOnce(&Context) 
     let ExperimentConfig::PickPointSearch(cfg) = &scn.experiment else {
         panic!("a pick-point search")
     };
-    let kin = kinematics(robot).unwrap();
-    let (stack, places) = pick_point::stack_and_places(cfg, &kin).unwrap();
-    let rdm = Rdm::new(&robot.desc).unwrap();
-    let core = RigidCore::new(CoreKind::Urdf, rdm)
-        .unwrap()
-        .reduced()
-        .unwrap();
-    let model = RobotModel::palletizer_keeping_yaw(&core, &robot.drives, pick_point::GRID_YAW);
-    let ctx = pick_point::context(cfg, robot, &model, &kin, &stack, places);
-    f(&Context {
-        speed_limits: Some(planning::speed_limits(&robot.desc, &robot.drives)),
-        ..ctx
+    common::search_context::with_grid_context(cfg, robot, |grid| {
+        f(&Context {
+            speed_limits: Some(planning::speed_limits(&robot.desc, &robot.drives)),
+            ..grid.clone()
+        })
     })
 }
 

@@ -5,6 +5,7 @@ pub mod fig6_moves;
 pub mod moves_stop;
 pub mod mutate;
 pub mod rrd;
+pub mod search_context;
 
 use palletizer_energy::description::{Description, LoopSidecar};
 use palletizer_energy::drives::Drives;
