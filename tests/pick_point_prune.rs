@@ -10,17 +10,8 @@ use palletizer_energy::scenario::{ExperimentConfig, Scenario};
 
 /// A 3 x 2 x 2 stack, a 16 x 16 grid (a coarse pass of 4 x 4), basis 6; `prune` as given.
 fn scenario(name: &str, prune: bool) -> std::path::PathBuf {
-    let dir = std::env::temp_dir().join(format!("pe-prune-{}-{name}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let root = env!("CARGO_MANIFEST_DIR");
-    let text = format!(
-        r#"name = "{name}"
-kind = "pick_point_search"
-[robot]
-urdf = "{root}/robots/palletizer.urdf"
-drives = "{root}/robots/palletizer.drives.toml"
-tool_frame = "wrist_end"
-[stack]
+    let sections = format!(
+        r#"[stack]
 box_size = [0.35, 0.35, 0.20]
 counts = [3, 2, 2]
 center = [1.5, 0.0, 0.6]
@@ -39,9 +30,7 @@ basis = 6
 prototype = false
 "#
     );
-    let p = dir.join("s.toml");
-    std::fs::write(&p, text).unwrap();
-    p
+    common::search_scenario::search_scenario("prune", name, &sections)
 }
 
 fn run(p: &std::path::Path, shard: (usize, usize), threads: usize) -> SearchOutcome {

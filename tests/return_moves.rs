@@ -24,17 +24,8 @@ use palletizer_energy::scenario::{ExperimentConfig, Scenario};
 /// The test scenario in a directory of its own per test (`name`): the tests run in
 /// parallel.
 fn scenario(name: &str, prototype: bool) -> std::path::PathBuf {
-    let dir = std::env::temp_dir().join(format!("pe-ret-{}-{name}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let root = env!("CARGO_MANIFEST_DIR");
-    let text = format!(
-        r#"name = "returns"
-kind = "pick_point_search"
-[robot]
-urdf = "{root}/robots/palletizer.urdf"
-drives = "{root}/robots/palletizer.drives.toml"
-tool_frame = "wrist_end"
-[stack]
+    let sections = format!(
+        r#"[stack]
 box_size = [0.35, 0.35, 0.20]
 counts = [2, 2, 2]
 center = [1.4, 0.0, 0.6]
@@ -52,9 +43,7 @@ basis = 6
 prototype = {prototype}
 "#
     );
-    let p = dir.join("s.toml");
-    std::fs::write(&p, text).unwrap();
-    p
+    common::search_scenario::search_scenario("ret", name, &sections)
 }
 
 /// The whole-stack comparison's context of the scenario at `p` (the search's, with the

@@ -6,6 +6,7 @@ pub mod moves_stop;
 pub mod mutate;
 pub mod rrd;
 pub mod search_context;
+pub mod search_scenario;
 
 use palletizer_energy::description::{Description, LoopSidecar};
 use palletizer_energy::drives::Drives;
