@@ -365,6 +365,67 @@ fn the_shipped_palletizing_cycle_is_collision_free_with_vertical_moves() {
             tr.name()
         );
     }
+    returns_keep_the_rule(&v, &kin);
+}
+
+/// The palletizing cycle's return moves (`energy_comparison::return_moves`): the task's
+/// moves mirrored (leave the placed box by the task's approach, come down on the pick by
+/// its lift), each keeping the rule in the return's cell. That cell is another one than
+/// the task's, and the start pose shows it: the empty gripper rests on the box it has just
+/// placed (clearance 0 to box (1, 1, 5): the box is an obstacle now), and the payload
+/// link, which at that pose fills box (1, 1, 5) exactly (0.2 m deep), is not checked.
+/// The vertical segments as for the tasks (2.5 mm).
+fn returns_keep_the_rule(
+    v: &palletizer_energy::experiments::energy_comparison::EnergyComparison,
+    kin: &palletizer_energy::kinematics::PalletizerKinematics,
+) {
+    let r = v.returns.as_ref().expect("the returns");
+    let m = r.moves.expect("the returns have moves");
+    let task = v.moves.expect("moves");
+    assert_eq!((m.lift, m.approach), (task.approach, task.lift));
+    let segs = r.segments.as_ref().expect("segment times");
+    assert_eq!((r.checks.len(), segs.len()), (4, 4));
+    for ((tr, c), s) in r.trajectories.iter().zip(&r.checks).zip(segs) {
+        let cl = c.clearance.as_ref().expect("the scenario has a cell");
+        assert!(!cl.collides, "{}: {:?}", c.trajectory, cl.first_collision);
+        assert!(cl.min_clearance_m >= -1e-6, "{}: {cl:?}", c.trajectory);
+        assert!(
+            c.per_sample[0].abs() <= 1e-6,
+            "{}: {}",
+            c.trajectory,
+            c.per_sample[0]
+        );
+        assert_eq!(cl.minimum.time_s, 0.0, "{}", c.trajectory);
+        assert_eq!(
+            cl.minimum.pair,
+            ["flange".to_string(), "stack: box (1, 1, 5)".to_string()],
+            "{}",
+            c.trajectory
+        );
+        let tt = v.duration;
+        let at = |t: f64| kin.tool_position(&tr.at(t).0);
+        let (p0, p1) = (at(0.0), at(tt));
+        let h = |q: [f64; 3], p: [f64; 3]| ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt();
+        for k in 0..=1500 {
+            let t = tt * k as f64 / 1500.0;
+            if t <= s.lift_end_s {
+                assert!(h(p0, at(t)) <= 2.5e-3, "{} leaving at {t}", tr.name());
+            }
+            if t >= s.approach_start_s {
+                assert!(h(p1, at(t)) <= 2.5e-3, "{} descent at {t}", tr.name());
+            }
+        }
+        assert!(
+            (at(s.lift_end_s)[2] - p0[2] - m.lift).abs() < 1e-5,
+            "{}",
+            tr.name()
+        );
+        assert!(
+            (at(s.approach_start_s)[2] - p1[2] - m.approach).abs() < 1e-5,
+            "{}",
+            tr.name()
+        );
+    }
 }
 
 /// Bad palletizing-move keys exit 2 naming the file, the key and its line: a negative

@@ -122,6 +122,27 @@ impl ContactSet {
         }
         ContactSet { pairs }
     }
+
+    /// Just after the place of box `n` (0-based, in placing order), the gripper
+    /// released, in a `cell` built with boxes `0..=n` present: the gripper (and the
+    /// payload link, when carried) against box `n` it rests on, and against what
+    /// [`Self::place`] allows around that place.
+    pub fn placed(robot: &RobotShapes, cell: &Cell, layout: &StackLayout, n: usize) -> Self {
+        let mut set = Self::place(robot, cell, layout, n);
+        let stack = cell
+            .obstacles
+            .iter()
+            .position(|o| o.role == ObstacleRole::Stack);
+        if let Some(o) = stack.filter(|&o| n < cell.obstacles[o].parts.len()) {
+            set.pairs
+                .extend(payload_links(robot).map(|link| ContactPair {
+                    link,
+                    obstacle: o,
+                    part: Some(n as u32),
+                }));
+        }
+        set
+    }
 }
 
 /// The robot links (indices into `links`) rigidly attached to a payload link: the

@@ -122,6 +122,38 @@ pub fn checker(section: Option<&CellSection>, robot: &Robot) -> Result<Option<Ch
     Ok(Some(Checker::new(shapes, &acm, cell, true)))
 }
 
+/// The cell a return move (place -> pick, empty gripper) runs in: the `[cell]` of
+/// `section` with the task's box placed (one box more than `[cell.stack] placed`), the
+/// payload link not checked (nothing is carried), and the contacts allowed at the
+/// return's start: the gripper on the box it has just placed and against what the
+/// task's approach allows around it (`ContactSet::placed`; none without a stack or
+/// with every box already present before the task). None without a section.
+pub fn return_checker(
+    section: Option<&CellSection>,
+    robot: &Robot,
+) -> Result<Option<(Checker, ContactSet)>, RunError> {
+    let Some(c) = section else { return Ok(None) };
+    let load = |e: crate::cell::CellError| RunError::Load(e.to_string());
+    let spec = spec(c);
+    let placed = c
+        .stack
+        .as_ref()
+        .and_then(|s| s.placed.as_ref().map(|p| *p.get_ref() as usize));
+    let layout = spec.stack.clone();
+    let n = match (&layout, placed) {
+        (Some(l), Some(p)) if p < l.len() => Some(p),
+        _ => None,
+    };
+    let cell: Cell = spec.build(n.map_or(usize::MAX, |n| n + 1)).map_err(load)?;
+    let (shapes, acm) = robot_parts(robot)?;
+    let checker = Checker::new(shapes, &acm, cell, false);
+    let start = match (&layout, n) {
+        (Some(l), Some(n)) => ContactSet::placed(&checker.robot, &checker.cell, l, n),
+        _ => ContactSet::none(),
+    };
+    Ok(Some((checker, start)))
+}
+
 /// The allowed contacts of a palletizing task in the `[cell]` of `c` (the rule of
 /// `cell::contacts`): in the lift, the carried box on the conveyor; in the approach, on
 /// its support beside the boxes around its place, the box being placed the one after

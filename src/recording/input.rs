@@ -125,6 +125,8 @@ pub struct RobotMotion {
     pub look: RobotLook,
     /// Link whose path is drawn as `world/tool_path/<name>` (e.g. `tcp`), if any.
     pub tool_link: Option<String>,
+    /// Links whose visuals are not drawn (e.g. the payload of an empty return move).
+    pub hidden_links: Vec<String>,
 }
 
 impl RobotMotion {
@@ -136,7 +138,14 @@ impl RobotMotion {
             theta,
             look: RobotLook::Urdf,
             tool_link: None,
+            hidden_links: Vec::new(),
         }
+    }
+
+    /// Do not draw the visuals of `link`.
+    pub fn hiding(mut self, link: impl Into<String>) -> Self {
+        self.hidden_links.push(link.into());
+        self
     }
 
     /// Draw it as [`RobotLook::Ghost`].

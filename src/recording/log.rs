@@ -180,6 +180,9 @@ impl Logger<'_> {
         for link in &desc.links {
             check_name(&link.name)
                 .map_err(|p| self.invalid(Element::Link(link.name.clone()), p))?;
+            if robot.hidden_links.contains(&link.name) {
+                continue;
+            }
             for (vi, shape) in link.visuals.iter().enumerate() {
                 let p = entity(&paths::visual(&robot.name, &link.name, vi))
                     .map_err(|p| self.invalid(Element::Robot(robot.name.clone()), p))?;

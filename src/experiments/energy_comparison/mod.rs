@@ -29,6 +29,7 @@ pub mod moves;
 pub mod plan;
 pub mod recording;
 pub mod report;
+pub mod return_moves;
 pub mod returns;
 pub mod run;
 pub mod trials;
@@ -237,9 +238,13 @@ pub struct EnergyComparison {
 }
 
 impl EnergyComparison {
-    /// Whether a played trajectory collides with the cell.
+    /// Whether a played trajectory, or a return move, collides with the cell.
     pub fn collides(&self) -> bool {
         self.checks.iter().any(TrajectoryChecks::collides)
+            || self
+                .returns
+                .as_ref()
+                .is_some_and(returns::Returns::collides)
     }
     /// Whether an optimum of the point-to-point task violates the clearance rule (it is
     /// then not the clearance-feasible optimum).

@@ -5,6 +5,7 @@
 use super::run::NAMES;
 use super::{BoundsResult, EnergyComparison, PlannerReport, TrajectoryMetrics, Trial};
 use crate::csv::Csv;
+use crate::drives::Regeneration;
 use crate::dynamics::paper::reported;
 use crate::experiments::clearance::TrajectoryChecks;
 use crate::experiments::playback::PrototypeNotes;
@@ -345,7 +346,41 @@ pub fn csv(v: &EnergyComparison) -> Csv {
             c.per_sample.clone(),
         );
     }
+    if let Some(r) = &v.returns {
+        returns_csv(&mut csv, r, v.policy, t.len());
+    }
     csv
+}
+
+/// The return moves' columns, each on its own run's time from the return's start (the
+/// same sample period as the tasks'; cut or padded with NaN to the tasks' rows).
+fn returns_csv(csv: &mut Csv, r: &super::returns::Returns, policy: Regeneration, len: usize) {
+    let policy = Regeneration::ALL
+        .iter()
+        .position(|p| *p == policy)
+        .expect("a policy");
+    let fit = |mut x: Vec<f64>| {
+        x.resize(len, f64::NAN);
+        x
+    };
+    for ((tr, rec), c) in r.trajectories.iter().zip(&r.records).zip(&r.checks) {
+        let name = format!("return_{}", tr.name());
+        let t = rec.times();
+        let q: Vec<Vec<f64>> = t.iter().map(|&ti| tr.at(ti).0).collect();
+        for k in 0..3 {
+            let col = q.iter().map(|x| x[k]).collect();
+            csv.push(format!("theta{}_{name}", k + 1), fit(col));
+        }
+        for k in 0..3 {
+            let col = rec.series(|s| &s.motor_torque, k);
+            csv.push(format!("tm_vpm_{}_{name}", k + 1), fit(col));
+        }
+        let grid = rec.samples.iter().map(|s| s.grid_power[policy]).collect();
+        csv.push(format!("power_grid_{name}"), fit(grid));
+        if !c.per_sample.is_empty() {
+            csv.push(format!("clearance_m_{name}"), fit(c.per_sample.clone()));
+        }
+    }
 }
 
 /// Serializable summary (`summary.json`).
