@@ -2,7 +2,10 @@
 //! the tool point at the carried box's top (`tcp`), the planning model of the energy
 //! comparison (URDF core, joints 1-3, joint 4 keeping yaw 0), the brake-resistor grid
 //! model and the drive limits of `experiments::planning::joint_limits`; the pick
-//! (0, 1.6, 1.0) m.
+//! (0, 1.6, 1.0) m and the place (1.85, 0.35, 1.0) m of the paper's Fig. 6 task as the
+//! scenario had it before its `[cell]` (the shipped `energy_optimal_vs_poly7` now
+//! transfers between via points 0.3 m above its pick and place; `palletizing_cycle`
+//! keeps this pick).
 
 use super::*;
 use palletizer_energy::drives::{Drives, Regeneration};
@@ -12,9 +15,9 @@ use palletizer_energy::energy_optimal::grid::GridModel;
 use palletizer_energy::energy_optimal::{Boundary, Problem, RobotModel};
 use palletizer_energy::kinematics::PalletizerKinematics;
 
-/// Fig. 6's pick point, m.
+/// The paper's Fig. 6 pick point (the box's top face), m.
 pub const PICK: [f64; 3] = [0.0, 1.6, 1.0];
-/// Fig. 6's place point, m.
+/// The paper's Fig. 6 place point, m.
 pub const PLACE: [f64; 3] = [1.85, 0.35, 1.0];
 
 /// What the problems borrow.
