@@ -112,12 +112,7 @@ pub fn checker(section: Option<&CellSection>, robot: &Robot) -> Result<Option<Ch
     let Some(c) = section else { return Ok(None) };
     let load = |e: crate::cell::CellError| RunError::Load(e.to_string());
     let spec = spec(c);
-    let placed = c
-        .stack
-        .as_ref()
-        .and_then(|s| s.placed.as_ref().map(|p| *p.get_ref() as usize))
-        .unwrap_or(usize::MAX);
-    let cell: Cell = spec.build(placed).map_err(load)?;
+    let cell: Cell = spec.build(placed(c).unwrap_or(usize::MAX)).map_err(load)?;
     let (shapes, acm) = robot_parts(robot)?;
     Ok(Some(Checker::new(shapes, &acm, cell, true)))
 }
@@ -135,12 +130,8 @@ pub fn return_checker(
     let Some(c) = section else { return Ok(None) };
     let load = |e: crate::cell::CellError| RunError::Load(e.to_string());
     let spec = spec(c);
-    let placed = c
-        .stack
-        .as_ref()
-        .and_then(|s| s.placed.as_ref().map(|p| *p.get_ref() as usize));
     let layout = spec.stack.clone();
-    let n = match (&layout, placed) {
+    let n = match (&layout, placed(c)) {
         (Some(l), Some(p)) if p < l.len() => Some(p),
         _ => None,
     };
@@ -163,11 +154,7 @@ pub fn task_contacts(c: &CellSection, checker: &Checker) -> (ContactSet, Contact
     let sp = spec(c);
     let approach = match &sp.stack {
         Some(layout) => {
-            let placed = c
-                .stack
-                .as_ref()
-                .and_then(|s| s.placed.as_ref().map(|p| *p.get_ref() as usize))
-                .unwrap_or(layout.len());
+            let placed = placed(c).unwrap_or(layout.len());
             // with every box present the carried one has no place in the stack
             if placed < layout.len() {
                 ContactSet::place(&checker.robot, &checker.cell, layout, placed)
@@ -187,6 +174,11 @@ pub fn task_contacts(c: &CellSection, checker: &Checker) -> (ContactSet, Contact
         }
     };
     (lift, approach)
+}
+
+/// `[cell.stack] placed`: the boxes present before the task, when given.
+fn placed(c: &CellSection) -> Option<usize> {
+    (c.stack.as_ref()).and_then(|s| s.placed.as_ref().map(|p| *p.get_ref() as usize))
 }
 
 /// The robot's collision shapes (payload attached) and the allowed-collision matrix
