@@ -385,6 +385,57 @@ impl PalletizerKinematics {
         Ok(th)
     }
 
+    /// The joints while the tool point moves on the vertical line through `point`:
+    /// `z = [z, dz, ddz, dddz]` is its height above `point` (m) and the height's first
+    /// three time derivatives; returns per joint `[theta, dtheta, ddtheta, dddtheta]`
+    /// (paper angles; theta1 and theta4 = `yaw - theta1` are constant, since x and y are).
+    /// The angles are the closed-form IK ([`Self::inverse_yaw`]); the rates solve the
+    /// planar Jacobian `J w = (0, dz)` with
+    /// `J = [[-l1 sin th2, l2 sin th3], [l1 cos th2, -l2 cos th3]]` (radial, height per
+    /// (theta2, theta3)), the accelerations `J a = (0, ddz) - dJ w`, the jerks
+    /// `J j = (0, dddz) - 2 dJ a - ddJ w` (the terms of the time derivatives of
+    /// `r = l1 cos th2 - l2 cos th3`, `z = l1 sin th2 - l2 sin th3` that do not contain
+    /// the highest derivative).
+    pub fn vertical_state(
+        &self,
+        point: [f64; 3],
+        yaw: f64,
+        z: [f64; 4],
+    ) -> Result<[[f64; 4]; 4], IkError> {
+        let th = self.inverse_yaw([point[0], point[1], point[2] + z[0]], yaw)?;
+        Ok(self.vertical_rates(th, z))
+    }
+
+    /// [`Self::vertical_state`] at the angles `th` of the point (from the IK): the
+    /// planar Jacobian's rates, accelerations and jerks for the height's derivatives
+    /// `z[1..4]`.
+    pub fn vertical_rates(&self, th: [f64; 4], z: [f64; 4]) -> [[f64; 4]; 4] {
+        let (s2, c2) = th[1].sin_cos();
+        let (s3, c3) = th[2].sin_cos();
+        let (l1, l2) = (self.l1, self.l2);
+        let (a, b, c, d) = (-l1 * s2, l2 * s3, l1 * c2, -l2 * c3);
+        let det = a * d - b * c;
+        let solve = |r0: f64, r1: f64| ((d * r0 - b * r1) / det, (a * r1 - c * r0) / det);
+        let (w2, w3) = solve(0.0, z[1]);
+        let (p0, p1) = (
+            -l1 * c2 * w2 * w2 + l2 * c3 * w3 * w3,
+            -l1 * s2 * w2 * w2 + l2 * s3 * w3 * w3,
+        );
+        let (a2, a3) = solve(-p0, z[2] - p1);
+        let q0 = l1 * s2 * w2.powi(3) - 3.0 * l1 * c2 * w2 * a2 - l2 * s3 * w3.powi(3)
+            + 3.0 * l2 * c3 * w3 * a3;
+        let q1 = -l1 * c2 * w2.powi(3) - 3.0 * l1 * s2 * w2 * a2
+            + l2 * c3 * w3.powi(3)
+            + 3.0 * l2 * s3 * w3 * a3;
+        let (j2, j3) = solve(-q0, z[3] - q1);
+        [
+            [th[0], 0.0, 0.0, 0.0],
+            [th[1], w2, a2, j2],
+            [th[2], w3, a3, j3],
+            [th[3], 0.0, 0.0, 0.0],
+        ]
+    }
+
     /// Check the combined limits; on violation return (name, value, lower, upper).
     pub fn check_combined(&self, th: &[f64]) -> Result<(), (String, f64, f64, f64)> {
         for (name, w, lo, hi) in &self.combined {

@@ -23,10 +23,9 @@
 //! positive.
 //!
 //! On a vertical line theta1 and theta4 are constant (the point's azimuth and the kept
-//! yaw) and (theta2, theta3) solve the planar arm: the rates follow from the planar
-//! Jacobian, `J dtheta = (0, dz)` with
-//! `J = [[-l1 sin th2, l2 sin th3], [l1 cos th2, -l2 cos th3]]`, and the accelerations
-//! from `J ddtheta = (0, ddz) - dJ dtheta`.
+//! yaw) and (theta2, theta3) solve the planar arm: angles, rates and accelerations by
+//! [`PalletizerKinematics::vertical_state`] (the closed-form IK and the planar
+//! Jacobian; the energy-optimal moves use the same function).
 
 use crate::kinematics::{IkError, PalletizerKinematics};
 use crate::trajectory::{Poly7, Trajectory, TrajectoryError, Trapezoid};
@@ -204,28 +203,17 @@ impl Vertical {
         } else {
             (0.0, 0.0, 0.0)
         };
-        let p = [self.start[0], self.start[1], self.start[2] + self.dz * s];
-        let th = kin.inverse_yaw(p, self.yaw).unwrap_or(if s < 0.5 {
-            self.ends[0]
-        } else {
-            self.ends[1]
-        });
-        let (vz, az) = (self.dz * ds, self.dz * dds);
-        let (s2, c2) = th[1].sin_cos();
-        let (s3, c3) = th[2].sin_cos();
-        let (l1, l2) = (kin.l1, kin.l2);
-        // J = [[a, b], [c, d]] in (radial, height) per (theta2, theta3)
-        let (a, b, c, d) = (-l1 * s2, l2 * s3, l1 * c2, -l2 * c3);
-        let det = a * d - b * c;
-        let solve = |r0: f64, r1: f64| ((d * r0 - b * r1) / det, (a * r1 - c * r0) / det);
-        let (w2, w3) = solve(0.0, vz);
-        // dJ dtheta
-        let jd0 = -l1 * c2 * w2 * w2 + l2 * c3 * w3 * w3;
-        let jd1 = -l1 * s2 * w2 * w2 + l2 * s3 * w3 * w3;
-        let (a2, a3) = solve(-jd0, az - jd1);
-        q[..4].copy_from_slice(&th);
-        dq[..4].copy_from_slice(&[0.0, w2, w3, 0.0]);
-        ddq[..4].copy_from_slice(&[0.0, a2, a3, 0.0]);
+        let z = [self.dz * s, self.dz * ds, self.dz * dds, 0.0];
+        let st = kin
+            .vertical_state(self.start, self.yaw, z)
+            .unwrap_or_else(|_| {
+                // between the checked points: the nearer end at rest
+                let e = if s < 0.5 { self.ends[0] } else { self.ends[1] };
+                e.map(|v| [v, 0.0, 0.0, 0.0])
+            });
+        for k in 0..4 {
+            (q[k], dq[k], ddq[k]) = (st[k][0], st[k][1], st[k][2]);
+        }
     }
 }
 

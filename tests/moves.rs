@@ -176,12 +176,13 @@ fn vertical_check(s: &Setup, m: &MovesPlan) -> ([f64; 2], [f64; 2]) {
 }
 
 /// Horizontal deviation allowed within the vertical segments at the 1 ms samples:
-/// 2.5 mm. Measured with 3 nodes per segment (the rows hold to 1 um at the nodes; the
-/// deviation is between them): basis 12 1.09 / 1.07 mm (J) and 1.19 / 1.33 mm (grid
-/// energy); basis 14 (the tests' plans) 1.38 / 1.35 mm and 1.66 / 1.66 mm; the bound is
-/// the largest plus about 50 %. (Basis 16: 1.39 / 1.31 and 1.78 / 1.81 mm; a larger
-/// basis bends the path more between the nodes.)
-const MAX_HORIZONTAL: f64 = 2.5e-3;
+/// 1e-9 m. The family is vertical by construction (the joints there are the closed-form
+/// IK of points on the line), so what is left is rounding: the IK and the forward
+/// kinematics in f64 on lengths of about 2 m, about `2 m * 1e-16 * (a few operations)
+/// ~ 1e-15 m` (measured 4.4e-16 to 6.8e-16 m on the plans here, 2026-12-12). The bound leaves a factor of about 1e5 for the
+/// sampled trajectory's evaluation and is six orders of magnitude below the 1.1-1.7 mm
+/// of the earlier global-polynomial family with three vertical nodes per segment.
+const MAX_HORIZONTAL: f64 = 1e-9;
 
 /// The tests' plans: basis 14 (the default 12 is the bench's; see [`certify`] for why
 /// the certificate is run from 14).
@@ -198,7 +199,7 @@ fn test_options() -> MovesOptions {
 
 /// A plan of the Fig. 6 task with lift = approach = 0.1 m: vertical at every 1 ms sample
 /// of its segments (to [`MAX_HORIZONTAL`]), z at s_l (s_a) is pick (place) + 0.1 m to
-/// 1 um (the NLP's tolerance 1e-4 of the 1 cm row scale), `0 < s_l < s_a < 1` with the
+/// 1 um (exact by construction up to rounding: measured 1e-16 m), `0 < s_l < s_a < 1` with the
 /// minimum gap, and its objective at least the optimum without the moves (a relaxation
 /// of the same objective: J + jerk penalty by Levenberg-Marquardt without limits; the
 /// grid energy by `solve_grid` with the same drive limits).
@@ -225,13 +226,12 @@ fn check_plan(s: &Setup, m: &MovesPlan, unconstrained: f64) {
     );
 }
 
-/// Re-solves from perturbed starts (coefficients +- 0.05 rad, s_l and s_a +- 0.03) and
-/// with a larger basis (16, from the optimum padded with zeros, and cold) find no value
-/// lower by more than 0.5 % (the local-minimum certificate of issue 10), for a plan of
-/// basis 14. From basis 12 it fails, and that is a finding: the minimised objective
-/// falls with the basis, J + jerk 2811.9 (12), 2732.3 (14), 2730.8 (16), 2701.4 (18);
-/// grid 3948.4 (12), 3893.6 (14), 3880.0 (16); the vertical rows hold at 3 nodes per
-/// segment only, and a larger basis bends the path more between them.
+/// Re-solves from perturbed starts (coefficients +- 0.05 rad, s_l and s_a +- 0.03, the
+/// vertical laws' rates kept) and with a larger basis (16, from the optimum padded with
+/// zeros, and cold) find no value lower by more than 0.5 % (the local-minimum
+/// certificate of issue 10), for a plan of basis 14. Measured 2026-12-12 (the piecewise
+/// family): J + jerk 3145.78 (basis 14), 3145.36 (16 warm, -0.013 %), 3145.32 (16 cold,
+/// -0.015 %); grid 4232.91, 4232.08 (-0.020 %), 4232.06 (-0.020 %).
 fn certify(s: &Setup, objective: MovesObjective, m: &MovesPlan) {
     let opt = test_options();
     let nb = opt.direct.basis;
@@ -246,6 +246,7 @@ fn certify(s: &Setup, objective: MovesObjective, m: &MovesPlan) {
             .collect();
         w.push(m.s_lift + rng.range(-0.03, 0.03));
         w.push(m.s_approach + rng.range(-0.03, 0.03));
+        w.extend(m.rates);
         let r = solve(s, objective, None, &opt, Some(&w)).unwrap();
         values.push(("perturbed".to_string(), r.solution.objective));
     }
@@ -262,6 +263,7 @@ fn certify(s: &Setup, objective: MovesObjective, m: &MovesPlan) {
         w.extend([0.0, 0.0]);
     }
     w.extend([m.s_lift, m.s_approach]);
+    w.extend(m.rates);
     let r = solve(s, objective, None, &big, Some(&w)).unwrap();
     values.push((format!("basis {} warm", nb + 2), r.solution.objective));
     let r = solve(s, objective, None, &big, None).unwrap();
@@ -524,7 +526,7 @@ fn basis_study() {
             quadrature: env("MQ", 40.0) as usize,
             ..Default::default()
         },
-        vertical_nodes: env("MK", 3.0) as usize,
+        vertical_quadrature: env("MK", 16.0) as usize,
         ..Default::default()
     };
     let obj = if env("MGRID", 0.0) > 0.0 {
@@ -538,4 +540,87 @@ fn basis_study() {
         Err(e) => println!("{e}"),
     }
     println!("{:.2} s", t0.elapsed().as_secs_f64());
+}
+
+/// The joint trajectory of a plan is C2 at the junctions t_l and t_a (theta, dtheta and
+/// ddtheta continuous, `moves_piecewise`), by finite differences across them: the left
+/// and right limits at `t_j -+ d` (d = 1e-6 s) differ by at most `2 d M + 1e-9` (M the
+/// larger next derivative on the two sides); a jump of an unmatched derivative would be
+/// of the order of the derivative itself, and the jerk, which the family does not
+/// match, does jump (checked, so the test sees a jump where there is one). On each side
+/// the reported rates are the derivatives of the angles, of the rates and of the
+/// accelerations (central differences with step 1e-6 s: truncation `h^2 M / 6`, with
+/// the transfer's degree-19 polynomials' higher derivatives up to about 1e7 rad/s^5
+/// about 2e-5; tolerance 1e-5 relative to the larger of the derivative and 1 plus 1e-4).
+#[test]
+fn a_plan_is_c2_at_the_junctions() {
+    let s = setup();
+    let m = solve(&s, MovesObjective::J, None, &MovesOptions::default(), None).unwrap();
+    let st = |t: f64| {
+        let mut o = vec![[0.0; 4]; 3];
+        m.traj.state(t, &mut o);
+        o
+    };
+    let d = 1e-6;
+    for tj in [m.t_lift, m.t_approach] {
+        let (l, r) = (st(tj - d), st(tj + d));
+        let mut jerk_jump = 0.0f64;
+        for i in 0..3 {
+            for k in 0..3 {
+                let next = l[i][k + 1].abs().max(r[i][k + 1].abs());
+                let jump = (l[i][k] - r[i][k]).abs();
+                let bound = 2.0 * d * next + 1e-9;
+                println!(
+                    "t = {tj:.4}, joint {i}, derivative {k}: jump {jump:.3e} (bound {bound:.3e})"
+                );
+                assert!(
+                    jump <= bound,
+                    "joint {i} derivative {k} jumps {jump} at {tj}"
+                );
+            }
+            jerk_jump = jerk_jump.max((l[i][3] - r[i][3]).abs());
+        }
+        println!("t = {tj:.4}: largest jerk jump {jerk_jump:.3e} rad/s^3");
+        assert!(
+            jerk_jump > 1e-3,
+            "no jerk jump at {tj}: the test would not see one"
+        );
+        for side in [-1.0, 1.0] {
+            let t = tj + side * 1e-4;
+            let h = 1e-6;
+            let (a, b, c) = (st(t - h), st(t + h), st(t));
+            for i in 0..3 {
+                for k in 0..3 {
+                    let fd = (b[i][k] - a[i][k]) / (2.0 * h);
+                    assert!(
+                        (fd - c[i][k + 1]).abs() <= 1e-5 * c[i][k + 1].abs().max(1.0) + 1e-4,
+                        "joint {i} derivative {k} at {t}: {fd} vs {}",
+                        c[i][k + 1]
+                    );
+                }
+            }
+        }
+    }
+}
+
+/// J of a plan by its quadrature (Gauss-Legendre on each piece, `MovesPlan::j`) against
+/// J of its 1 ms samples by the trapezoidal rule (`energy_optimal::energy_metrics`, the
+/// planning model's motor torques on the sampled theta, dtheta, ddtheta): two
+/// integrations of the same model, so this checks the quadrature and the pieces' time
+/// maps, not the model. The trapezoidal rule's error is about `h^2 / 12 |f''| T`; with
+/// the torques' curvature near the lift that is measured at about 1e-6 relative
+/// (printed); the tolerance 1e-4 relative.
+#[test]
+fn j_by_quadrature_matches_the_sampled_trajectory() {
+    let s = setup();
+    let m = solve(&s, MovesObjective::J, None, &MovesOptions::default(), None).unwrap();
+    let model = RobotModel::palletizer_keeping_yaw(&s.core, &s.drives, 0.0);
+    let (j, _, _) =
+        palletizer_energy::energy_optimal::energy_metrics(&model, &m.solution.trajectory, 1e-3);
+    println!(
+        "J by quadrature {:.6}, by the 1 ms samples {j:.6} ({:+.3e} relative)",
+        m.j,
+        j / m.j - 1.0
+    );
+    assert!((j / m.j - 1.0).abs() < 1e-4, "{} vs {j}", m.j);
 }

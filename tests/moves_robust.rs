@@ -86,8 +86,9 @@ fn run(t: &Task, opt: &MovesOptions) -> Outcome {
 }
 
 /// Horizontal deviation allowed within the vertical segments at the 1 ms samples, as in
-/// tests/moves.rs: 2.5 mm.
-const MAX_HORIZONTAL: f64 = 2.5e-3;
+/// tests/moves.rs: 1e-9 m (the family is vertical by construction; rounding is about
+/// 1e-15 m).
+const MAX_HORIZONTAL: f64 = 1e-9;
 
 /// A converged plan: vertical at every 1 ms sample to [`MAX_HORIZONTAL`], the heights
 /// to 1 um, its objective at least the one without moves and limits (a relaxation).
@@ -131,10 +132,7 @@ fn box_325_with_a_long_approach_converges() {
         approach: 0.3,
         limits: true,
     };
-    let opt = MovesOptions {
-        vertical_nodes: 4,
-        ..Default::default()
-    };
+    let opt = MovesOptions::default();
     check("box (3, 2, 5), 1.5 s", &run(&t, &opt));
 }
 
@@ -149,10 +147,7 @@ fn box_325_with_a_long_approach_converges() {
 /// peak torque, 110.4 against 100 N m; box (1, 1, 5) joint 3's, 73.4 against 70 N m.
 #[test]
 fn one_second_tasks_converge_without_the_drive_limits_and_fail_typed_with_them() {
-    let opt = MovesOptions {
-        vertical_nodes: 4,
-        ..Default::default()
-    };
+    let opt = MovesOptions::default();
     let fig = Setting::new();
     let limit = fig.limits()[0];
     for (name, place, approach) in [
@@ -270,7 +265,7 @@ fn levenberg_marquardt_refuses_the_grid_objective() {
 #[ignore]
 fn basis_and_nodes_study() {
     for (name, place, duration) in [("Fig. 6", FIG6_PLACE, 1.0), ("cycle", BOX_115, 1.5)] {
-        for k in [3, 4, 5] {
+        for k in [8, 16, 24] {
             for basis in [12, 14, 16, 18] {
                 let opt = MovesOptions {
                     direct: DirectOptions {
@@ -278,7 +273,7 @@ fn basis_and_nodes_study() {
                         quadrature: (3 * basis).max(40),
                         ..MovesOptions::default().direct
                     },
-                    vertical_nodes: k,
+                    vertical_quadrature: k,
                     ..Default::default()
                 };
                 let t = Task {

@@ -57,6 +57,13 @@ pub trait ToolPoint: Send + Sync {
     /// Tool point (world, m) at the planned joints `theta`; its Jacobian `d p_i /
     /// d theta_k` (m/rad) into `jac` (row major, 3 rows of `theta.len()`) when given.
     fn tool_point(&self, theta: &[f64], jac: Option<&mut [f64]>) -> [f64; 3];
+    /// The planned joints while the tool point moves on the vertical line through
+    /// `point` (world, m) at height `z[0]` above it with the height's time derivatives
+    /// `z[1..4]`: `out[k] = [theta, dtheta, ddtheta, dddtheta]` of planned joint k. False
+    /// when the point is out of reach (then `out` is unspecified).
+    fn vertical_state(&self, point: [f64; 3], z: [f64; 4], out: &mut [[f64; 4]]) -> bool;
+    /// An owned copy, for a planned trajectory that outlives the problem.
+    fn boxed(&self) -> std::sync::Arc<dyn ToolPoint>;
 }
 
 /// The palletizer's closed form: joints 1-3 planned (joint 4 does not move the tool
@@ -74,5 +81,22 @@ impl ToolPoint for PalletizerKinematics {
             }
         }
         self.tool_position(&th)
+    }
+    /// The closed form of [`PalletizerKinematics::vertical_state`] (joint 4 is the
+    /// planning model's: only joints 1-3 are handed out, and joint 4's limits are not
+    /// checked here).
+    fn vertical_state(&self, point: [f64; 3], z: [f64; 4], out: &mut [[f64; 4]]) -> bool {
+        match self.inverse([point[0], point[1], point[2] + z[0]], 0.0) {
+            Ok(th) => {
+                let st = self.vertical_rates(th, z);
+                let n = out.len().min(3);
+                out[..n].copy_from_slice(&st[..n]);
+                true
+            }
+            Err(_) => false,
+        }
+    }
+    fn boxed(&self) -> std::sync::Arc<dyn ToolPoint> {
+        std::sync::Arc::new(self.clone())
     }
 }

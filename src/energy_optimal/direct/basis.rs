@@ -1,6 +1,7 @@
 //! The trajectory family of the direct method: Gauss-Legendre quadrature on [0, 1],
 //! the Legendre correction basis `phi_j(u) = 4^m u^m (1-u)^m P_j(2u - 1)` with its
-//! first three derivatives, and [`BasisTrajectory`] (poly7 plus the corrections).
+//! first three derivatives, and [`BasisTrajectory`] (poly7 plus the corrections); the
+//! [`JointStates`] view of a planned trajectory.
 
 use crate::trajectory::{Poly7, Sampled};
 
@@ -84,6 +85,24 @@ pub fn basis_at(nb: usize, m: i32, u: f64) -> Vec<[f64; 4]> {
             ]
         })
         .collect()
+}
+
+/// A planned trajectory's joint states, as the checks of a plan read them (the
+/// point-to-point [`BasisTrajectory`] and the moves' `PiecewiseTrajectory`).
+pub trait JointStates: Send + Sync {
+    /// Duration, s.
+    fn total_time(&self) -> f64;
+    /// theta, dtheta, ddtheta, dddtheta of every planned joint at time t.
+    fn joint_state(&self, t: f64, out: &mut [[f64; 4]]);
+}
+
+impl JointStates for BasisTrajectory {
+    fn total_time(&self) -> f64 {
+        self.poly7.duration
+    }
+    fn joint_state(&self, t: f64, out: &mut [[f64; 4]]) {
+        self.state(t, out)
+    }
 }
 
 /// The trajectory of a coefficient vector: poly7 plus the corrections.

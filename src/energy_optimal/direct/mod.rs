@@ -44,8 +44,9 @@
 //! `residuals`, Levenberg-Marquardt and the penalty rounds in `fit`, the torques at
 //! the check points in `limits`. The grid-energy objective is in `grid_fit` and
 //! `grid_solve`, the general NLP in `nlp` (and Levenberg-Marquardt over an augmented
-//! Lagrangian for sums of squares in `lm_al`), the palletizing moves (lift and approach
-//! segments, path constraints) in `moves`, `moves_nlp` and `moves_solve`.
+//! Lagrangian for sums of squares in `lm_al`), the palletizing moves (the piecewise family
+//! with exactly vertical lift and approach, path constraints) in `moves`,
+//! `moves_piecewise`, `moves_nlp` and `moves_solve`.
 
 mod basis;
 mod fit;
@@ -55,17 +56,19 @@ mod limits;
 mod lm_al;
 mod moves;
 mod moves_nlp;
+mod moves_piecewise;
 mod moves_solve;
 #[cfg(test)]
 mod moves_tests;
 mod nlp;
 mod residuals;
 
-pub use basis::{BasisTrajectory, basis_at, gauss_legendre};
+pub use basis::{BasisTrajectory, JointStates, basis_at, gauss_legendre};
 pub use fit::{Coefficients, LIMIT_TOLERANCE, solve_coefficients};
 pub use grid_fit::JointLimits;
 pub use grid_solve::{GRID_CONSTRAINT_TOLERANCE, GridSolve, solve_grid};
 pub use moves::{MovesMethod, MovesObjective, MovesOptions, MovesPlan, MovesProblem};
+pub use moves_piecewise::PiecewiseTrajectory;
 pub use moves_solve::solve_moves;
 
 use super::{PlanError, PlanningModel, Problem, Solution, limit_check};

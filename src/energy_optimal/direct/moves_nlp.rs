@@ -1,299 +1,339 @@
-//! The moves problem as an NLP (method in `moves`): variables `[c, s_l, s_a]`; the
-//! objective (J as `residuals`' sum of squares, or `GridNlp`'s grid energy); the rows,
-//! in order: the vertical equalities of the lift and of the approach, then the
-//! inequalities: `GridNlp`'s drive limits, the three segment-time bounds, one path row
-//! per check point. Exact gradients (analytic basis derivatives, the tool Jacobian, the
-//! path constraint's `dg/dtheta`).
+//! The moves problem as an NLP over the piecewise family of `moves_piecewise` (method
+//! in `moves`): variables `[c, s_l, s_a, p_l, q_l, r_l, p_a, q_a, r_a]`; the objective (J as a sum
+//! of squares of torque and jerk rows at the Gauss-Legendre nodes of each piece, or the
+//! smoothed grid energy by the same quadrature); the rows, all inequalities, in order:
+//! the three segment-time bounds, the drive limits at their check points, one path row
+//! per check point. The vertical motion needs no rows: it holds by construction.
+//!
+//! Gradients: the coefficients enter the transfer linearly (analytic basis
+//! derivatives); the motor torques' derivatives by the state come from the dual
+//! numbers (or the closed form) of [`torque_jacobians`], the path rows' from the
+//! constraint's own `dg/dtheta`. The derivatives of the state at a point (at fixed
+//! local time) by the eight non-coefficient variables are central differences of the
+//! family (step `1e-6 max(1, |x|)`; the family is smooth in them, so the truncation is
+//! about `1e-12` of its third derivatives): finite differences of the joint states
+//! only, never of the dynamics or of the path constraint. The quadrature weights scale
+//! with the pieces' lengths; that derivative is analytic.
 
-use super::basis::basis_at;
-use super::grid_fit::GridNlp;
+use super::grid_fit::JointLimits;
 use super::lm_al::LeastSquares;
 use super::moves::MovesObjective;
+use super::moves_piecewise::{EXTRA, Frame, Shape, Where};
 use super::nlp::Nlp;
-use crate::energy_optimal::PlanningModel;
+use crate::energy_optimal::grid::{GridModel, GridPartials};
 use crate::energy_optimal::path::{PathConstraint, Segment, ToolPoint};
+use crate::energy_optimal::{
+    MAX_PLANNED, PlanningModel, Scratch, TorqueJacobian, torque_jacobians,
+};
 use nalgebra::DMatrix;
+use num_dual::Dual64;
 
-/// One end's vertical segment: the tool point there and the height to reach.
-#[derive(Debug, Clone, Copy)]
-pub(super) struct VerticalEnd {
-    /// Tool point at the pick (lift) or the place (approach), m.
-    pub(super) point: [f64; 3],
-    /// Lift or approach height, m.
-    pub(super) height: f64,
-}
+/// Constraint rows per joint and limit check point (`grid_fit`'s three).
+const PER_JOINT: usize = 3;
 
 /// The moves NLP.
-pub(super) struct MovesNlp<'a, 'f, M: PlanningModel> {
-    pub(super) grid: GridNlp<'a, 'f, M>,
-    pub(super) objective: MovesObjective,
+pub(super) struct MovesNlp<'f, M: PlanningModel> {
+    pub(super) model: &'f M,
+    pub(super) frame: Frame,
     pub(super) tool: &'f dyn ToolPoint,
     pub(super) path: Option<&'f dyn PathConstraint>,
-    /// `sigma_k = k / K`, k = 1..K.
-    pub(super) sigma: Vec<f64>,
-    pub(super) ends: [VerticalEnd; 2],
-    /// `L_v`, m.
-    pub(super) scale: f64,
+    pub(super) grid: &'f GridModel,
+    pub(super) limits: Vec<JointLimits>,
+    pub(super) objective: MovesObjective,
+    /// Jerk penalty weight (0 without).
+    pub(super) eps: f64,
     pub(super) min_gap: f64,
-    /// Check points of the path rows (normalised time) and the basis values there.
-    pub(super) checks: Vec<f64>,
-    pub(super) check_basis: Vec<Vec<[f64; 4]>>,
+    /// Quadrature points with their local weights (summing to 1 per piece).
+    pub(super) quad: Vec<(Where, f64)>,
+    /// Check points of the drive limits and of the path rows.
+    pub(super) limit_points: Vec<Where>,
+    pub(super) checks: Vec<Where>,
+    pub(super) dual: Scratch<Dual64>,
+    pub(super) scr: Scratch<f64>,
     pub(super) evaluations: usize,
 }
 
-/// Joint angles and their u-derivatives at one point.
-struct Joints {
-    theta: [f64; 4],
-    dtheta_du: [f64; 4],
+/// The family at x and at `x +- h_e` for each non-coefficient variable e.
+pub(super) struct Shapes {
+    pub(super) centre: Shape,
+    plus: Vec<Shape>,
+    minus: Vec<Shape>,
+    h: [f64; EXTRA],
 }
 
-impl<M: PlanningModel> MovesNlp<'_, '_, M> {
+/// The state at a point and its derivatives by the non-coefficient variables.
+struct Eval {
+    st: [[f64; 4]; MAX_PLANNED],
+    dx: [[[f64; 4]; MAX_PLANNED]; EXTRA],
+}
+
+/// `d lambda / d(s_l, s_a)` of a piece's normalised length.
+fn length_derivative(seg: Segment) -> [f64; 2] {
+    match seg {
+        Segment::Lift => [1.0, 0.0],
+        Segment::Transfer => [-1.0, 1.0],
+        Segment::Approach => [0.0, -1.0],
+    }
+}
+
+impl<M: PlanningModel> MovesNlp<'_, M> {
     /// Coefficients.
     pub(super) fn np(&self) -> usize {
-        self.grid.fit.np
+        self.frame.n * self.frame.nb
     }
-    pub(super) fn set(&mut self, x: &[f64]) {
+
+    /// The family at x (None where it is not defined).
+    pub(super) fn shape(&self, x: &[f64]) -> Option<Shape> {
+        Shape::new(&self.frame, self.tool, x)
+    }
+
+    /// The family at x and its neighbours for the differences (None where one is not
+    /// defined).
+    fn shapes(&self, x: &[f64]) -> Option<Shapes> {
         let np = self.np();
-        self.grid.traj.coeffs.copy_from_slice(&x[..np]);
-    }
-    /// Vertical rows per segment, `2 K + 1`.
-    pub(super) fn vertical_rows(&self) -> usize {
-        2 * self.sigma.len() + 1
-    }
-    /// Where the drive-limit, segment-time and path rows start.
-    fn limit_row0(&self) -> usize {
-        2 * self.vertical_rows()
-    }
-    fn time_row0(&self) -> usize {
-        self.limit_row0() + Nlp::m(&self.grid)
-    }
-    fn path_row0(&self) -> usize {
-        self.time_row0() + 3
-    }
-
-    /// Add a check point of the path rows (normalised time).
-    pub(super) fn add_check(&mut self, u: f64) {
-        let (nb, m) = (self.grid.fit.nb, self.grid.fit.m);
-        self.checks.push(u);
-        self.check_basis.push(basis_at(nb, m, u));
+        let centre = self.shape(x)?;
+        let (mut plus, mut minus) = (Vec::new(), Vec::new());
+        let mut h = [0.0; EXTRA];
+        let mut y = x.to_vec();
+        for e in 0..EXTRA {
+            h[e] = 1e-6 * x[np + e].abs().max(1.0);
+            y[np + e] = x[np + e] + h[e];
+            plus.push(self.shape(&y)?);
+            y[np + e] = x[np + e] - h[e];
+            minus.push(self.shape(&y)?);
+            y[np + e] = x[np + e];
+        }
+        Some(Shapes {
+            centre,
+            plus,
+            minus,
+            h,
+        })
     }
 
-    // normalised time u, basis values b => joint angles and their u-derivatives
-    fn joints(&mut self, u: f64, b: &[[f64; 4]]) -> Joints {
-        let (n, tt) = (self.grid.fit.n, self.grid.fit.tt);
-        self.grid.traj.state_with(u, b, &mut self.grid.st);
-        let mut j = Joints {
-            theta: [0.0; 4],
-            dtheta_du: [0.0; 4],
+    /// Add a check point of the path rows at global normalised time u (at x's pieces).
+    pub(super) fn add_check(&mut self, x: &[f64], u: f64) {
+        if let Some(s) = self.shape(x) {
+            let (seg, xi) = s.local(u);
+            self.checks.push(Where::new(seg, xi, self.frame.nb));
+        }
+    }
+
+    // the state at w (with its differences when `sh` has them)
+    fn eval(&self, sh: &Shapes, w: &Where, with_dx: bool) -> Option<Eval> {
+        let n = self.frame.n;
+        let mut ev = Eval {
+            st: [[0.0; 4]; MAX_PLANNED],
+            dx: [[[0.0; 4]; MAX_PLANNED]; EXTRA],
         };
-        for i in 0..n {
-            j.theta[i] = self.grid.st[i][0];
-            j.dtheta_du[i] = self.grid.st[i][1] * tt;
+        if !sh.centre.state(self.tool, w, &mut ev.st[..n]) {
+            return None;
         }
-        j
+        if with_dx {
+            let (mut a, mut b) = ([[0.0; 4]; MAX_PLANNED], [[0.0; 4]; MAX_PLANNED]);
+            for e in 0..EXTRA {
+                if !(sh.plus[e].state(self.tool, w, &mut a[..n])
+                    && sh.minus[e].state(self.tool, w, &mut b[..n]))
+                {
+                    return None;
+                }
+                for i in 0..n {
+                    for r in 0..4 {
+                        ev.dx[e][i][r] = (a[i][r] - b[i][r]) / (2.0 * sh.h[e]);
+                    }
+                }
+            }
+        }
+        Some(ev)
     }
 
-    /// The planned joints at normalised time u (current coefficients).
-    pub(super) fn theta_at(&mut self, u: f64) -> Vec<f64> {
-        let b = basis_at(self.grid.fit.nb, self.grid.fit.m, u);
-        let n = self.grid.fit.n;
-        self.joints(u, &b).theta[..n].to_vec()
-    }
-
-    // end e (0 lift, 1 approach), s => the nodes (u, du/ds) with sigma_K = 1 last
-    fn nodes(&self, e: usize, s: f64) -> Vec<(f64, f64)> {
-        self.sigma
-            .iter()
-            .map(|&sg| match e {
-                0 => (s * sg, sg),
-                _ => (1.0 - (1.0 - s) * sg, sg),
-            })
-            .collect()
-    }
-
-    // x (rows into g) or weights (gradients into out): the vertical rows of end e
-    fn vertical(
-        &mut self,
-        x: &[f64],
-        e: usize,
-        g: Option<&mut [f64]>,
-        grad: Option<(&[f64], &mut [f64])>,
+    /// `out += d/dx sum_{l,r} sw[l][r] state_l^(r)` at the point w: the coefficient
+    /// columns through the basis (transfer only), the eight others through the
+    /// differences of the state.
+    fn add_state_gradient(
+        &self,
+        sh: &Shapes,
+        w: &Where,
+        ev: &Eval,
+        sw: &[[f64; 4]; MAX_PLANNED],
+        out: &mut [f64],
     ) {
-        let (n, nb, np) = (self.grid.fit.n, self.grid.fit.nb, self.np());
-        let s = x[np + e];
-        let end = self.ends[e];
-        let last = self.sigma.len() - 1;
-        let zrow = 2 * self.sigma.len();
-        let mut g = g;
-        let mut grad = grad;
-        let mut jac = [0.0; 12];
-        for (k, (u, dud)) in self.nodes(e, s).into_iter().enumerate() {
-            let rows = if k == last { 3 } else { 2 };
-            let row = |a: usize| if a < 2 { 2 * k + a } else { zrow };
-            if let Some((w, _)) = &grad
-                && (0..rows).all(|a| w[row(a)] == 0.0)
-            {
-                continue;
-            }
-            let b = basis_at(nb, self.grid.fit.m, u);
-            let jt = self.joints(u, &b);
-            let p = self
-                .tool
-                .tool_point(&jt.theta[..n], Some(&mut jac[..3 * n]));
-            if let Some(g) = g.as_deref_mut() {
-                for a in 0..rows {
-                    let target = end.point[a] + if a == 2 { end.height } else { 0.0 };
-                    g[row(a)] = (p[a] - target) / self.scale;
-                }
-            }
-            if let Some((w, out)) = grad.as_mut() {
-                for a in 0..rows {
-                    let wa = w[row(a)] / self.scale;
-                    if wa == 0.0 {
-                        continue;
-                    }
-                    let mut ds = 0.0;
-                    for i in 0..n {
-                        let ja = jac[a * n + i];
-                        ds += ja * jt.dtheta_du[i];
-                        for (j, bj) in b.iter().enumerate() {
-                            out[i * nb + j] += wa * ja * bj[0];
-                        }
-                    }
-                    out[np + e] += wa * ds * dud;
+        let (n, nb, np) = (self.frame.n, self.frame.nb, self.np());
+        if w.seg == Segment::Transfer {
+            let d = sh.centre.length(Segment::Transfer) * self.frame.tt;
+            let scale = [1.0, 1.0 / d, 1.0 / (d * d), 1.0 / (d * d * d)];
+            for l in 0..n {
+                for (j, bj) in w.basis.iter().enumerate() {
+                    out[l * nb + j] += (0..4).map(|r| sw[l][r] * bj[r] * scale[r]).sum::<f64>();
                 }
             }
         }
-    }
-
-    /// `h += sum_rows w_row grad^2 row` over the vertical rows of end e (weights in the
-    /// rows' layout of that end): the basis chain of the module doc with the tool
-    /// point's Hessian `d^2 p / dtheta^2` by central differences (step 1e-6 rad) of its
-    /// analytic Jacobian.
-    fn vertical_hessian(&mut self, x: &[f64], e: usize, w: &[f64], h: &mut DMatrix<f64>) {
-        let (n, nb, np) = (self.grid.fit.n, self.grid.fit.nb, self.np());
-        let tt = self.grid.fit.tt;
-        let s = x[np + e];
-        let last = self.sigma.len() - 1;
-        let zrow = 2 * self.sigma.len();
-        let mut jac = [0.0; 12];
-        let (mut jp, mut jm) = ([0.0; 12], [0.0; 12]);
-        for (k, (u, dud)) in self.nodes(e, s).into_iter().enumerate() {
-            let rows = if k == last { 3 } else { 2 };
-            let row = |a: usize| if a < 2 { 2 * k + a } else { zrow };
-            if (0..rows).all(|a| w[row(a)] == 0.0) {
-                continue;
-            }
-            let b = basis_at(nb, self.grid.fit.m, u);
-            self.grid.traj.state_with(u, &b, &mut self.grid.st);
-            let mut th = [0.0; 4];
-            let (mut d1, mut d2) = ([0.0; 4], [0.0; 4]);
-            for i in 0..n {
-                th[i] = self.grid.st[i][0];
-                d1[i] = self.grid.st[i][1] * tt;
-                d2[i] = self.grid.st[i][2] * tt * tt;
-            }
-            self.tool.tool_point(&th[..n], Some(&mut jac[..3 * n]));
-            // hess[a][i][j] = d^2 p_a / dtheta_i dtheta_j
-            let mut hess = [[[0.0; 4]; 4]; 3];
-            let step = 1e-6;
-            for j in 0..n {
-                let (mut a, mut c) = (th, th);
-                a[j] += step;
-                c[j] -= step;
-                self.tool.tool_point(&a[..n], Some(&mut jp[..3 * n]));
-                self.tool.tool_point(&c[..n], Some(&mut jm[..3 * n]));
-                for r in 0..3 {
-                    for i in 0..n {
-                        hess[r][i][j] = (jp[r * n + i] - jm[r * n + i]) / (2.0 * step);
-                    }
+        for e in 0..EXTRA {
+            let mut v = 0.0;
+            for l in 0..n {
+                for r in 0..4 {
+                    v += sw[l][r] * ev.dx[e][l][r];
                 }
             }
-            for a in 0..rows {
-                let wa = w[row(a)] / self.scale;
-                if wa == 0.0 {
-                    continue;
-                }
-                let ha = &hess[a];
-                // coefficient block
-                for i in 0..n {
-                    for j in 0..n {
-                        let hij = wa * 0.5 * (ha[i][j] + ha[j][i]);
-                        for (l, bl) in b.iter().enumerate() {
-                            for (mm, bm) in b.iter().enumerate() {
-                                h[(i * nb + l, j * nb + mm)] += hij * bl[0] * bm[0];
-                            }
-                        }
-                    }
-                }
-                // mixed coefficient - s and s - s
-                let col = np + e;
-                let mut hss = 0.0;
-                for i in 0..n {
-                    let hd: f64 = (0..n).map(|j| ha[i][j] * d1[j]).sum();
-                    for (l, bl) in b.iter().enumerate() {
-                        let v = wa * (hd * bl[0] + jac[a * n + i] * bl[1]) * dud;
-                        h[(i * nb + l, col)] += v;
-                        h[(col, i * nb + l)] += v;
-                    }
-                    hss += d1[i] * hd + jac[a * n + i] * d2[i];
-                }
-                h[(col, col)] += wa * hss * dud * dud;
-            }
+            out[np + e] += v;
         }
     }
 
-    // x => the path rows at the check points into g
-    fn path_rows(&mut self, x: &[f64], g: &mut [f64]) {
-        let Some(pc) = self.path else { return };
-        let (n, np) = (self.grid.fit.n, self.np());
-        for c in 0..self.checks.len() {
-            let u = self.checks[c];
-            let b = self.check_basis[c].clone();
-            let jt = self.joints(u, &b);
-            g[c] = pc.value(Segment::at(u, x[np], x[np + 1]), &jt.theta[..n], None);
+    // the torque Jacobian at a point's state
+    fn torque_jacobian(&mut self, ev: &Eval) -> TorqueJacobian {
+        let n = self.frame.n;
+        let (q, dq, ddq) = split(&ev.st, n);
+        torque_jacobians(self.model, &mut self.dual, &q[..n], &dq[..n], &ddq[..n])
+    }
+
+    // rigid motor torques at a state
+    fn torques(&mut self, st: &[[f64; 4]; MAX_PLANNED]) -> [f64; MAX_PLANNED] {
+        let n = self.frame.n;
+        let (q, dq, ddq) = split(st, n);
+        let mut t = [0.0; MAX_PLANNED];
+        self.model
+            .motor_torques(&mut self.scr, &q[..n], &dq[..n], &ddq[..n], &mut t[..n]);
+        t
+    }
+
+    /// `(J, smoothed grid energy)` at x by the quadrature (without the jerk term; NaN
+    /// where the family is not defined).
+    pub(super) fn energies(&mut self, x: &[f64]) -> (f64, f64) {
+        let Some(sh) = self.shape(x) else {
+            return (f64::NAN, f64::NAN);
+        };
+        let n = self.frame.n;
+        let mut st = [[0.0; 4]; MAX_PLANNED];
+        let (mut j, mut e) = (0.0, 0.0);
+        let mut partials = GridPartials::default();
+        for k in 0..self.quad.len() {
+            let (w, wk) = (self.quad[k].0.clone(), self.quad[k].1);
+            if !sh.state(self.tool, &w, &mut st[..n]) {
+                return (f64::NAN, f64::NAN);
+            }
+            let t = self.torques(&st);
+            let (_, dq, _) = split(&st, n);
+            let len = wk * sh.length(w.seg) * self.frame.tt;
+            j += len * t[..n].iter().map(|v| v * v).sum::<f64>();
+            e += len * self.grid.power_smooth(&t[..n], &dq[..n], &mut partials);
+        }
+        (j, e)
+    }
+
+    /// The grid objective and its gradient (into `grad`): the smoothed grid energy plus
+    /// the jerk penalty.
+    fn grid_objective(&mut self, x: &[f64], grad: &mut [f64]) -> f64 {
+        grad.iter_mut().for_each(|g| *g = 0.0);
+        let Some(sh) = self.shapes(x) else {
+            return f64::NAN;
+        };
+        let (n, np, tt, eps) = (self.frame.n, self.np(), self.frame.tt, self.eps);
+        let mut f = 0.0;
+        let mut partials = GridPartials::default();
+        for k in 0..self.quad.len() {
+            let wk = self.quad[k].1;
+            let w = self.quad[k].0.clone();
+            let Some(ev) = self.eval(&sh, &w, true) else {
+                return f64::NAN;
+            };
+            let t = self.torques(&ev.st);
+            let (_, dq, _) = split(&ev.st, n);
+            let lam = sh.centre.length(w.seg);
+            let len = wk * lam * tt;
+            let p = self.grid.power_smooth(&t[..n], &dq[..n], &mut partials);
+            let jerk2: f64 = (0..n).map(|i| ev.st[i][3].powi(2)).sum();
+            f += len * (p + eps * jerk2);
+            let wt: Vec<f64> = (0..n).map(|i| len * partials.d_torque[i]).collect();
+            let wr: Vec<f64> = (0..n).map(|i| len * partials.d_rate[i]).collect();
+            let wj: Vec<f64> = (0..n).map(|i| 2.0 * eps * len * ev.st[i][3]).collect();
+            let d = self.torque_jacobian(&ev);
+            let sw = torque_weights(&d, n, &wt, &wr, &wj);
+            self.add_state_gradient(&sh, &w, &ev, &sw, grad);
+            let dl = length_derivative(w.seg);
+            for s in 0..2 {
+                grad[np + s] += wk * tt * (p + eps * jerk2) * dl[s];
+            }
+        }
+        f
+    }
+
+    /// Rows of the drive limits at one check point's state (`grid_fit`'s rows with its
+    /// friction estimate: `T_m = T_r + F_v I dq + F_c tanh(I dq / w_s)`).
+    fn limit_rows(&self, t: &[f64; MAX_PLANNED], dq: &[f64; MAX_PLANNED], g: &mut [f64]) {
+        for i in 0..self.frame.n {
+            let l = self.limits[i];
+            let (tm, _) = self.friction_torque(i, t[i], dq[i]);
+            let w = self.grid.drive(i).ratio() * dq[i];
+            let row = i * PER_JOINT;
+            if l.torque {
+                g[row] = tm.abs() / l.peak - 1.0;
+                g[row + 1] = (tm.abs() - l.peak - l.slope * (w.abs() - l.corner)) / l.peak;
+            } else {
+                g[row] = -1.0;
+                g[row + 1] = -1.0;
+            }
+            g[row + 2] = dq[i].abs() / l.speed - 1.0;
         }
     }
 
-    // x, weights => the path rows' gradients added to out
-    fn path_gradients(&mut self, x: &[f64], w: &[f64], out: &mut [f64]) {
-        let Some(pc) = self.path else { return };
-        let (n, nb, np) = (self.grid.fit.n, self.grid.fit.nb, self.np());
-        let mut dg = [0.0; 4];
-        for c in 0..self.checks.len() {
-            if w[c] == 0.0 {
-                continue;
-            }
-            let u = self.checks[c];
-            let b = self.check_basis[c].clone();
-            let jt = self.joints(u, &b);
-            pc.value(
-                Segment::at(u, x[np], x[np + 1]),
-                &jt.theta[..n],
-                Some(&mut dg[..n]),
-            );
-            for i in 0..n {
-                for (j, bj) in b.iter().enumerate() {
-                    out[i * nb + j] += w[c] * dg[i] * bj[0];
-                }
-            }
-        }
+    // joint i: the motor torque with the smoothed friction estimate and dT_m/d(dq)
+    fn friction_torque(&self, i: usize, t_r: f64, dq: f64) -> (f64, f64) {
+        let d = self.grid.drive(i);
+        let r = d.ratio();
+        let ws = self.grid.smoothing.coulomb_speed;
+        let th = (r * dq / ws).tanh();
+        let tm = t_r + d.friction_viscous() * r * dq + d.friction_coulomb() * th;
+        let dtm = r * (d.friction_viscous() + d.friction_coulomb() * (1.0 - th * th) / ws);
+        (tm, dtm)
     }
 
-    /// The smoothed grid energy (without the jerk term) at x.
-    pub(super) fn grid_energy(&mut self, x: &[f64]) -> f64 {
-        let np = self.np();
-        let mut g = vec![0.0; np];
-        let saved = self.grid.penalty_off();
-        let e = Nlp::objective(&mut self.grid, &x[..np], &mut g);
-        self.grid.penalty_restore(saved);
-        e
+    fn time_row0(&self) -> usize {
+        0
+    }
+    fn limit_row0(&self) -> usize {
+        3
+    }
+    pub(super) fn path_row0(&self) -> usize {
+        3 + self.limit_points.len() * self.frame.n * PER_JOINT
     }
 }
 
-impl<M: PlanningModel> Nlp for MovesNlp<'_, '_, M> {
+/// State weights of `sum_i (wt_i dT_i + wr_i d(dq_i) + wj_i d(jerk_i))` through the
+/// torque Jacobian `d`.
+fn torque_weights(
+    d: &TorqueJacobian,
+    n: usize,
+    wt: &[f64],
+    wr: &[f64],
+    wj: &[f64],
+) -> [[f64; 4]; MAX_PLANNED] {
+    let mut sw = [[0.0; 4]; MAX_PLANNED];
+    for l in 0..n {
+        for i in 0..n {
+            sw[l][0] += wt[i] * d.jq[i][l];
+            sw[l][1] += wt[i] * d.jdq[i][l];
+            sw[l][2] += wt[i] * d.jddq[i][l];
+        }
+        sw[l][1] += wr[l];
+        sw[l][3] += wj[l];
+    }
+    sw
+}
+
+fn split(
+    st: &[[f64; 4]; MAX_PLANNED],
+    n: usize,
+) -> ([f64; MAX_PLANNED], [f64; MAX_PLANNED], [f64; MAX_PLANNED]) {
+    let (mut q, mut dq, mut ddq) = ([0.0; MAX_PLANNED], [0.0; MAX_PLANNED], [0.0; MAX_PLANNED]);
+    for i in 0..n {
+        (q[i], dq[i], ddq[i]) = (st[i][0], st[i][1], st[i][2]);
+    }
+    (q, dq, ddq)
+}
+
+impl<M: PlanningModel> Nlp for MovesNlp<'_, M> {
     fn n(&self) -> usize {
-        self.np() + 2
+        self.np() + EXTRA
     }
     fn m(&self) -> usize {
         self.path_row0()
@@ -303,91 +343,202 @@ impl<M: PlanningModel> Nlp for MovesNlp<'_, '_, M> {
                 0
             }
     }
-    fn equalities(&self) -> usize {
-        2 * self.vertical_rows()
-    }
 
     fn objective(&mut self, x: &[f64], grad: &mut [f64]) -> f64 {
         self.evaluations += 1;
-        let np = self.np();
-        grad[np] = 0.0;
-        grad[np + 1] = 0.0;
         match self.objective {
-            MovesObjective::GridEnergy => Nlp::objective(&mut self.grid, &x[..np], &mut grad[..np]),
+            MovesObjective::GridEnergy => self.grid_objective(x, grad),
             MovesObjective::J => {
-                self.set(x);
-                let fit = self.grid.fit;
-                let a = fit.assemble(&self.grid.traj, 0.0, &[], &mut self.grid.scr, true);
-                let g = a.jac.transpose() * &a.r;
-                for d in 0..np {
+                let k = self.rows();
+                let mut r = vec![0.0; k];
+                let mut jac = DMatrix::zeros(k, self.n());
+                self.residuals(x, &mut r, Some(&mut jac));
+                let r = nalgebra::DVector::from_vec(r);
+                let g = jac.transpose() * &r;
+                for d in 0..grad.len() {
                     grad[d] = 2.0 * g[d];
                 }
-                a.r.norm_squared()
+                r.norm_squared()
             }
         }
     }
 
     fn constraints(&mut self, x: &[f64], g: &mut [f64]) {
-        self.set(x);
         let np = self.np();
-        let vr = self.vertical_rows();
-        let (eq, rest) = g.split_at_mut(2 * vr);
-        let (lift, approach) = eq.split_at_mut(vr);
-        self.vertical(x, 0, Some(lift), None);
-        self.vertical(x, 1, Some(approach), None);
-        let ml = Nlp::m(&self.grid);
-        let (lim, rest) = rest.split_at_mut(ml);
-        Nlp::constraints(&mut self.grid, &x[..np], lim);
-        self.set(x);
         let (s_l, s_a, gap) = (x[np], x[np + 1], self.min_gap);
-        rest[0] = (gap - s_l) / gap;
-        rest[1] = (s_l + gap - s_a) / gap;
-        rest[2] = (s_a - 1.0 + gap) / gap;
-        self.path_rows(x, &mut rest[3..]);
+        let t0 = self.time_row0();
+        g[t0] = (gap - s_l) / gap;
+        g[t0 + 1] = (s_l + gap - s_a) / gap;
+        g[t0 + 2] = (s_a - 1.0 + gap) / gap;
+        let Some(sh) = self.shape(x) else {
+            g[3..].iter_mut().for_each(|v| *v = f64::NAN);
+            return;
+        };
+        let n = self.frame.n;
+        let mut st = [[0.0; 4]; MAX_PLANNED];
+        let l0 = self.limit_row0();
+        for k in 0..self.limit_points.len() {
+            let rows = &mut g[l0 + k * n * PER_JOINT..l0 + (k + 1) * n * PER_JOINT];
+            if !sh.state(self.tool, &self.limit_points[k], &mut st[..n]) {
+                rows.iter_mut().for_each(|v| *v = f64::NAN);
+                continue;
+            }
+            let t = self.torques(&st);
+            let (_, dq, _) = split(&st, n);
+            self.limit_rows(&t, &dq, rows);
+        }
+        let Some(pc) = self.path else { return };
+        let p0 = self.path_row0();
+        for c in 0..self.checks.len() {
+            let w = &self.checks[c];
+            g[p0 + c] = if sh.state(self.tool, w, &mut st[..n]) {
+                let th: Vec<f64> = st[..n].iter().map(|s| s[0]).collect();
+                pc.value(w.seg, &th, None)
+            } else {
+                f64::NAN
+            };
+        }
     }
 
     fn add_constraint_gradients(&mut self, x: &[f64], w: &[f64], out: &mut [f64]) {
-        self.set(x);
         let np = self.np();
-        let vr = self.vertical_rows();
-        self.vertical(x, 0, None, Some((&w[..vr], &mut *out)));
-        self.vertical(x, 1, None, Some((&w[vr..2 * vr], &mut *out)));
-        let (l0, t0, p0) = (self.limit_row0(), self.time_row0(), self.path_row0());
-        Nlp::add_constraint_gradients(&mut self.grid, &x[..np], &w[l0..t0], &mut out[..np]);
-        self.set(x);
         let gap = self.min_gap;
+        let t0 = self.time_row0();
         out[np] += (-w[t0] + w[t0 + 1]) / gap;
         out[np + 1] += (-w[t0 + 1] + w[t0 + 2]) / gap;
-        self.path_gradients(x, &w[p0..], out);
+        let n = self.frame.n;
+        let (l0, p0) = (self.limit_row0(), self.path_row0());
+        let limits_active = w[l0..p0].iter().any(|v| *v != 0.0);
+        let path_active = w[p0..].iter().any(|v| *v != 0.0);
+        if !(limits_active || path_active) {
+            return;
+        }
+        let Some(sh) = self.shapes(x) else { return };
+        for k in 0..self.limit_points.len() {
+            let rows = &w[l0 + k * n * PER_JOINT..l0 + (k + 1) * n * PER_JOINT];
+            if rows.iter().all(|v| *v == 0.0) {
+                continue;
+            }
+            let wh = self.limit_points[k].clone();
+            let Some(ev) = self.eval(&sh, &wh, true) else {
+                continue;
+            };
+            let t = self.torques(&ev.st);
+            let (mut wt, mut wr) = ([0.0; MAX_PLANNED], [0.0; MAX_PLANNED]);
+            for i in 0..n {
+                let l = self.limits[i];
+                let dq = ev.st[i][1];
+                let (tm, dtm) = self.friction_torque(i, t[i], dq);
+                let r = self.grid.drive(i).ratio();
+                let (sgt, sgw) = (tm.signum(), (r * dq).signum());
+                let [w0, w1, w2] = [rows[i * 3], rows[i * 3 + 1], rows[i * 3 + 2]];
+                wt[i] = (w0 + w1) * sgt / l.peak;
+                wr[i] = wt[i] * dtm - w1 * l.slope * sgw * r / l.peak + w2 * dq.signum() / l.speed;
+            }
+            let d = self.torque_jacobian(&ev);
+            let sw = torque_weights(&d, n, &wt[..n], &wr[..n], &[0.0; MAX_PLANNED][..n]);
+            self.add_state_gradient(&sh, &wh, &ev, &sw, out);
+        }
+        let Some(pc) = self.path else { return };
+        let mut dg = [0.0; MAX_PLANNED];
+        for c in 0..self.checks.len() {
+            if w[p0 + c] == 0.0 {
+                continue;
+            }
+            let wh = self.checks[c].clone();
+            let Some(ev) = self.eval(&sh, &wh, true) else {
+                continue;
+            };
+            let th: Vec<f64> = ev.st[..n].iter().map(|s| s[0]).collect();
+            pc.value(wh.seg, &th, Some(&mut dg[..n]));
+            let mut sw = [[0.0; 4]; MAX_PLANNED];
+            for l in 0..n {
+                sw[l][0] = w[p0 + c] * dg[l];
+            }
+            self.add_state_gradient(&sh, &wh, &ev, &sw, out);
+        }
     }
 }
 
-/// J plus the jerk penalty as `residuals`' rows (the J objective only; the grid energy is
-/// not a sum of squares), with zero columns for s_l and s_a.
-impl<M: PlanningModel> LeastSquares for MovesNlp<'_, '_, M> {
+/// J plus the jerk penalty as rows `sqrt(w_k len) T_m,i` and `sqrt(eps w_k len)
+/// dddtheta_i` at the quadrature points (`len` the piece's duration), with their
+/// Jacobian by the chain of the module doc.
+impl<M: PlanningModel> LeastSquares for MovesNlp<'_, M> {
     fn rows(&self) -> usize {
-        let f = self.grid.fit;
-        f.nodes.len() * f.n * if f.eps > 0.0 { 2 } else { 1 }
+        self.quad.len() * self.frame.n * if self.eps > 0.0 { 2 } else { 1 }
     }
     fn residuals(&mut self, x: &[f64], r: &mut [f64], jac: Option<&mut DMatrix<f64>>) {
-        debug_assert_eq!(self.objective, MovesObjective::J);
         self.evaluations += 1;
-        self.set(x);
-        let (np, k) = (self.np(), self.rows());
-        let fit = self.grid.fit;
-        let a = fit.assemble(&self.grid.traj, 0.0, &[], &mut self.grid.scr, jac.is_some());
-        r.copy_from_slice(a.r.as_slice());
-        if let Some(j) = jac {
+        let (n, np, tt, eps) = (self.frame.n, self.np(), self.frame.tt, self.eps);
+        let with_jac = jac.is_some();
+        let sh = if with_jac {
+            self.shapes(x)
+        } else {
+            self.shape(x).map(|centre| Shapes {
+                centre,
+                plus: vec![],
+                minus: vec![],
+                h: [0.0; EXTRA],
+            })
+        };
+        let Some(sh) = sh else {
+            r.iter_mut().for_each(|v| *v = f64::NAN);
+            return;
+        };
+        let mut jac = jac;
+        if let Some(j) = jac.as_deref_mut() {
             j.fill(0.0);
-            j.view_mut((0, 0), (k, np)).copy_from(&a.jac);
         }
-    }
-    /// The vertical rows' curvature (the tool point's nonlinearity carries their large
-    /// multipliers; without it Gauss-Newton's model is poor: measured, issue 11).
-    fn add_constraint_hessian(&mut self, x: &[f64], w: &[f64], h: &mut DMatrix<f64>) {
-        self.set(x);
-        let vr = self.vertical_rows();
-        self.vertical_hessian(x, 0, &w[..vr], h);
-        self.vertical_hessian(x, 1, &w[vr..2 * vr], h);
+        let nq = self.quad.len();
+        let mut row = vec![0.0; np + EXTRA];
+        for k in 0..nq {
+            let wk = self.quad[k].1;
+            let w = self.quad[k].0.clone();
+            let Some(ev) = self.eval(&sh, &w, with_jac) else {
+                r.iter_mut().for_each(|v| *v = f64::NAN);
+                return;
+            };
+            let t = self.torques(&ev.st);
+            let lam = sh.centre.length(w.seg);
+            let sq = (wk * lam * tt).sqrt();
+            let sqe = (eps * wk * lam * tt).sqrt();
+            let dl = length_derivative(w.seg);
+            for i in 0..n {
+                r[k * n + i] = sq * t[i];
+                if eps > 0.0 {
+                    r[(nq + k) * n + i] = sqe * ev.st[i][3];
+                }
+            }
+            let Some(j) = jac.as_deref_mut() else {
+                continue;
+            };
+            let d = self.torque_jacobian(&ev);
+            for i in 0..n {
+                let mut wt = [0.0; MAX_PLANNED];
+                wt[i] = sq;
+                row.iter_mut().for_each(|v| *v = 0.0);
+                let zero = [0.0; MAX_PLANNED];
+                let sw = torque_weights(&d, n, &wt[..n], &zero[..n], &zero[..n]);
+                self.add_state_gradient(&sh, &w, &ev, &sw, &mut row);
+                for s in 0..2 {
+                    row[np + s] += sq / (2.0 * lam) * t[i] * dl[s];
+                }
+                for (c, v) in row.iter().enumerate() {
+                    j[(k * n + i, c)] = *v;
+                }
+                if eps > 0.0 {
+                    row.iter_mut().for_each(|v| *v = 0.0);
+                    let mut sw = [[0.0; 4]; MAX_PLANNED];
+                    sw[i][3] = sqe;
+                    self.add_state_gradient(&sh, &w, &ev, &sw, &mut row);
+                    for s in 0..2 {
+                        row[np + s] += sqe / (2.0 * lam) * ev.st[i][3] * dl[s];
+                    }
+                    for (c, v) in row.iter().enumerate() {
+                        j[((nq + k) * n + i, c)] = *v;
+                    }
+                }
+            }
+        }
     }
 }

@@ -10,17 +10,16 @@
 //! and the largest scaled violation (equalities `|h|`, inequalities `max(0, g)`) at most
 //! [`GRID_CONSTRAINT_TOLERANCE`].
 
-use super::basis::{BasisTrajectory, basis_at};
-use super::grid_fit::GridNlp;
-use super::grid_solve::{GRID_CONSTRAINT_TOLERANCE, gauss_newton_inverse};
-use super::lm_al::{LmAlOptions, minimise_lm};
+use super::basis::gauss_legendre;
+use super::grid_solve::GRID_CONSTRAINT_TOLERANCE;
+use super::lm_al::{LeastSquares, LmAlOptions, minimise_lm};
 use super::moves::{MovesMethod, MovesObjective, MovesOptions, MovesPlan, MovesProblem};
-use super::moves_nlp::{MovesNlp, VerticalEnd};
+use super::moves_nlp::MovesNlp;
+use super::moves_piecewise::{EXTRA, Frame, PiecewiseTrajectory, Where};
 use super::nlp::{Nlp, NlpFailure, NlpOptions, NlpSolution, minimise};
-use super::residuals::{Fit, Scratches};
 use crate::energy_optimal::path::Segment;
 use crate::energy_optimal::{PlanError, PlanningModel, Solution, check_problem, limit_check};
-use crate::trajectory::Poly7;
+use nalgebra::DMatrix;
 
 const METHOD: &str = "direct (palletizing moves)";
 
@@ -44,8 +43,14 @@ fn check_moves<M: PlanningModel>(p: &MovesProblem<M>, opt: &MovesOptions) -> Res
     if !(g.is_finite() && g > 0.0 && 3.0 * g < 1.0) {
         return bad(format!("min_gap {g} must be in (0, 1/3)"));
     }
-    if opt.vertical_nodes == 0 || !(opt.vertical_scale.is_finite() && opt.vertical_scale > 0.0) {
-        return bad("at least one vertical node and a positive vertical scale".into());
+    let (s_l, s_a) = opt.initial_segments;
+    if !(s_l >= g && s_a - s_l >= g && 1.0 - s_a >= g) {
+        return bad(format!(
+            "initial segments ({s_l}, {s_a}) must be at least min_gap {g} apart in (0, 1)"
+        ));
+    }
+    if opt.vertical_quadrature < 2 {
+        return bad("at least two quadrature points per vertical piece".into());
     }
     if !(opt.path_tolerance.is_finite() && opt.path_tolerance >= 0.0) {
         return bad(format!(
@@ -59,81 +64,115 @@ fn check_moves<M: PlanningModel>(p: &MovesProblem<M>, opt: &MovesOptions) -> Res
     Ok(())
 }
 
-/// The NLP of a problem at its initial check points.
-pub(super) fn build<'a, 'f, M: PlanningModel>(
-    p: &'f MovesProblem<'a, M>,
-    fit: &'f Fit<'a, M>,
-    poly7: Poly7,
+/// `count` midpoints of [0, 1] in piece `seg`.
+fn spread(seg: Segment, count: usize, nb: usize) -> Vec<Where> {
+    (0..count)
+        .map(|i| Where::new(seg, (i as f64 + 0.5) / count as f64, nb))
+        .collect()
+}
+
+/// A quarter of `count` in each vertical piece, the rest in the transfer.
+fn spread_pieces(count: usize, nb: usize) -> Vec<Where> {
+    let v = count.div_ceil(4).max(1);
+    let mut out = spread(Segment::Lift, v, nb);
+    out.extend(spread(
+        Segment::Transfer,
+        count.saturating_sub(2 * v).max(1),
+        nb,
+    ));
+    out.extend(spread(Segment::Approach, v, nb));
+    out
+}
+
+/// The NLP of a problem at its initial check points; a bad input when the fixed ends
+/// are not the closed-form IK's solutions of their tool points (the vertical pieces
+/// start and end there).
+pub(super) fn build<'f, M: PlanningModel>(
+    p: &'f MovesProblem<'f, M>,
     opt: &MovesOptions,
-) -> MovesNlp<'a, 'f, M> {
+) -> Result<MovesNlp<'f, M>, PlanError> {
     let model = p.base.model;
-    let grid = GridNlp {
-        fit,
-        traj: BasisTrajectory {
-            poly7,
-            coeffs: vec![0.0; fit.np],
-            nb: fit.nb,
-            m: fit.m,
-        },
-        grid: p.grid,
-        limits: p.limits.clone(),
-        scr: Scratches {
-            dual: model.scratch::<num_dual::Dual64>(),
-            f: model.scratch::<f64>(),
-        },
-        st: vec![[0.0; 4]; fit.n],
-        jerk: fit.eps,
-        evaluations: 0,
-    };
-    let k = opt.vertical_nodes;
-    let end = |theta: &[f64], height| VerticalEnd {
-        point: p.tool.tool_point(theta, None),
-        height,
-    };
-    let mut nlp = MovesNlp {
-        grid,
-        objective: p.objective,
-        tool: p.tool,
-        path: p.path,
-        sigma: (1..=k).map(|i| i as f64 / k as f64).collect(),
-        ends: [end(&p.base.start, p.lift), end(&p.base.goal, p.approach)],
-        scale: opt.vertical_scale,
-        min_gap: opt.min_gap,
-        checks: Vec::new(),
-        check_basis: Vec::new(),
-        evaluations: 0,
-    };
-    if p.path.is_some() {
-        for i in 0..opt.check_points {
-            nlp.add_check((i as f64 + 0.5) / opt.check_points as f64);
+    let n = model.n();
+    let nb = opt.direct.basis;
+    let points = [
+        p.tool.tool_point(&p.base.start, None),
+        p.tool.tool_point(&p.base.goal, None),
+    ];
+    let mut st = vec![[0.0; 4]; n];
+    for (k, (what, th)) in [("pick", &p.base.start), ("place", &p.base.goal)]
+        .into_iter()
+        .enumerate()
+    {
+        let ok = p.tool.vertical_state(points[k], [0.0; 4], &mut st);
+        let off = (0..n).map(|i| (st[i][0] - th[i]).abs()).fold(0.0, f64::max);
+        if !ok || !(off < 1e-9) {
+            return Err(PlanError::BadInput(format!(
+                "the {what} configuration is not the closed-form IK's solution of its tool point (largest difference {off:.3e} rad)"
+            )));
         }
     }
-    nlp
+    let frame = Frame {
+        n,
+        nb,
+        tt: p.base.duration,
+        points,
+        heights: [p.lift, p.approach],
+        min_piece: 0.25 * opt.min_gap,
+    };
+    let mut quad = Vec::new();
+    for (seg, count) in [
+        (Segment::Lift, opt.vertical_quadrature),
+        (Segment::Transfer, opt.direct.quadrature),
+        (Segment::Approach, opt.vertical_quadrature),
+    ] {
+        let (x, w) = gauss_legendre(count);
+        quad.extend((x.into_iter().zip(w)).map(|(xi, wi)| (Where::new(seg, xi, nb), wi)));
+    }
+    Ok(MovesNlp {
+        model,
+        frame,
+        tool: p.tool,
+        path: p.path,
+        grid: p.grid,
+        limits: p.limits.clone(),
+        objective: p.objective,
+        eps: p.base.boundary.jerk_penalty(),
+        min_gap: opt.min_gap,
+        quad,
+        limit_points: spread_pieces(opt.direct.limit_points, nb),
+        checks: match p.path {
+            Some(_) => spread_pieces(opt.check_points, nb),
+            None => Vec::new(),
+        },
+        dual: model.scratch::<num_dual::Dual64>(),
+        scr: model.scratch::<f64>(),
+        evaluations: 0,
+    })
 }
 
 /// The NLP's options at the start x0: tolerances and penalty from the objective there,
-/// the Gauss-Newton preconditioner with the mean of its diagonal for s_l and s_a.
+/// BFGS's preconditioner the inverse Gauss-Newton matrix of J's rows (with a ridge of
+/// 1e-9 of its mean diagonal).
 fn nlp_options<M: PlanningModel>(
-    nlp: &mut MovesNlp<'_, '_, M>,
+    nlp: &mut MovesNlp<'_, M>,
     x0: &[f64],
     opt: &MovesOptions,
 ) -> NlpOptions {
-    let np = nlp.np();
-    let mut g0 = vec![0.0; np + 2];
+    let n = nlp.n();
+    let mut g0 = vec![0.0; n];
     let f0 = nlp.objective(x0, &mut g0).abs().max(1.0);
-    nlp.set(x0);
-    let gn = gauss_newton_inverse(nlp.grid.fit, &nlp.grid.traj, nlp.grid.fit.model);
-    let h0 = gn.map(|h| {
-        let n = np + 2;
-        let mean = (0..np).map(|i| h[i * np + i]).sum::<f64>() / np as f64;
-        let mut out = vec![0.0; n * n];
-        for i in 0..np {
-            out[i * n..i * n + np].copy_from_slice(&h[i * np..(i + 1) * np]);
-        }
-        out[np * n + np] = mean;
-        out[(np + 1) * n + np + 1] = mean;
-        out
-    });
+    let k = nlp.rows();
+    let mut r = vec![0.0; k];
+    let mut a = DMatrix::zeros(k, n);
+    nlp.residuals(x0, &mut r, Some(&mut a));
+    let mut ata = a.transpose() * &a;
+    let ridge = 1e-9 * ata.trace() / n as f64;
+    for i in 0..n {
+        ata[(i, i)] += ridge;
+    }
+    let h0 = ata
+        .cholesky()
+        .map(|c| c.inverse().iter().copied().collect());
     NlpOptions {
         gradient_tolerance: opt.gradient_tolerance * f0,
         constraint_tolerance: GRID_CONSTRAINT_TOLERANCE,
@@ -158,12 +197,12 @@ fn use_lm<M: PlanningModel>(p: &MovesProblem<M>, opt: &MovesOptions) -> Result<b
 }
 
 /// Levenberg-Marquardt's options: the penalty and the constraint tolerance of the BFGS
-/// route, its own gradient tolerance, s_l and s_a kept in [0, 1] (outside it the basis,
-/// a polynomial of degree 3 + 2 basis, grows without bound). The initial damping 1e-3
-/// also for warm starts (measured: 1e-6 from the point-to-point optimum took 515 and 500
-/// iterations at basis 10 and 12 on the Fig. 6 task, 1e-3 took 104 and 469).
+/// route, its own gradient tolerance, the trial s_l in [g/2, 1 - g] and s_a in
+/// [g, 1 - g/2] (`g` the minimum gap; the rows hold them at least g apart at the
+/// optimum). Initial damping 1e-3.
 fn lm_options(nopt: &NlpOptions, opt: &MovesOptions, np: usize) -> LmAlOptions {
     let f0 = nopt.rho0 / 10.0;
+    let g = opt.min_gap;
     LmAlOptions {
         gradient_tolerance: opt.lm_gradient_tolerance * f0,
         constraint_tolerance: nopt.constraint_tolerance,
@@ -171,7 +210,7 @@ fn lm_options(nopt: &NlpOptions, opt: &MovesOptions, np: usize) -> LmAlOptions {
         max_outer: opt.max_outer,
         rho0: nopt.rho0,
         lambda0: 1e-3,
-        bounds: vec![(np, 0.0, 1.0), (np + 1, 0.0, 1.0)],
+        bounds: vec![(np, 0.5 * g, 1.0 - g), (np + 1, g, 1.0 - 0.5 * g)],
     }
 }
 
@@ -182,26 +221,37 @@ struct Sample {
     g: f64,
 }
 
-/// The path constraint at every interior output sample of the current coefficients:
-/// the worst sample of every run of consecutive samples above the tolerance, and the
-/// largest value overall (None without a path constraint).
+/// The joints at global normalised time u of x (NaN where undefined).
+fn theta_at<M: PlanningModel>(nlp: &MovesNlp<'_, M>, x: &[f64], u: f64) -> Vec<f64> {
+    let n = nlp.frame.n;
+    let mut st = vec![[f64::NAN; 4]; n];
+    if let Some(s) = nlp.shape(x)
+        && s.state_at(nlp.tool, u, &mut st)
+    {
+        return st.iter().map(|v| v[0]).collect();
+    }
+    vec![f64::NAN; n]
+}
+
+/// The path constraint at every interior output sample of x: the worst sample of every
+/// run of consecutive samples above the tolerance, and the largest value overall (None
+/// without a path constraint).
 fn dense_path<M: PlanningModel>(
-    nlp: &mut MovesNlp<'_, '_, M>,
+    nlp: &MovesNlp<'_, M>,
     x: &[f64],
     opt: &MovesOptions,
 ) -> (Vec<Sample>, Option<Sample>) {
     let Some(pc) = nlp.path else {
         return (Vec::new(), None);
     };
-    nlp.set(x);
     let np = nlp.np();
-    let steps = output_steps(nlp.grid.fit.tt, opt.direct.output_dt);
+    let steps = output_steps(nlp.frame.tt, opt.direct.output_dt);
     let mut runs = Vec::new();
     let mut current: Option<Sample> = None;
     let mut worst: Option<Sample> = None;
     for i in 1..steps {
         let u = i as f64 / steps as f64;
-        let th = nlp.theta_at(u);
+        let th = theta_at(nlp, x, u);
         let g = pc.value(Segment::at(u, x[np], x[np + 1]), &th, None);
         let here = Sample { u, g };
         if worst.is_none_or(|w| g > w.g || w.g.is_nan()) {
@@ -224,13 +274,13 @@ fn output_steps(tt: f64, dt: f64) -> usize {
 }
 
 /// The typed failure of a path sample.
-fn path_error<M: PlanningModel>(nlp: &mut MovesNlp<'_, '_, M>, x: &[f64], s: Sample) -> PlanError {
+fn path_error<M: PlanningModel>(nlp: &MovesNlp<'_, M>, x: &[f64], s: Sample) -> PlanError {
     let np = nlp.np();
     let seg = Segment::at(s.u, x[np], x[np + 1]);
-    let th = nlp.theta_at(s.u);
+    let th = theta_at(nlp, x, s.u);
     let what = nlp.path.map(|pc| pc.describe(seg, &th)).unwrap_or_default();
     PlanError::PathInfeasible {
-        time: s.u * nlp.grid.fit.tt,
+        time: s.u * nlp.frame.tt,
         segment: seg,
         value: s.g,
         what,
@@ -241,7 +291,7 @@ fn path_error<M: PlanningModel>(nlp: &mut MovesNlp<'_, '_, M>, x: &[f64], s: Sam
 /// last iterate's output samples; a drive limit violated at its check points
 /// ([`limit_error`]); else no convergence.
 fn failure<M: PlanningModel>(
-    nlp: &mut MovesNlp<'_, '_, M>,
+    nlp: &mut MovesNlp<'_, M>,
     f: NlpFailure,
     iterations: usize,
     opt: &MovesOptions,
@@ -253,7 +303,7 @@ fn failure<M: PlanningModel>(
             iterations,
         };
     }
-    if f.last.len() == nlp.np() + 2 && !f.not_finite {
+    if f.last.len() == nlp.n() && !f.not_finite && nlp.shape(&f.last).is_some() {
         let (_, worst) = dense_path(nlp, &f.last, opt);
         if let Some(w) = worst.filter(|w| w.g > opt.path_tolerance) {
             return path_error(nlp, &f.last, w);
@@ -275,20 +325,19 @@ fn failure<M: PlanningModel>(
 /// torque-speed line as [`PlanError::LimitsInfeasible`] (motor side, with the friction
 /// estimate of the limit rows; for the line, `limit` is the line's torque at that
 /// speed), the link speed as [`PlanError::SpeedInfeasible`]; None when every limit row
-/// holds (the failure is then the vertical rows' or the solver's).
-fn limit_error<M: PlanningModel>(nlp: &mut MovesNlp<'_, '_, M>, x: &[f64]) -> Option<PlanError> {
-    let np = nlp.np();
-    let n = nlp.grid.fit.n;
-    let mut g = vec![0.0; Nlp::m(&nlp.grid)];
-    Nlp::constraints(&mut nlp.grid, &x[..np], &mut g);
-    nlp.set(x);
-    // rows (k * n + i) * 3 + kind: kind 0 |T_m| / peak - 1, 1 the torque-speed line,
-    // 2 |dq| / speed - 1 (`GridNlp`)
-    let (r, v) = (g.iter().copied().enumerate())
+/// holds.
+fn limit_error<M: PlanningModel>(nlp: &mut MovesNlp<'_, M>, x: &[f64]) -> Option<PlanError> {
+    let n = nlp.frame.n;
+    let mut g = vec![0.0; nlp.m()];
+    nlp.constraints(x, &mut g);
+    // rows 3 + (k * n + i) * 3 + kind: kind 0 |T_m| / peak - 1, 1 the torque-speed line,
+    // 2 |dq| / speed - 1
+    let lim = &g[3..nlp.path_row0()];
+    let (r, v) = (lim.iter().copied().enumerate())
         .filter(|(_, v)| *v > GRID_CONSTRAINT_TOLERANCE)
         .max_by(|a, b| a.1.total_cmp(&b.1))?;
     let (i, kind) = ((r / 3) % n, r % 3);
-    let l = nlp.grid.limits[i];
+    let l = nlp.limits[i];
     let joint = i + 1;
     Some(match kind {
         2 => PlanError::SpeedInfeasible {
@@ -297,8 +346,7 @@ fn limit_error<M: PlanningModel>(nlp: &mut MovesNlp<'_, '_, M>, x: &[f64]) -> Op
             limit: l.speed,
         },
         _ => {
-            // |T_m| at that check point, from its peak row
-            let needed = (1.0 + g[r - kind]) * l.peak;
+            let needed = (1.0 + lim[r - kind]) * l.peak;
             PlanError::LimitsInfeasible {
                 joint,
                 needed,
@@ -312,40 +360,65 @@ fn limit_error<M: PlanningModel>(nlp: &mut MovesNlp<'_, '_, M>, x: &[f64]) -> Op
     })
 }
 
+/// The fixed end points against the path constraint (a violated end is infeasible
+/// whatever the motion).
+fn check_ends<M: PlanningModel>(p: &MovesProblem<M>, opt: &MovesOptions) -> Result<(), PlanError> {
+    let Some(pc) = p.path else { return Ok(()) };
+    for (u, seg, th) in [
+        (0.0, Segment::Lift, &p.base.start),
+        (1.0, Segment::Approach, &p.base.goal),
+    ] {
+        let g = pc.value(seg, th, None);
+        if !(g <= opt.path_tolerance) {
+            return Err(PlanError::PathInfeasible {
+                time: u * p.base.duration,
+                segment: seg,
+                value: g,
+                what: pc.describe(seg, th),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// The cold start: zero corrections, the options' segment ends, the vertical laws
+/// ending at 1.5 times their mean speed with zero acceleration and jerk; then `warm`
+/// (the coefficients, optionally followed by s_l and s_a, or by all eight of
+/// [`EXTRA`]).
+fn start(np: usize, opt: &MovesOptions, warm: Option<&[f64]>) -> Vec<f64> {
+    let mut x = vec![0.0; np + EXTRA];
+    let (s_l, s_a) = opt.initial_segments;
+    x[np..].copy_from_slice(&[s_l, s_a, 1.5 / s_l, 0.0, 0.0, 1.5 / (1.0 - s_a), 0.0, 0.0]);
+    if let Some(w) = warm
+        && [np, np + 2, np + EXTRA].contains(&w.len())
+    {
+        x[..w.len()].copy_from_slice(w);
+        if w.len() == np + 2 {
+            x[np + 2] = 1.5 / x[np];
+            x[np + 5] = 1.5 / (1.0 - x[np + 1]);
+        }
+    }
+    x
+}
+
 /// Plan a palletizing task (module doc of `moves`). `warm`: coefficients, optionally
-/// followed by s_l and s_a.
+/// followed by s_l and s_a, or by `[s_l, s_a, p_l, q_l, r_l, p_a, q_a, r_a]`
+/// ([`MovesPlan::variables`]).
 pub fn solve_moves<M: PlanningModel>(
     p: &MovesProblem<M>,
     opt: &MovesOptions,
     warm: Option<&[f64]>,
 ) -> Result<MovesPlan, PlanError> {
     check_moves(p, opt)?;
-    let (fit, poly7) = Fit::new(&p.base, &opt.direct)?;
-    let tt = p.base.duration;
-    if let Some(pc) = p.path {
-        for (u, seg, th) in [
-            (0.0, Segment::Lift, &p.base.start),
-            (1.0, Segment::Approach, &p.base.goal),
-        ] {
-            let g = pc.value(seg, th, None);
-            if !(g <= opt.path_tolerance) {
-                return Err(PlanError::PathInfeasible {
-                    time: u * tt,
-                    segment: seg,
-                    value: g,
-                    what: pc.describe(seg, th),
-                });
-            }
-        }
-    }
-    let mut nlp = build(p, &fit, poly7, opt);
-    let np = fit.np;
-    let mut x = vec![0.0; np + 2];
-    (x[np], x[np + 1]) = opt.initial_segments;
-    if let Some(w) = warm {
-        if w.len() == np || w.len() == np + 2 {
-            x[..w.len()].copy_from_slice(w);
-        }
+    check_ends(p, opt)?;
+    let mut nlp = build(p, opt)?;
+    let np = nlp.np();
+    let mut x = start(np, opt, warm);
+    if nlp.shape(&x).is_none() {
+        return Err(PlanError::BadInput(
+            "the start's vertical pieces leave the workspace or its segment ends are too close"
+                .into(),
+        ));
     }
     let nopt = nlp_options(&mut nlp, &x, opt);
     let lm = use_lm(p, opt)?.then(|| lm_options(&nopt, opt, np));
@@ -358,9 +431,9 @@ pub fn solve_moves<M: PlanningModel>(
         .map_err(|f| failure(&mut nlp, f, iterations, opt))?;
         iterations += s.iterations;
         x = s.x.clone();
-        let (runs, worst) = dense_path(&mut nlp, &x, opt);
+        let (runs, worst) = dense_path(&nlp, &x, opt);
         if runs.is_empty() {
-            return Ok(plan(
+            return plan(
                 &mut nlp,
                 p,
                 opt,
@@ -368,14 +441,14 @@ pub fn solve_moves<M: PlanningModel>(
                 iterations,
                 round + 1,
                 worst.map(|w| w.g),
-            ));
+            );
         }
         if round == opt.max_rounds {
             let w = worst.expect("a violated sample");
-            return Err(path_error(&mut nlp, &x, w));
+            return Err(path_error(&nlp, &x, w));
         }
         for r in runs {
-            nlp.add_check(r.u);
+            nlp.add_check(&x, r.u);
         }
     }
     unreachable!("the last round returns")
@@ -383,29 +456,35 @@ pub fn solve_moves<M: PlanningModel>(
 
 /// The plan of a converged solve: sampled, with its checks.
 fn plan<M: PlanningModel>(
-    nlp: &mut MovesNlp<'_, '_, M>,
+    nlp: &mut MovesNlp<'_, M>,
     p: &MovesProblem<M>,
     opt: &MovesOptions,
     s: NlpSolution,
     iterations: usize,
     solves: usize,
     path_max: Option<f64>,
-) -> MovesPlan {
+) -> Result<MovesPlan, PlanError> {
     let x = &s.x;
     let np = nlp.np();
-    nlp.set(x);
     let model = p.base.model;
     let tt = p.base.duration;
-    let j = nlp.grid.j();
-    let grid_energy = (p.objective == MovesObjective::GridEnergy).then(|| nlp.grid_energy(x));
-    nlp.set(x);
-    let traj = nlp.grid.traj.clone();
+    let (j, e) = nlp.energies(x);
+    let grid_energy = (p.objective == MovesObjective::GridEnergy).then_some(e);
+    let shape = nlp
+        .shape(x)
+        .ok_or_else(|| PlanError::BadInput("the optimum's pieces are not defined".into()))?;
+    let traj = PiecewiseTrajectory {
+        shape,
+        tool: p.tool.boxed(),
+    };
     let sampled = traj.sample("moves_optimal_direct", opt.direct.output_dt);
     let peaks = Some(p.limits.iter().map(|l| l.peak).collect());
     let (peak, met, violation) = limit_check(model, &sampled, &peaks);
     let (s_l, s_a) = (x[np], x[np + 1]);
-    let (vertical_deviation, height_error) = vertical_checks(nlp, p, opt, s_l, s_a);
-    MovesPlan {
+    let (vertical_deviation, height_error) = vertical_checks(nlp, &traj, opt);
+    let mut rates = [0.0; 6];
+    rates.copy_from_slice(&x[np + 2..np + EXTRA]);
+    Ok(MovesPlan {
         solution: Solution {
             method: METHOD,
             boundary: p.base.boundary,
@@ -426,6 +505,7 @@ fn plan<M: PlanningModel>(
         s_approach: s_a,
         t_lift: s_l * tt,
         t_approach: s_a * tt,
+        rates,
         j,
         grid_energy,
         vertical_deviation,
@@ -435,54 +515,60 @@ fn plan<M: PlanningModel>(
         evaluations: nlp.evaluations,
         solves,
         check_points: nlp.checks.len(),
-    }
+    })
 }
 
 /// Largest horizontal deviation of the tool over the output samples within the lift and
 /// the approach, and the height errors at s_l and s_a, m.
 fn vertical_checks<M: PlanningModel>(
-    nlp: &mut MovesNlp<'_, '_, M>,
-    p: &MovesProblem<M>,
+    nlp: &MovesNlp<'_, M>,
+    traj: &PiecewiseTrajectory,
     opt: &MovesOptions,
-    s_l: f64,
-    s_a: f64,
 ) -> ([f64; 2], [f64; 2]) {
-    let steps = output_steps(p.base.duration, opt.direct.output_dt);
-    let ends = nlp.ends;
+    let tt = nlp.frame.tt;
+    let steps = output_steps(tt, opt.direct.output_dt);
+    let ends = nlp.frame.points;
+    let n = nlp.frame.n;
+    let mut st = vec![[0.0; 4]; n];
+    let theta = |t: f64, st: &mut Vec<[f64; 4]>| {
+        traj.state(t, st);
+        st.iter().map(|v| v[0]).collect::<Vec<f64>>()
+    };
     let mut dev = [0.0f64; 2];
     for i in 0..=steps {
-        let u = i as f64 / steps as f64;
-        let e = match Segment::at(u, s_l, s_a) {
+        let t = tt * i as f64 / steps as f64;
+        let e = match traj.segment(t) {
             Segment::Lift => 0,
             Segment::Approach => 1,
             Segment::Transfer => continue,
         };
-        let th = nlp.theta_at(u);
-        let q = p.tool.tool_point(&th, None);
-        let d = (q[0] - ends[e].point[0]).hypot(q[1] - ends[e].point[1]);
+        let q = nlp.tool.tool_point(&theta(t, &mut st), None);
+        let d = (q[0] - ends[e][0]).hypot(q[1] - ends[e][1]);
         dev[e] = dev[e].max(d);
     }
+    let (t_l, t_a) = traj.segment_times();
     let mut height = [0.0; 2];
-    for (e, s) in [(0, s_l), (1, s_a)] {
-        let th = nlp.theta_at(s);
-        let z = p.tool.tool_point(&th, None)[2];
-        height[e] = (z - ends[e].point[2] - ends[e].height).abs();
+    for (e, t) in [(0, t_l), (1, t_a)] {
+        let z = nlp.tool.tool_point(&theta(t, &mut st), None)[2];
+        height[e] = (z - ends[e][2] - nlp.frame.heights[e]).abs();
     }
     (dev, height)
 }
 
-/// Largest violation of the boundary conditions (rad, rad/s, rad/s²).
-fn boundary_residual(traj: &BasisTrajectory, start: &[f64], goal: &[f64]) -> f64 {
+/// Largest violation of the boundary conditions (rad, rad/s, rad/s²): zero rates and
+/// accelerations at both ends.
+fn boundary_residual(traj: &PiecewiseTrajectory, start: &[f64], goal: &[f64]) -> f64 {
     let n = start.len();
     let mut st = vec![[0.0; 4]; n];
     let mut r: f64 = 0.0;
-    for (u, target) in [(0.0, start), (1.0, goal)] {
-        traj.state_with(u, &basis_at(traj.nb, traj.m, u), &mut st);
+    let tt = traj.shape.frame.tt;
+    for (t, target) in [(0.0, start), (tt, goal)] {
+        traj.state(t, &mut st);
         for i in 0..n {
-            r = r.max((st[i][0] - target[i]).abs()).max(st[i][1].abs());
-            if traj.m == 3 {
-                r = r.max(st[i][2].abs());
-            }
+            r = r
+                .max((st[i][0] - target[i]).abs())
+                .max(st[i][1].abs())
+                .max(st[i][2].abs());
         }
     }
     r

@@ -1,15 +1,16 @@
-//! Gradients of the moves NLP's new rows against central finite differences: the
-//! vertical equalities (by the coefficients and by s_l, s_a), the segment-time bounds,
-//! a path constraint's rows, and the J objective's gradient (both objectives); the
-//! vertical rows' Hessian (Levenberg-Marquardt's curvature term) against central
-//! differences of their gradients.
+//! Gradients of the moves NLP (`moves_nlp`, the piecewise family of
+//! `moves_piecewise`) against central finite differences of the whole functions: the
+//! J rows' Jacobian, both objectives' gradients, and the rows' gradients (segment-time
+//! bounds, drive limits, a path constraint's rows), by the coefficients and by the eight
+//! non-coefficient variables (whose analytic side itself uses differences of the joint
+//! states only: the outer differences here also go through the dynamics, the
+//! quadrature weights and the path constraint).
 
 use super::grid_fit::JointLimits;
 use super::lm_al::LeastSquares;
 use super::moves::{MovesObjective, MovesOptions, MovesProblem};
 use super::moves_solve::build;
 use super::nlp::Nlp;
-use super::residuals::Fit;
 use crate::description::{Description, LoopSidecar};
 use crate::drives::{Drives, Regeneration};
 use crate::dynamics::core::{CoreKind, RigidCore};
@@ -64,12 +65,14 @@ fn drive_limits(d: &Description, dr: &Drives) -> Vec<JointLimits> {
         .collect()
 }
 
-/// Every row's gradient and the objective's (both objectives) against central
-/// differences with step 1e-6 at random coefficients (0.05 rad scale) and s = (0.2,
-/// 0.8). The rows are smooth away from the kinks of the drive rows, so the differences
-/// are accurate to about `h^2 f''' ~ 1e-9` of the row's scale; the tolerance 1e-6
-/// relative (to the larger of the gradient's norm and 1) leaves room for rounding
-/// (`1e-16 / 1e-6` of the values).
+/// Every function's derivative against central differences with step 1e-5 (relative
+/// to `max(1, |x|)`) at random coefficients (0.05 rad scale) and the eight others at
+/// `[0.22, 0.78, 5, 3, -20, 4, -2, 30]`. The functions are smooth away from the kinks of the
+/// drive rows (|T_m| and |dq| at 0, not met at random points), so the differences are
+/// accurate to about `h^2 f''' / 6 ~ 1e-10` of a function's scale; the analytic side's
+/// inner differences (step 1e-6) add about `1e-16 / 1e-6` relative rounding. The
+/// tolerance 1e-5 relative to the larger of the derivative's largest entry and 1 leaves
+/// room for both.
 #[test]
 fn moves_rows_and_objective_match_finite_differences() {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
@@ -91,10 +94,12 @@ fn moves_rows_and_objective_match_finite_differences() {
         radius: 0.4,
     };
     let limits = drive_limits(&d, &dr);
-    let opt = MovesOptions {
-        check_points: 7,
+    let mut opt = MovesOptions {
+        check_points: 8,
         ..Default::default()
     };
+    opt.direct.basis = 6;
+    opt.direct.limit_points = 12;
     let mut rng = SplitMix64::new(11);
     for objective in [MovesObjective::J, MovesObjective::GridEnergy] {
         let p = MovesProblem {
@@ -115,52 +120,55 @@ fn moves_rows_and_objective_match_finite_differences() {
             objective,
             path: Some(&ball),
         };
-        let (fit, poly7): (Fit<_>, _) = Fit::new(&p.base, &opt.direct).unwrap();
-        let mut nlp = build(&p, &fit, poly7, &opt);
-        let (n, m, meq) = (nlp.n(), nlp.m(), nlp.equalities());
+        let mut nlp = build(&p, &opt).unwrap();
+        let (n, m) = (nlp.n(), nlp.m());
         let mut x: Vec<f64> = (0..n).map(|_| rng.range(-0.05, 0.05)).collect();
-        x[n - 2] = 0.2;
-        x[n - 1] = 0.8;
-        let close = |an: f64, fd: f64, scale: f64| (an - fd).abs() <= 1e-6 * scale.max(1.0);
+        x[n - 8..].copy_from_slice(&[0.22, 0.78, 5.0, 3.0, -20.0, 4.0, -2.0, 30.0]);
+        let step = |j: usize| 1e-5 * x[j].abs().max(1.0);
+        let close = |an: f64, fd: f64, scale: f64| (an - fd).abs() <= 1e-5 * scale.max(1.0);
         // objective
         let mut grad = vec![0.0; n];
         nlp.objective(&x, &mut grad);
         let gscale = grad.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-        let h = 1e-6;
         for j in 0..n {
-            let mut xp = x.clone();
-            let mut xm = x.clone();
-            xp[j] += h;
-            xm[j] -= h;
+            let (mut xp, mut xm) = (x.clone(), x.clone());
+            xp[j] += step(j);
+            xm[j] -= step(j);
             let mut tmp = vec![0.0; n];
-            let fd = (nlp.objective(&xp, &mut tmp) - nlp.objective(&xm, &mut tmp)) / (2.0 * h);
+            let fd =
+                (nlp.objective(&xp, &mut tmp) - nlp.objective(&xm, &mut tmp)) / (2.0 * step(j));
             assert!(
                 close(grad[j], fd, gscale),
                 "{objective:?} objective d/dx{j}: {} vs {fd}",
                 grad[j]
             );
         }
-        // rows: the vertical equalities, the segment-time bounds and the path rows (the
-        // drive rows are grid_fit's, tested there)
-        let limit0 = meq;
-        let time0 = m - 3 - nlp.checks.len();
-        let rows: Vec<usize> = (0..limit0).chain(time0..m).collect();
-        let mut gp = vec![0.0; m];
-        let mut gm = vec![0.0; m];
-        for &r in &rows {
+        // the non-coefficient columns are not trivially zero
+        assert!(
+            grad[n - 8..].iter().all(|g| g.abs() > 1e-3),
+            "{:?}",
+            &grad[n - 8..]
+        );
+        if objective == MovesObjective::J {
+            residual_jacobian_matches(&mut nlp, &x);
+        }
+        // every row
+        let (mut gp, mut gm, mut g0) = (vec![0.0; m], vec![0.0; m], vec![0.0; m]);
+        nlp.constraints(&x, &mut g0);
+        assert!(g0.iter().all(|v| v.is_finite()));
+        for r in 0..m {
             let mut w = vec![0.0; m];
             w[r] = 1.0;
             let mut an = vec![0.0; n];
             nlp.add_constraint_gradients(&x, &w, &mut an);
             let scale = an.iter().fold(0.0f64, |a, v| a.max(v.abs()));
             for j in 0..n {
-                let mut xp = x.clone();
-                let mut xm = x.clone();
-                xp[j] += h;
-                xm[j] -= h;
+                let (mut xp, mut xm) = (x.clone(), x.clone());
+                xp[j] += step(j);
+                xm[j] -= step(j);
                 nlp.constraints(&xp, &mut gp);
                 nlp.constraints(&xm, &mut gm);
-                let fd = (gp[r] - gm[r]) / (2.0 * h);
+                let fd = (gp[r] - gm[r]) / (2.0 * step(j));
                 assert!(
                     close(an[j], fd, scale),
                     "row {r} d/dx{j}: {} vs {fd}",
@@ -168,57 +176,35 @@ fn moves_rows_and_objective_match_finite_differences() {
                 );
             }
         }
-        if objective == MovesObjective::J {
-            vertical_hessian_matches(&mut nlp, &x);
-        }
-        // the s derivatives are not trivially zero: the last lift node's rows move with s_l
-        let mut w = vec![0.0; m];
-        w[nlp.vertical_rows() - 1] = 1.0;
-        let mut an = vec![0.0; n];
-        nlp.add_constraint_gradients(&x, &w, &mut an);
-        assert!(
-            an[n - 2].abs() > 1.0,
-            "z row at s_l: d/ds_l = {}",
-            an[n - 2]
-        );
     }
 }
 
-/// Every vertical row's Hessian (`add_constraint_hessian` with a unit weight) against
-/// central differences (step 1e-5) of its analytic gradient. The Hessian uses the tool
-/// Jacobian's central differences (step 1e-6 rad: truncation about 1e-12 of the fourth
-/// derivatives, rounding about 1e-16 / 1e-6); the outer differences add about 1e-10 of
-/// the third derivatives. Tolerance 1e-5 relative to the larger of the Hessian's largest
-/// entry and 1.
-fn vertical_hessian_matches<M: crate::energy_optimal::PlanningModel>(
-    nlp: &mut super::moves_nlp::MovesNlp<'_, '_, M>,
+/// The J rows' Jacobian, column by column, against central differences of the rows
+/// (the same steps and tolerance as above, relative to each row's largest entry).
+fn residual_jacobian_matches<M: crate::energy_optimal::PlanningModel>(
+    nlp: &mut super::moves_nlp::MovesNlp<'_, M>,
     x: &[f64],
 ) {
-    let (n, m, meq) = (nlp.n(), nlp.m(), nlp.equalities());
-    let h = 1e-5;
-    for r in 0..meq {
-        let mut w = vec![0.0; m];
-        w[r] = 1.0;
-        let mut an = nalgebra::DMatrix::zeros(n, n);
-        nlp.add_constraint_hessian(x, &w, &mut an);
-        let scale = an.amax().max(1.0);
-        for j in 0..n {
-            let (mut xp, mut xm) = (x.to_vec(), x.to_vec());
-            xp[j] += h;
-            xm[j] -= h;
-            let (mut gp, mut gm) = (vec![0.0; n], vec![0.0; n]);
-            nlp.add_constraint_gradients(&xp, &w, &mut gp);
-            nlp.add_constraint_gradients(&xm, &w, &mut gm);
-            for i in 0..n {
-                let fd = (gp[i] - gm[i]) / (2.0 * h);
-                assert!(
-                    (an[(i, j)] - fd).abs() <= 1e-5 * scale,
-                    "row {r} d2/dx{i}dx{j}: {} vs {fd} (scale {scale})",
-                    an[(i, j)]
-                );
-            }
+    let (n, k) = (nlp.n(), nlp.rows());
+    let mut r = vec![0.0; k];
+    let mut jac = nalgebra::DMatrix::zeros(k, n);
+    nlp.residuals(x, &mut r, Some(&mut jac));
+    let (mut rp, mut rm) = (vec![0.0; k], vec![0.0; k]);
+    for j in 0..n {
+        let h = 1e-5 * x[j].abs().max(1.0);
+        let (mut xp, mut xm) = (x.to_vec(), x.to_vec());
+        xp[j] += h;
+        xm[j] -= h;
+        nlp.residuals(&xp, &mut rp, None);
+        nlp.residuals(&xm, &mut rm, None);
+        for i in 0..k {
+            let scale = jac.row(i).amax().max(1.0);
+            let fd = (rp[i] - rm[i]) / (2.0 * h);
+            assert!(
+                (jac[(i, j)] - fd).abs() <= 1e-5 * scale,
+                "row {i} d/dx{j}: {} vs {fd}",
+                jac[(i, j)]
+            );
         }
-        // not trivially zero: the tool point is nonlinear in the joints
-        assert!(an.amax() > 1e-3, "row {r}: {}", an.amax());
     }
 }

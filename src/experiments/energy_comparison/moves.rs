@@ -210,7 +210,7 @@ pub fn optimum(s: &Setting, objective: MovesObjective) -> Result<Certified, RunE
     let mut rng = SplitMix64::new(2017);
     let mut objectives = Vec::new();
     for _ in 0..2 {
-        let mut start = vec![0.0; n * big + 2];
+        let mut start = vec![0.0; n * big];
         for i in 0..n {
             for j in 0..big {
                 let c = if j < s.basis {
@@ -221,7 +221,7 @@ pub fn optimum(s: &Setting, objective: MovesObjective) -> Result<Certified, RunE
                 start[i * big + j] = c + rng.range(-0.02, 0.02);
             }
         }
-        (start[n * big], start[n * big + 1]) = (plan.s_lift, plan.s_approach);
+        start.extend_from_slice(&plan.variables()[n * s.basis..]);
         let c = solve(s, objective, big, Some(&start))
             .map_err(|e| RunError::plan("palletizing-move certificate re-solve failed", e))?;
         objectives.push(c.solution.objective);

@@ -43,7 +43,7 @@ use super::infeasible::{Infeasible, TaskFailure};
 use super::search::{Candidate, Context};
 use crate::cell::{Checker, ContactSet, StackLayout};
 use crate::energy_optimal::PlanError;
-use crate::energy_optimal::direct::BasisTrajectory;
+use crate::energy_optimal::direct::JointStates;
 use crate::experiments::config::{Robot, value_or};
 use crate::experiments::path_clearance::CellPath;
 use crate::experiments::{RunError, clearance};
@@ -137,7 +137,7 @@ impl SearchCell {
         &self,
         ctx: &Context,
         b: usize,
-        traj: &BasisTrajectory,
+        traj: &dyn JointStates,
         (t_lift, t_approach): (f64, f64),
     ) -> Result<(), Infeasible> {
         let index = ctx.boxes[b].index;
@@ -256,8 +256,8 @@ impl SearchCell {
 
 /// A task's configurations every [`SAMPLE_DT`] from the pick to the place (the end
 /// included): (times, active angles, theta4 keeping the grid's yaw).
-fn sampled(traj: &BasisTrajectory) -> (Vec<f64>, Vec<Vec<f64>>) {
-    let dur = traj.poly7.duration;
+fn sampled(traj: &dyn JointStates) -> (Vec<f64>, Vec<Vec<f64>>) {
+    let dur = traj.total_time();
     let n = (dur / SAMPLE_DT).floor() as usize;
     let mut times: Vec<f64> = (0..=n).map(|k| k as f64 * SAMPLE_DT).collect();
     if dur - times[n] > 1e-9 {
@@ -268,7 +268,7 @@ fn sampled(traj: &BasisTrajectory) -> (Vec<f64>, Vec<Vec<f64>>) {
     let mut st = vec![[0.0; 4]; 3];
     let thetas = (times.iter())
         .map(|&t| {
-            traj.state(t, &mut st);
+            traj.joint_state(t, &mut st);
             vec![st[0][0], st[1][0], st[2][0], GRID_YAW - st[0][0]]
         })
         .collect();

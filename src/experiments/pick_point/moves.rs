@@ -19,7 +19,9 @@
 use super::clearance::SearchCell;
 use super::infeasible::{Infeasible, TaskFailure};
 use super::search::{Context, Objective, SearchMoves, StackValues, failure};
-use crate::energy_optimal::direct::{BasisTrajectory, MovesObjective, MovesProblem, solve_moves};
+use crate::energy_optimal::direct::{
+    MovesObjective, MovesProblem, PiecewiseTrajectory, solve_moves,
+};
 use crate::energy_optimal::path::{PathConstraint, Segment};
 use crate::energy_optimal::{PlanningModel, Problem};
 use rayon::prelude::*;
@@ -36,7 +38,7 @@ pub struct MovesTask {
     pub t_lift: f64,
     pub t_approach: f64,
     /// Joints 1-3 (joint 4 keeps the grid's yaw).
-    pub traj: BasisTrajectory,
+    pub traj: PiecewiseTrajectory,
     /// The solver's effort: iterations, solves (1 + rounds of added check points), the
     /// final check points of the path rows.
     pub iterations: usize,

@@ -18,7 +18,7 @@ use super::infeasible::{Category, Infeasible, TaskFailure};
 use super::stack::{Grid, Stack, StackBox};
 use super::warm::RowWarm;
 use crate::energy_optimal::direct::{
-    self, BasisTrajectory, DirectOptions, JointLimits, MovesOptions,
+    self, BasisTrajectory, DirectOptions, JointLimits, JointStates, MovesOptions,
 };
 use crate::energy_optimal::grid::GridModel;
 use crate::energy_optimal::{Boundary, PlanError, PlanningModel, Problem, RobotModel};
@@ -351,7 +351,7 @@ impl Context<'_> {
     /// planned task at `CHECK_POINTS + 1` uniform points.
     pub(super) fn check_task(
         &self,
-        traj: &BasisTrajectory,
+        traj: &dyn JointStates,
         start: &[f64; 4],
         duration: f64,
     ) -> Result<([f64; 3], f64, f64), TaskFailure> {
@@ -364,7 +364,7 @@ impl Context<'_> {
         let h = duration / CHECK_POINTS as f64;
         for i in 0..=CHECK_POINTS {
             let ti = i as f64 * h;
-            traj.state(ti, &mut st);
+            traj.joint_state(ti, &mut st);
             let q = [st[0][0], st[1][0], st[2][0]];
             let dq = [st[0][1], st[1][1], st[2][1]];
             let ddq = [st[0][2], st[1][2], st[2][2]];
