@@ -230,3 +230,47 @@ fn bad_input_is_a_typed_error_naming_the_key() {
     s.pick[1] = f64::INFINITY;
     assert_eq!(key_of(&s), "pick");
 }
+
+/// `PalletizerKinematics::vertical_state` (the baselines' and the energy-optimal moves'
+/// vertical segments) against central differences of the closed-form IK along the line:
+/// for a height law `z(t) = a t^2 + b t^3 + c t^4` the angles at `t +- h` (h = 1e-5 s)
+/// give the rates, the rates the accelerations, the accelerations the jerks. Truncation
+/// `h^2 M / 6` with the next derivatives of order 1e2 rad/s^k: about 2e-9; rounding of
+/// the differenced rates about `1e-16 * 10 / 1e-5 = 1e-10`; tolerance 1e-6 relative to
+/// the larger of the derivative and 1. Joints 1 and 4 stay at rest.
+#[test]
+fn vertical_state_matches_differences_of_the_ik() {
+    let k = kin();
+    let point = [1.2, 0.4, 0.9];
+    let law = |t: f64| {
+        let (a, b, c) = (0.8, -1.5, 2.0);
+        [
+            a * t * t + b * t.powi(3) + c * t.powi(4),
+            2.0 * a * t + 3.0 * b * t * t + 4.0 * c * t.powi(3),
+            2.0 * a + 6.0 * b * t + 12.0 * c * t * t,
+            6.0 * b + 24.0 * c * t,
+        ]
+    };
+    let st = |t: f64| k.vertical_state(point, 0.3, law(t)).unwrap();
+    let h = 1e-5;
+    for t in [0.0, 0.1, 0.25, 0.4] {
+        let (m, c, p) = (st(t - h), st(t), st(t + h));
+        for j in 0..4 {
+            for r in 0..3 {
+                let fd = (p[j][r] - m[j][r]) / (2.0 * h);
+                let an = c[j][r + 1];
+                assert!(
+                    (fd - an).abs() <= 1e-6 * an.abs().max(1.0),
+                    "t {t}: joint {j} derivative {}: {an} vs {fd}",
+                    r + 1
+                );
+            }
+        }
+        assert_eq!(c[0][1..], [0.0; 3]);
+        assert_eq!(c[3][1..], [0.0; 3]);
+        // the point is on the line
+        let q = k.tool_position(&[c[0][0], c[1][0], c[2][0], c[3][0]]);
+        assert!((q[0] - point[0]).hypot(q[1] - point[1]) < 1e-12);
+        assert!((q[2] - point[2] - law(t)[0]).abs() < 1e-12);
+    }
+}

@@ -2,8 +2,8 @@
 //! `src/experiments/pick_point/moves.rs`), on tests/data/pick_point_moves.toml:
 //! - one task planned with the moves and the cell's rule: the tool vertical over the
 //!   lift and the approach at every 1 ms sample, the segment ends at the given heights,
-//!   J at least the one-transfer plan's (the grid stage's bound: the moves only add
-//!   constraints in the same family), and the plan swept clear of the cell;
+//!   J at least the one-transfer plan's (the grid stage's bound: module doc of
+//!   `experiments::pick_point::moves`), and the plan swept clear of the cell;
 //! - bad move keys exit 2 naming the key and its line.
 
 mod common;
@@ -15,14 +15,12 @@ use palletizer_energy::experiments::planning;
 use palletizer_energy::scenario::{ExperimentConfig, Scenario};
 use std::process::Command;
 
-/// Horizontal tool deviation allowed within the vertical segments, m: a regression
-/// bound. The planner holds the segments vertical at 3 nodes each
-/// (MovesOptions::vertical_nodes); between the nodes the deviation grows with the
-/// segment's length and speed: 1-2 mm over Fig. 6's 0.1 m, and here 11.2 mm measured
-/// (2026-12-12) over the 0.3 m approach, travelled in 0.21 s, between its start and its
-/// first interior node. 15 mm is that plus a third; the clearance sweep, not this bound,
-/// guards the neighbours.
-const VERTICAL_TOLERANCE: f64 = 1.5e-2;
+/// Horizontal tool deviation allowed within the vertical segments, m: 1e-9. The
+/// planner's family is vertical there by construction (the closed-form IK of points on
+/// the line, `energy_optimal::direct::PiecewiseTrajectory`), so what is left is the
+/// rounding of the IK and the forward kinematics, about 1e-15 m (tests/moves.rs); the
+/// earlier global-polynomial family deviated by 11.2 mm over this 0.3 m approach.
+const VERTICAL_TOLERANCE: f64 = 1e-9;
 
 #[test]
 fn a_task_with_moves_is_vertical_at_both_ends_clear_of_the_cell_and_above_its_bound() {
@@ -55,7 +53,7 @@ fn a_task_with_moves_is_vertical_at_both_ends_clear_of_the_cell_and_above_its_bo
         );
         let place = ctx.boxes[b].place;
         let p0 = grid.kin.tool_position(&pick);
-        let dur = t.traj.poly7.duration;
+        let dur = palletizer_energy::energy_optimal::direct::JointStates::total_time(&t.traj);
         let mut st = vec![[0.0; 4]; 3];
         let at = |time: f64, st: &mut Vec<[f64; 4]>| {
             t.traj.state(time, st);
@@ -79,15 +77,15 @@ fn a_task_with_moves_is_vertical_at_both_ends_clear_of_the_cell_and_above_its_bo
                 "t = {time:.3} s: {h} m off the vertical"
             );
         }
-        // the segment ends at their heights (the planner's equalities, 1e-4 of 0.01 m scale)
+        // the segment ends at their heights (by construction: the IK's rounding)
         let zl = at(t.t_lift, &mut st)[2] - p0[2];
         let za = at(t.t_approach, &mut st)[2] - place[2];
         assert!(
-            (zl - m.lift).abs() < 1e-4,
+            (zl - m.lift).abs() < 1e-9,
             "lift ends {zl} m above the pick"
         );
         assert!(
-            (za - m.approach).abs() < 1e-4,
+            (za - m.approach).abs() < 1e-9,
             "approach starts {za} m above the place"
         );
         // the sweep at 1 ms (`SearchCell::check_moves`, inside `moves::task`) passed; the

@@ -9,10 +9,15 @@
 //! of the planner's check points.
 //!
 //! Only the certification plans with moves. The grid stage plans each task as one
-//! transfer: the moves' plans lie in the same trajectory family with added equalities
-//! and limits, so their J_S is at least the grid stage's (up to the solvers' tolerance,
-//! which `super::certify::BOUND_MARGIN` covers), and the lazy certification in
-//! ascending grid J_S stays exact. Every task is planned cold (from poly7, the segment
+//! transfer (the direct method's global family). The moves' plans are of another
+//! family (`energy_optimal::direct::PiecewiseTrajectory`: exactly vertical lift and
+//! approach, C2) with the same end conditions and more constraints, so their J is at
+//! least the point-to-point minimum over all motions; the grid stage's J is that
+//! minimum within its basis, above it by the basis' truncation (on the Fig. 6 task the
+//! one-transfer J + jerk changes by under 0.02 % from basis 14 to 16, tests/moves.rs),
+//! and the moves' J is far above both (2.9 times on the Fig. 6 task). Up to that
+//! truncation and the solvers' tolerance, which `super::certify::BOUND_MARGIN` covers,
+//! the lazy certification in ascending grid J_S stays exact. Every task is planned cold (from poly7, the segment
 //! ends at the options' initial values), so a candidate's values do not depend on the
 //! thread count or the shard.
 
@@ -27,7 +32,8 @@ use crate::energy_optimal::{PlanningModel, Problem};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-/// One task planned with moves: J, E, model grid energy, torque peaks, the plan.
+/// One task planned with moves: J, E, model grid energy, torque peaks (motor side, with
+/// the drives' friction: what the moves' limit rows bound), the plan.
 #[derive(Debug, Clone)]
 pub struct MovesTask {
     pub j: f64,
@@ -82,7 +88,9 @@ pub fn task(
     };
     debug_assert_eq!(ctx.model.n(), 3);
     let plan = solve_moves(&problem, &m.options, None).map_err(|e| fail(failure(e)))?;
-    let (peak, e, e_grid) = ctx.check_task(&plan.traj, pick, duration).map_err(fail)?;
+    let (peak, e, e_grid) = ctx
+        .check_task(&plan.traj, pick, duration, true)
+        .map_err(fail)?;
     if let Some(c) = cell {
         c.check_moves(ctx, b, &plan.traj, (plan.t_lift, plan.t_approach))?;
     }

@@ -304,7 +304,9 @@ impl Context<'_> {
             }
         };
         let (traj, j) = solved.map_err(|e| fail(failure(e)))?;
-        let (peak, e, e_grid) = self.check_task(&traj, from, duration).map_err(fail)?;
+        let (peak, e, e_grid) = self
+            .check_task(&traj, from, duration, false)
+            .map_err(fail)?;
         Ok(TaskResult {
             traj,
             j,
@@ -348,12 +350,17 @@ impl Context<'_> {
     }
 
     /// Joint limits, torque peaks, E and the model's grid energy (trapezoidal rule) of a
-    /// planned task at `CHECK_POINTS + 1` uniform points.
+    /// planned task at `CHECK_POINTS + 1` uniform points. The peaks are of the rigid
+    /// motor torques (what the one-transfer solve limits), or with `friction` of the
+    /// motor torques with the drives' friction (`GridModel::motor_torque`: what the moves'
+    /// limit rows bound, with the smoothed friction estimate; when the friction brakes,
+    /// the rigid torque may exceed the motor's peak by the friction).
     pub(super) fn check_task(
         &self,
         traj: &dyn JointStates,
         start: &[f64; 4],
         duration: f64,
+        friction: bool,
     ) -> Result<([f64; 3], f64, f64), TaskFailure> {
         let n = 3;
         let mut st = vec![[0.0; 4]; n];
@@ -393,7 +400,12 @@ impl Context<'_> {
                 h
             };
             for k in 0..n {
-                peak[k] = peak[k].max(t[k].abs());
+                let tm = if friction {
+                    self.grid_model.motor_torque(k, t[k], dq[k])
+                } else {
+                    t[k]
+                };
+                peak[k] = peak[k].max(tm.abs());
                 e += w * (t[k] * self.model.motor_speed(k, dq[k])).abs();
             }
             eg += w * self.grid_model.power(&t, &dq, self.grid_model.policy).0;
