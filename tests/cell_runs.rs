@@ -300,9 +300,9 @@ fn every_excursion_outside_a_limit_is_reported() {
 /// The shipped palletizing cycle (issue 11, `scenarios/palletizing_cycle.toml`): every
 /// plan keeps the contact rule against the cell as built (no collision: the resting
 /// contacts at the pick and place are allowed, nothing penetrates), the vertical
-/// segments are vertical at every 1 ms sample (the optima hold it at 3 nodes per segment:
-/// measured 1.1-1.7 mm between them in tests/moves.rs, 2.5 mm allowed; the baselines are
-/// exact lines, IK to round-off), the J-optimal plan has the lowest J and the bounds hold.
+/// segments are vertical at every 1 ms sample to 1e-9 m (the optima's piecewise family
+/// and the baselines are both exact lines by construction, the closed-form IK to
+/// round-off, about 1e-15 m), the J-optimal plan has the lowest J and the bounds hold.
 #[test]
 fn the_shipped_palletizing_cycle_is_collision_free_with_vertical_moves() {
     use palletizer_energy::experiments::robot::kinematics;
@@ -342,18 +342,14 @@ fn the_shipped_palletizing_cycle_is_collision_free_with_vertical_moves() {
             let p = at(t);
             let r = |q: [f64; 3]| ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt();
             if t <= s.lift_end_s {
-                assert!(r(p0) <= 2.5e-3, "{} lift at {t}: {} m", tr.name(), r(p0));
+                assert!(r(p0) <= 1e-9, "{} lift at {t}: {} m", tr.name(), r(p0));
             }
             if t >= s.approach_start_s {
-                assert!(
-                    r(p1) <= 2.5e-3,
-                    "{} approach at {t}: {} m",
-                    tr.name(),
-                    r(p1)
-                );
+                assert!(r(p1) <= 1e-9, "{} approach at {t}: {} m", tr.name(), r(p1));
             }
         }
-        // the heights where the segments end (the optima's rows hold them to 1 um)
+        // the heights where the segments end (exact by construction up to the samples'
+        // rounding)
         assert!(
             (at(s.lift_end_s)[2] - p0[2] - m.lift).abs() < 1e-5,
             "{}",

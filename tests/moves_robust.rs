@@ -1,5 +1,5 @@
-//! Palletizing moves the planner failed on before Levenberg-Marquardt with the vertical
-//! rows' curvature (issue 11), and the two inner methods against each other. The tasks:
+//! Palletizing moves the earlier global-polynomial planner failed on (issue 11; the
+//! piecewise family now plans them), and the two inner methods against each other. The tasks:
 //! the Fig. 6 pick (0, 1.6, 1.0) m to the top of box (3, 2, 5), (1.85, 0, 1.0) m, and of
 //! box (1, 1, 5), (1.15, -0.35, 1.0) m, of the 3 x 3 x 7 stack of
 //! scenarios/palletizing_cycle.toml (0.35 x 0.35 x 0.2 m boxes centred on (1.5, 0, 0.7)
@@ -119,10 +119,10 @@ fn check(name: &str, o: &Outcome) -> f64 {
     m.solution.objective
 }
 
-/// Box (3, 2, 5) with lift 0.1 m and approach 0.3 m in T = 1.5 s: the BFGS route did
-/// not converge (gradient ~1e27, the violation stuck at 1.3e-3 of a vertical row).
-/// Four nodes per segment (with three the 0.3 m approach deviates by 4.7 mm between
-/// them).
+/// Box (3, 2, 5) with lift 0.1 m and approach 0.3 m in T = 1.5 s: with the earlier
+/// global-polynomial family the BFGS route did not converge (gradient ~1e27, the
+/// violation stuck at 1.3e-3 of a vertical row); the piecewise family has no vertical
+/// rows.
 #[test]
 fn box_325_with_a_long_approach_converges() {
     let t = Task {
@@ -143,8 +143,9 @@ fn box_325_with_a_long_approach_converges() {
 /// both converge, and that plan needs more than joint 1's link speed limit or peak
 /// torque (an independent sign that the limits bind); with them the solve fails with the
 /// typed limit error naming the joint whose limit its last iterate violates most, the
-/// value above the limit (never a plan). Measured 2026-12-12: box (3, 2, 5) joint 1's
-/// peak torque, 110.4 against 100 N m; box (1, 1, 5) joint 3's, 73.4 against 70 N m.
+/// value above the limit (never a plan). Measured 2026-12-12 (piecewise family): box
+/// (3, 2, 5) joint 1's peak torque, 116.2 against 100 N m; box (1, 1, 5) joint 1's,
+/// 109.7 against 100 N m.
 #[test]
 fn one_second_tasks_converge_without_the_drive_limits_and_fail_typed_with_them() {
     let opt = MovesOptions::default();
@@ -204,11 +205,11 @@ fn one_second_tasks_converge_without_the_drive_limits_and_fail_typed_with_them()
 }
 
 /// The two inner methods on the Fig. 6 task (lift = approach = 0.1 m, T = 1 s, the drive
-/// limits, basis 12): Levenberg-Marquardt with the vertical rows' curvature and BFGS
-/// reach the same objective to 1e-4 relative. BFGS stops at a gradient of 1e-4 |f_0|,
-/// which leaves about 1e-5 of the objective (`MovesOptions::gradient_tolerance`), so
-/// the bound is that times 10; measured 2811.861 (LM) against 2811.878 (BFGS), 6e-6.
-/// Both also agree on the segment times to 1e-3 (measured 0.1245 / 0.8743 both).
+/// limits, basis 12): Levenberg-Marquardt and BFGS reach the same objective to 1e-4
+/// relative. BFGS stops at a gradient of 1e-4 |f_0|, which leaves about 1e-5 of the
+/// objective (`MovesOptions::gradient_tolerance`), so the bound is that times 10;
+/// measured 3147.616 both (piecewise family, 2026-12-12). Both also agree on the
+/// segment times to 1e-3 (measured 0.1143 / 0.8847 both).
 #[test]
 fn levenberg_marquardt_and_bfgs_agree() {
     let t = Task {
@@ -257,7 +258,7 @@ fn levenberg_marquardt_refuses_the_grid_objective() {
     ));
 }
 
-/// The objective against the basis and the nodes per vertical segment (not a check;
+/// The objective against the basis and the quadrature points per vertical piece (not a check;
 /// `cargo test --release --test moves_robust -- --ignored --nocapture`): the Fig. 6 task
 /// (T = 1 s) and the palletizing_cycle task without its cell (box (1, 1, 5), T = 1.5 s),
 /// lift = approach = 0.1 m, the drive limits.
