@@ -333,33 +333,7 @@ fn the_shipped_palletizing_cycle_is_collision_free_with_vertical_moves() {
     let (m, tt) = (v.moves.expect("moves"), v.duration);
     for (tr, seg) in v.trajectories.iter().zip(&v.segments) {
         let s = seg.expect("every trajectory has segments");
-        assert!(0.0 < s.lift_end_s && s.lift_end_s < s.approach_start_s && s.approach_start_s < tt);
-        let at = |t: f64| kin.tool_position(&tr.at(t).0);
-        let (p0, p1) = (at(0.0), at(tt));
-        let n = (tt / 1e-3).round() as usize;
-        for k in 0..=n {
-            let t = tt * k as f64 / n as f64;
-            let p = at(t);
-            let r = |q: [f64; 3]| ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt();
-            if t <= s.lift_end_s {
-                assert!(r(p0) <= 1e-9, "{} lift at {t}: {} m", tr.name(), r(p0));
-            }
-            if t >= s.approach_start_s {
-                assert!(r(p1) <= 1e-9, "{} approach at {t}: {} m", tr.name(), r(p1));
-            }
-        }
-        // the heights where the segments end (exact by construction up to the samples'
-        // rounding)
-        assert!(
-            (at(s.lift_end_s)[2] - p0[2] - m.lift).abs() < 1e-5,
-            "{}",
-            tr.name()
-        );
-        assert!(
-            (at(s.approach_start_s)[2] - p1[2] - m.approach).abs() < 1e-5,
-            "{}",
-            tr.name()
-        );
+        assert_vertical(tr.as_ref(), s, &kin, (m.lift, m.approach), tt);
     }
     returns_keep_the_rule(&v, &kin);
 }
@@ -370,7 +344,7 @@ fn the_shipped_palletizing_cycle_is_collision_free_with_vertical_moves() {
 /// the task's, and the start pose shows it: the empty gripper rests on the box it has just
 /// placed (clearance 0 to box (1, 1, 5): the box is an obstacle now), and the payload
 /// link, which at that pose fills box (1, 1, 5) exactly (0.2 m deep), is not checked.
-/// The vertical segments as for the tasks (2.5 mm).
+/// The vertical segments as for the tasks.
 fn returns_keep_the_rule(
     v: &palletizer_energy::experiments::energy_comparison::EnergyComparison,
     kin: &palletizer_energy::kinematics::PalletizerKinematics,
@@ -398,30 +372,47 @@ fn returns_keep_the_rule(
             "{}",
             c.trajectory
         );
-        let tt = v.duration;
-        let at = |t: f64| kin.tool_position(&tr.at(t).0);
-        let (p0, p1) = (at(0.0), at(tt));
-        let h = |q: [f64; 3], p: [f64; 3]| ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt();
-        for k in 0..=1500 {
-            let t = tt * k as f64 / 1500.0;
-            if t <= s.lift_end_s {
-                assert!(h(p0, at(t)) <= 2.5e-3, "{} leaving at {t}", tr.name());
-            }
-            if t >= s.approach_start_s {
-                assert!(h(p1, at(t)) <= 2.5e-3, "{} descent at {t}", tr.name());
-            }
-        }
-        assert!(
-            (at(s.lift_end_s)[2] - p0[2] - m.lift).abs() < 1e-5,
-            "{}",
-            tr.name()
-        );
-        assert!(
-            (at(s.approach_start_s)[2] - p1[2] - m.approach).abs() < 1e-5,
-            "{}",
-            tr.name()
-        );
+        assert_vertical(tr.as_ref(), *s, kin, (m.lift, m.approach), v.duration);
     }
+}
+
+/// The vertical segments of `tr` (`s`): at every 1 ms sample up to the end of the first
+/// the tool is on the vertical line of its start, from the start of the last on that of
+/// its end, to 1e-9 m (both kinds of move are exact lines by construction, the
+/// closed-form IK to round-off, about 1e-15 m), and the segments end at their heights
+/// `(first, last)` above those ends (to 1e-5 m: the segment times' rounding).
+fn assert_vertical(
+    tr: &dyn palletizer_energy::experiments::playback::TrajectoryClone,
+    s: palletizer_energy::experiments::energy_comparison::SegmentTimes,
+    kin: &palletizer_energy::kinematics::PalletizerKinematics,
+    (first, last): (f64, f64),
+    tt: f64,
+) {
+    assert!(0.0 < s.lift_end_s && s.lift_end_s < s.approach_start_s && s.approach_start_s < tt);
+    let at = |t: f64| kin.tool_position(&tr.at(t).0);
+    let (p0, p1) = (at(0.0), at(tt));
+    let h = |q: [f64; 3], p: [f64; 3]| ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt();
+    let n = (tt / 1e-3).round() as usize;
+    for k in 0..=n {
+        let t = tt * k as f64 / n as f64;
+        if t <= s.lift_end_s {
+            assert!(h(p0, at(t)) <= 1e-9, "{} first segment at {t}", tr.name());
+        }
+        if t >= s.approach_start_s {
+            assert!(h(p1, at(t)) <= 1e-9, "{} last segment at {t}", tr.name());
+        }
+    }
+    let height = |t: f64, p: [f64; 3]| at(t)[2] - p[2];
+    assert!(
+        (height(s.lift_end_s, p0) - first).abs() < 1e-5,
+        "{}",
+        tr.name()
+    );
+    assert!(
+        (height(s.approach_start_s, p1) - last).abs() < 1e-5,
+        "{}",
+        tr.name()
+    );
 }
 
 /// Bad palletizing-move keys exit 2 naming the file, the key and its line: a negative
