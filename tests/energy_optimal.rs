@@ -407,3 +407,80 @@ fn theta4_following_theta1_matches_the_rnea_and_its_jacobian_dual_numbers() {
         "distal vertical inertia {lo}..{hi} kg m^2"
     );
 }
+
+/// Joint 4 as the planning model's dependent joint (its drive is on the bus of the grid
+/// energy): its motor torque `J_m4 I4 ddtheta4 + tau4 / I4` is the URDF RNEA's 4th
+/// torque (not the closed form the planner uses) with theta4 fed explicitly, following
+/// joint 1 (`ddtheta4 = -ddtheta1`) and held (`ddtheta4 = 0`); its closed-form Jacobian
+/// row (the 4th) matches dual numbers through the model; its link rate map is `-1` on
+/// joint 1 when following, zero when held. Physically, with the yaw kept the flange does
+/// not turn about the vertical, so `tau4` is small against the held joint's (which turns
+/// the flange with joint 1): checked on the sum over the samples.
+#[test]
+fn joint_4_as_a_dependent_joint_matches_the_rnea() {
+    use palletizer_energy::energy_optimal::{
+        PlanningModel, torque_jacobians, torque_jacobians_dual,
+    };
+    let (d, dr) = palletizer_problem();
+    let urdf = RigidCore::new(CoreKind::Urdf, Rdm::new(&d).unwrap()).unwrap();
+    let fast = urdf.clone().reduced().unwrap();
+    let yaw = 0.4;
+    let mut rng = palletizer_energy::rng::SplitMix64::new(29);
+    let (mut following_tau4, mut held_tau4) = (0.0, 0.0);
+    for _ in 0..50 {
+        let th = random_config(&mut rng, &d);
+        let q = [th[0], th[1], th[2]];
+        let dq: Vec<f64> = (0..3).map(|_| rng.range(-2.0, 2.0)).collect();
+        let ddq: Vec<f64> = (0..3).map(|_| rng.range(-8.0, 8.0)).collect();
+        for follows in [true, false] {
+            let model = if follows {
+                RobotModel::palletizer_keeping_yaw(&fast, &dr, yaw)
+            } else {
+                RobotModel::palletizer(&fast, &dr, th[3])
+            };
+            assert_eq!(model.dependents(), 1);
+            let map = model.dependent_rate_map(0);
+            assert_eq!(map[..3], if follows { [-1.0, 0.0, 0.0] } else { [0.0; 3] });
+            let (t4, dt4, ddt4) = if follows {
+                (yaw - q[0], -dq[0], -ddq[0])
+            } else {
+                (th[3], 0.0, 0.0)
+            };
+            let tau = urdf.inverse_dynamics(
+                &[q[0], q[1], q[2], t4],
+                &[dq[0], dq[1], dq[2], dt4],
+                &[ddq[0], ddq[1], ddq[2], ddt4],
+            );
+            let want = dr[3].rotor_inertia() * dr[3].ratio() * ddt4 + tau[3] / dr[3].ratio();
+            let mut sf = model.scratch::<f64>();
+            let mut tm = [0.0; 4];
+            model.motor_torques_with_dependents(&mut sf, &q, &dq, &ddq, &mut tm);
+            assert!(
+                (tm[3] - want).abs() < 1e-9 * (1.0 + want.abs()),
+                "follows {follows}: {} vs {want}",
+                tm[3]
+            );
+            if follows {
+                following_tau4 += tau[3].abs();
+            } else {
+                held_tau4 += tau[3].abs();
+            }
+            let mut s = model.scratch::<num_dual::Dual64>();
+            let a = torque_jacobians(&model, &mut s, &q, &dq, &ddq);
+            let b = torque_jacobians_dual(&model, &mut s, &q, &dq, &ddq);
+            assert!((a.t[3] - want).abs() < 1e-9 * (1.0 + want.abs()));
+            assert!((b.t[3] - want).abs() < 1e-9 * (1.0 + want.abs()));
+            for k in 0..3 {
+                for (x, y) in [
+                    (a.jq[3][k], b.jq[3][k]),
+                    (a.jdq[3][k], b.jdq[3][k]),
+                    (a.jddq[3][k], b.jddq[3][k]),
+                ] {
+                    assert!((x - y).abs() < 1e-9 * (1.0 + y.abs()), "{x} vs {y}");
+                }
+            }
+        }
+    }
+    println!("sum |tau4|: following {following_tau4:.3e} N m, held {held_tau4:.3e} N m");
+    assert!(following_tau4 < 1e-3 * held_tau4);
+}

@@ -43,8 +43,8 @@ fn joint_limits(drives: &Drives, urdf_speed: &[f64]) -> Vec<JointLimits> {
         .collect()
 }
 
-/// The grid-optimal plan of the Fig. 6 task (basis 12, the comparison's settings) has
-/// the lowest model grid energy of the four trajectories (poly7, trapezoid, J-optimal,
+/// The grid-optimal plan of the Fig. 6 task (basis 12, the comparison's settings; the
+/// grid model with joint 4, held, on the bus) has the lowest model grid energy of the four trajectories (poly7, trapezoid, J-optimal,
 /// itself), measured exactly (no smoothing) at 1 ms; the smoothing changes the value by
 /// less than 0.5 %; its torques and speeds keep the limits at 1 ms.
 #[test]
@@ -70,7 +70,8 @@ fn grid_optimal_has_the_lowest_model_grid_energy() {
         quadrature: 40,
         ..Default::default()
     };
-    let grid = GridModel::new(&dr, 3, Regeneration::BrakeResistor);
+    // joints 1-3 and the held joint 4 on the bus
+    let grid = GridModel::of_model(&dr, &model, Regeneration::BrakeResistor);
     let t0 = std::time::Instant::now();
     let (jopt, _) = direct::solve(&problem, &opt, None).unwrap();
     let tj = t0.elapsed().as_secs_f64();
@@ -288,4 +289,95 @@ fn a_urdf_without_velocity_limits_leaves_the_motor_limit() {
     d.joints[j0].velocity = 0.0;
     let l = palletizer_energy::experiments::planning::joint_limits(&d, &dr, 3, true);
     assert_eq!(l[0].speed, dr[0].speed_limit() / dr[0].ratio());
+}
+
+/// Joint 4's drive in the model's grid energy (joint 4 following joint 1 to keep the
+/// yaw, and held): the copper, inverter, friction and mechanical energies of the
+/// 4-joint grid model ([`GridModel::of_model`]) minus those of the planned joints' model
+/// ([`GridModel::new`] with 3) are joint 4's, recomputed here independently: its
+/// link-side torque from the URDF RNEA (not the closed form the model uses) with theta4
+/// fed explicitly, the rotor, the friction estimate and the drive's axis power, on the
+/// same 1 ms trapezoidal rule, along poly7 of the earlier Fig. 6 task. The parts are sums
+/// over the axes (the grid energy itself is not: the bus policy is nonlinear), so the
+/// difference is joint 4's alone; the tolerance 1e-6 relative (plus 1e-9 J) covers the
+/// closed form's verification residual against the RNEA. With the yaw kept, joint 4 moves
+/// (`dtheta4 = -dtheta1`) and does mechanical and friction work; held, it does none but
+/// draws the copper and inverter losses of the torque that turns the flange with joint 1.
+#[test]
+fn joint_4_in_the_grid_energy_matches_the_rnea() {
+    use palletizer_energy::dynamics::core::CoreKind;
+    use palletizer_energy::dynamics::rnea::Rdm;
+    use palletizer_energy::energy_optimal::PlanningModel;
+    let d = palletizer();
+    let dr = drives(&d);
+    let core = planning_core(&d);
+    let urdf =
+        palletizer_energy::dynamics::core::RigidCore::new(CoreKind::Urdf, Rdm::new(&d).unwrap())
+            .unwrap();
+    let (a, b) = task();
+    let yaw = 0.0;
+    let p7 = Poly7::new(&a[..3], &b[..3], 1.0).unwrap();
+    let d4 = &dr[3];
+    for follows in [true, false] {
+        let model = if follows {
+            RobotModel::palletizer_keeping_yaw(&core, &dr, yaw)
+        } else {
+            RobotModel::palletizer(&core, &dr, a[3])
+        };
+        let all = GridModel::of_model(&dr, &model, Regeneration::BrakeResistor);
+        assert_eq!(all.joints(), 4);
+        let three = GridModel::new(&dr, 3, Regeneration::BrakeResistor);
+        let e4 = grid_energy_of(&model, &all, &p7, 1e-3);
+        let e3 = grid_energy_of(&model, &three, &p7, 1e-3);
+        let (mut cu, mut inv, mut fr, mut mech) = (0.0, 0.0, 0.0, 0.0);
+        let steps = 1000;
+        let h = 1.0 / steps as f64;
+        let (mut q, mut dq, mut ddq) = (vec![0.0; 3], vec![0.0; 3], vec![0.0; 3]);
+        for k in 0..=steps {
+            let w = if k == 0 || k == steps { 0.5 * h } else { h };
+            p7.eval(k as f64 * h, &mut q, &mut dq, &mut ddq);
+            let (t4, dt4, ddt4) = if follows {
+                (yaw - q[0], -dq[0], -ddq[0])
+            } else {
+                (a[3], 0.0, 0.0)
+            };
+            let tau = urdf.inverse_dynamics(
+                &[q[0], q[1], q[2], t4],
+                &[dq[0], dq[1], dq[2], dt4],
+                &[ddq[0], ddq[1], ddq[2], ddt4],
+            );
+            let speed = d4.ratio() * dt4;
+            let rigid = d4.rotor_inertia() * d4.ratio() * ddt4 + tau[3] / d4.ratio();
+            let friction = d4.friction_viscous() * speed + d4.friction_coulomb() * speed.signum();
+            let friction = if speed == 0.0 { 0.0 } else { friction };
+            let p = d4.axis_power(rigid + friction, speed);
+            cu += w * p.copper;
+            inv += w * p.inverter;
+            fr += w * friction * speed;
+            mech += w * p.mechanical;
+        }
+        println!(
+            "joint 4 (follows {follows}): copper {cu:.4} J, inverter {inv:.4} J, friction {fr:.4} J, mechanical {mech:.4} J; grid {:.2} J with it, {:.2} J without",
+            e4.grid[0], e3.grid[0]
+        );
+        for (what, model_share, want) in [
+            ("copper", e4.copper - e3.copper, cu),
+            ("inverter", e4.inverter - e3.inverter, inv),
+            ("friction", e4.friction - e3.friction, fr),
+            ("mechanical", e4.mechanical - e3.mechanical, mech),
+        ] {
+            assert!(
+                (model_share - want).abs() <= 1e-6 * want.abs() + 1e-9,
+                "follows {follows}, {what}: {model_share} vs {want}"
+            );
+        }
+        assert!(cu > 0.0 && inv > 0.0);
+        assert!(e4.grid[0] > e3.grid[0]);
+        if follows {
+            assert!(fr > 0.0 && mech.abs() > 0.0);
+        } else {
+            assert_eq!((fr, mech), (0.0, 0.0));
+        }
+        let _ = model.dependents();
+    }
 }

@@ -14,15 +14,23 @@
 //! ```
 //!
 //! Joint 4 (held, or following joint 1 to keep the box's yaw) is not among the planned
-//! joints: its drive draws nothing here but its share of the standby, so a moving joint 4's
-//! copper, inverter and mechanical power are left out of the model (the prototype measures
-//! them; they are part of its model-prototype difference). The
+//! joints but its drive is on the same bus: a model built by [`GridModel::of_model`]
+//! includes the planning model's dependent joints ([`PlanningModel::dependents`]) with
+//! their rigid motor torque from the same inverse dynamics (the 4th row of the RNEA or of
+//! the closed form, `T_m4 = J_m4 I4 ddtheta4 + tau4 / I4`), their link rate
+//! (`dtheta4 = -dtheta1` with the yaw kept, 0 held), rotor inertia, friction estimate,
+//! copper and inverter, as for the planned joints. With the yaw kept the flange does not
+//! turn about the vertical, so `tau4` is about zero and joint 4 draws its rotor's
+//! inertia, its friction and the losses of that torque; held, it draws the losses of the
+//! torque that keeps the flange turning with joint 1 (no mechanical power). A model of
+//! the planned joints only ([`GridModel::new`] with `joints = n`) leaves joint 4 out
+//! (its share of the standby only). The
 //! planner's objective smooths three kinks ([`Smoothing`]): `max(P_bus, 0)` of the
 //! policy (width `bus` W), `|i|` as `sqrt(i^2 + current^2)`, and `sgn(w)` as
 //! `tanh(w / coulomb_speed)`; the exact value of a sampled trajectory
 //! ([`grid_energy_of`]) uses none of them, and the difference is measured in the tests.
 
-use super::PlanningModel;
+use super::{MAX_PLANNED, PlanningModel};
 use crate::drives::{Bus, Drive, Drives, Regeneration};
 use crate::trajectory::Trajectory;
 
@@ -47,7 +55,7 @@ impl Default for Smoothing {
     }
 }
 
-/// The grid power model of the planned joints.
+/// The grid power model of the planned joints (and of the dependent ones, when built so).
 #[derive(Debug, Clone)]
 pub struct GridModel {
     drives: Vec<Drive>,
@@ -57,11 +65,11 @@ pub struct GridModel {
 }
 
 /// Partial derivatives of the smoothed grid power at one point (W per N·m, W per rad/s
-/// of link rate), per planned joint.
+/// of link rate), per modelled joint (the planned, then the dependent ones).
 #[derive(Debug, Clone, Copy, Default)]
 pub struct GridPartials {
-    pub d_torque: [f64; super::MAX_PLANNED],
-    pub d_rate: [f64; super::MAX_PLANNED],
+    pub d_torque: [f64; MAX_PLANNED],
+    pub d_rate: [f64; MAX_PLANNED],
 }
 
 /// The model's energies of one trajectory, J.
@@ -80,17 +88,30 @@ pub struct ModelGridEnergy {
 }
 
 impl GridModel {
-    /// The first `planned` drives of `drives` and its bus, under `policy`.
-    pub fn new(drives: &Drives, planned: usize, policy: Regeneration) -> Self {
+    /// The first `joints` drives of `drives` and its bus, under `policy`: `joints` is
+    /// the number of planned joints (joint 4 left out), or that plus the planning
+    /// model's dependent joints ([`GridModel::of_model`]).
+    pub fn new(drives: &Drives, joints: usize, policy: Regeneration) -> Self {
         GridModel {
-            drives: drives.iter().take(planned).cloned().collect(),
+            drives: drives.iter().take(joints).cloned().collect(),
             bus: drives.bus().clone(),
             policy,
             smoothing: Smoothing::default(),
         }
     }
 
-    /// The drive of planned joint `k`.
+    /// The drives of `model`'s planned and dependent joints (joint 4 held or following
+    /// joint 1 included) and the bus, under `policy`.
+    pub fn of_model<M: PlanningModel>(drives: &Drives, model: &M, policy: Regeneration) -> Self {
+        Self::new(drives, model.n() + model.dependents(), policy)
+    }
+
+    /// Number of modelled joints (the planned ones first).
+    pub fn joints(&self) -> usize {
+        self.drives.len()
+    }
+
+    /// The drive of modelled joint `k`.
     pub fn drive(&self, k: usize) -> &Drive {
         &self.drives[k]
     }
@@ -163,8 +184,47 @@ fn sgn(x: f64) -> f64 {
     }
 }
 
-/// The model's exact grid energies of `traj` (its first `model.n()` joints), sampled at
-/// `dt` (trapezoidal rule), J.
+/// The torques `t_r` and link rates `dq` of the joints `grid` models at one point of
+/// the planned joints `q`, `dq`, `ddq` (`grid` models the planned joints, or those and
+/// the model's dependents); returns how many.
+pub(crate) fn modelled_state<M: PlanningModel>(
+    model: &M,
+    grid: &GridModel,
+    s: &mut super::Scratch<f64>,
+    (q, dq, ddq): (&[f64], &[f64], &[f64]),
+    t_r: &mut [f64; MAX_PLANNED],
+    rate: &mut [f64; MAX_PLANNED],
+) -> usize {
+    let n = model.n();
+    let nj = modelled_joints(model, grid);
+    if nj == n {
+        model.motor_torques(s, q, dq, ddq, &mut t_r[..n]);
+    } else {
+        model.motor_torques_with_dependents(s, q, dq, ddq, &mut t_r[..nj]);
+    }
+    rate[..n].copy_from_slice(dq);
+    for j in 0..nj - n {
+        let a = model.dependent_rate_map(j);
+        rate[n + j] = (0..n).map(|k| a[k] * dq[k]).sum();
+    }
+    nj
+}
+
+/// How many joints `grid` models of `model`'s planned and dependent joints: all of them
+/// or the planned ones only (a grid model with fewer joints than planned, or more than
+/// the model moves, is a caller's error).
+pub(crate) fn modelled_joints<M: PlanningModel>(model: &M, grid: &GridModel) -> usize {
+    let (n, nd) = (model.n(), model.dependents());
+    let nj = grid.joints();
+    assert!(
+        nj == n || nj == n + nd,
+        "the grid model has {nj} drives for {n} planned and {nd} dependent joints"
+    );
+    nj
+}
+
+/// The model's exact grid energies of `traj` (its first `model.n()` joints, and the
+/// dependent joints when `grid` models them), sampled at `dt` (trapezoidal rule), J.
 pub fn grid_energy_of<M: PlanningModel>(
     model: &M,
     grid: &GridModel,
@@ -178,7 +238,7 @@ pub fn grid_energy_of<M: PlanningModel>(
     let mut s = model.scratch::<f64>();
     let m = traj.n();
     let (mut q, mut dq, mut ddq) = (vec![0.0; m], vec![0.0; m], vec![0.0; m]);
-    let mut t_r = vec![0.0; n];
+    let (mut t_r, mut rate) = ([0.0; MAX_PLANNED], [0.0; MAX_PLANNED]);
     let mut out = ModelGridEnergy {
         grid: [0.0; 2],
         copper: 0.0,
@@ -189,9 +249,10 @@ pub fn grid_energy_of<M: PlanningModel>(
     for k in 0..=steps {
         let w = if k == 0 || k == steps { 0.5 * h } else { h };
         traj.eval(k as f64 * h, &mut q, &mut dq, &mut ddq);
-        model.motor_torques(&mut s, &q[..n], &dq[..n], &ddq[..n], &mut t_r);
+        let state = (&q[..n], &dq[..n], &ddq[..n]);
+        let nj = modelled_state(model, grid, &mut s, state, &mut t_r, &mut rate);
         for (p, policy) in Regeneration::ALL.into_iter().enumerate() {
-            let (g, parts) = grid.power(&t_r, &dq[..n], policy);
+            let (g, parts) = grid.power(&t_r[..nj], &rate[..nj], policy);
             out.grid[p] += w * g;
             if p == 0 {
                 out.copper += w * parts[0];

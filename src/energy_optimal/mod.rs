@@ -69,6 +69,33 @@ pub trait PlanningModel: Sync {
     fn scratch<T: Scalar>(&self) -> Scratch<T>;
     /// Motor speed of joint k for link speed `dq` (rad/s at the motor), for E.
     fn motor_speed(&self, k: usize, dq: f64) -> f64;
+    /// How many joints the model moves or holds besides the planned ones (their drives
+    /// draw power too: the palletizer's joint 4, held or following joint 1). They come
+    /// after the planned joints, in the robot's order; none by default. At most
+    /// `MAX_PLANNED - n()`.
+    fn dependents(&self) -> usize {
+        0
+    }
+    /// The link rate of dependent joint `j` (0-based among the dependents) as a linear
+    /// map of the planned rates: `dtheta_j = sum_k a[k] dtheta_k` (zero for a held joint,
+    /// `-1` on joint 1 for a joint 4 that keeps the box's yaw).
+    fn dependent_rate_map(&self, _j: usize) -> [f64; MAX_PLANNED] {
+        [0.0; MAX_PLANNED]
+    }
+    /// [`PlanningModel::motor_torques`] of the planned joints into `out[..n()]`, then the
+    /// motor-side torques (N·m) of the dependent joints into `out[n()..]` (as many as
+    /// `out` holds, at most `dependents()`), from the same inverse dynamics.
+    fn motor_torques_with_dependents<T: Scalar>(
+        &self,
+        scratch: &mut Scratch<T>,
+        q: &[T],
+        dq: &[T],
+        ddq: &[T],
+        out: &mut [T],
+    ) {
+        let n = self.n();
+        self.motor_torques(scratch, q, dq, ddq, &mut out[..n]);
+    }
     /// Torques and their derivatives in closed form, when the model has one (faster
     /// than the dual-number passes, and checked against them in the tests). Generic, so
     /// that the indirect method's sensitivities can differentiate it once more.
@@ -142,6 +169,49 @@ impl<'a> RobotModel<'a> {
         self.keep_yaw
             .map(|yaw| [c::<T>(yaw) - q[0], -dq[0], -ddq[0]])
     }
+
+    /// The motor torques of the planned joints (and of the dependent ones, after them,
+    /// when `dependents`): `T_m = J_m I ddtheta + tau / I` with `tau` the core's inverse
+    /// dynamics of all joints (a held joint at rest, the follower `theta4 = yaw -
+    /// theta1`).
+    #[inline]
+    fn torques_into<T: Scalar>(
+        &self,
+        s: &mut Scratch<T>,
+        q: &[T],
+        dq: &[T],
+        ddq: &[T],
+        out: &mut [T],
+        dependents: bool,
+    ) {
+        let p = self.planned;
+        let z = c::<T>(0.0);
+        for k in 0..p {
+            s.q[k] = q[k];
+            s.dq[k] = dq[k];
+            s.ddq[k] = ddq[k];
+        }
+        for (j, h) in self.held.iter().enumerate() {
+            s.q[p + j] = c(*h);
+            s.dq[p + j] = z;
+            s.ddq[p + j] = z;
+        }
+        if let Some([a, b, cc]) = self.follower(q, dq, ddq) {
+            (s.q[p], s.dq[p], s.ddq[p]) = (a, b, cc);
+        }
+        let ws = s.ws.as_mut().expect("robot scratch has a workspace");
+        self.core
+            .inverse_dynamics_into(ws, &s.q, &s.dq, &s.ddq, 1.0, &mut s.tau);
+        let last = if dependents {
+            (p + self.dependents()).min(out.len())
+        } else {
+            p
+        };
+        for k in 0..last {
+            let d = &self.drives[k];
+            out[k] = s.ddq[k] * (d.rotor_inertia() * d.ratio()) + s.tau[k] * (1.0 / d.ratio());
+        }
+    }
 }
 
 impl PlanningModel for RobotModel<'_> {
@@ -168,28 +238,28 @@ impl PlanningModel for RobotModel<'_> {
         ddq: &[T],
         out: &mut [T],
     ) {
-        let p = self.planned;
-        let z = c::<T>(0.0);
-        for k in 0..p {
-            s.q[k] = q[k];
-            s.dq[k] = dq[k];
-            s.ddq[k] = ddq[k];
+        self.torques_into(s, q, dq, ddq, out, false);
+    }
+    fn dependents(&self) -> usize {
+        self.held.len() + usize::from(self.keep_yaw.is_some())
+    }
+    fn dependent_rate_map(&self, j: usize) -> [f64; MAX_PLANNED] {
+        let mut a = [0.0; MAX_PLANNED];
+        // the follower is the first (and only) dependent; held joints are at rest
+        if j == 0 && self.keep_yaw.is_some() {
+            a[0] = -1.0;
         }
-        for (j, h) in self.held.iter().enumerate() {
-            s.q[p + j] = c(*h);
-            s.dq[p + j] = z;
-            s.ddq[p + j] = z;
-        }
-        if let Some([a, b, cc]) = self.follower(q, dq, ddq) {
-            (s.q[p], s.dq[p], s.ddq[p]) = (a, b, cc);
-        }
-        let ws = s.ws.as_mut().expect("robot scratch has a workspace");
-        self.core
-            .inverse_dynamics_into(ws, &s.q, &s.dq, &s.ddq, 1.0, &mut s.tau);
-        for k in 0..p {
-            let d = &self.drives[k];
-            out[k] = s.ddq[k] * (d.rotor_inertia() * d.ratio()) + s.tau[k] * (1.0 / d.ratio());
-        }
+        a
+    }
+    fn motor_torques_with_dependents<T: Scalar>(
+        &self,
+        s: &mut Scratch<T>,
+        q: &[T],
+        dq: &[T],
+        ddq: &[T],
+        out: &mut [T],
+    ) {
+        self.torques_into(s, q, dq, ddq, out, true);
     }
     fn motor_speed(&self, k: usize, dq: f64) -> f64 {
         self.drives[k].ratio() * dq
@@ -222,27 +292,37 @@ impl PlanningModel for RobotModel<'_> {
             (qq[p], vv[p], aa[p]) = (a, b, cc);
         }
         let (tau, mut jq, mut jv, mut ja) = model.inverse_dynamics_jacobian(&qq, &vv, &aa);
+        // the rows of the planned joints, then of the dependent ones (the closed form is
+        // the full 4-joint model, verified against its source on all four joints, so
+        // the dependent rows are as exact as the planned ones)
+        let rows = 4;
         if follows == 1 {
             // chain rule through theta4 = yaw - theta1: d/dx1 picks up -d/dx4
-            for i in 0..p {
+            for i in 0..rows {
                 jq[i][0] = jq[i][0] - jq[i][p];
                 jv[i][0] = jv[i][0] - jv[i][p];
                 ja[i][0] = ja[i][0] - ja[i][p];
             }
         }
         let mut r = TorqueJacobian::<T>::zero();
-        for i in 0..p {
+        for i in 0..rows {
             let d = &self.drives[i];
             let inv = 1.0 / d.ratio();
-            r.t[i] = ddq[i] * (d.rotor_inertia() * d.ratio()) + tau[i] * inv;
+            let rotor = d.rotor_inertia() * d.ratio();
+            r.t[i] = aa[i] * rotor + tau[i] * inv;
             for k in 0..p {
                 r.jq[i][k] = jq[i][k] * inv;
                 r.jdq[i][k] = jv[i][k] * inv;
                 r.jddq[i][k] = ja[i][k] * inv;
                 if i == k {
-                    r.jddq[i][k] += d.rotor_inertia() * d.ratio();
+                    r.jddq[i][k] += rotor;
                 }
             }
+        }
+        if follows == 1 {
+            // the follower's rotor: ddtheta4 = -ddtheta1
+            let d = &self.drives[p];
+            r.jddq[p][0] -= d.rotor_inertia() * d.ratio();
         }
         Some(r)
     }
@@ -476,7 +556,9 @@ pub fn energy_metrics<M: PlanningModel>(
 pub const MAX_PLANNED: usize = 4;
 
 /// Motor torques and their partial derivatives at one point: `d[i][k] = dT_i / dx_k`
-/// for x = q (`jq`), dq (`jdq`) and ddq (`jddq`).
+/// for x = q (`jq`), dq (`jdq`) and ddq (`jddq`) of the planned joints `k`; rows `i`
+/// are the planned joints, then the model's dependent joints
+/// ([`PlanningModel::dependents`]), whose torques depend on the planned coordinates.
 #[derive(Debug, Clone, Copy)]
 pub struct TorqueJacobian<T = f64> {
     pub t: [T; MAX_PLANNED],
@@ -522,6 +604,8 @@ pub fn torque_jacobians_dual<M: PlanningModel>(
     ddq: &[f64],
 ) -> TorqueJacobian {
     let n = model.n();
+    let nr = n + model.dependents();
+    debug_assert!(nr <= MAX_PLANNED);
     let mut r = TorqueJacobian::<f64>::zero();
     let zero = Dual64::from_re(0.0);
     let mut out = [zero; MAX_PLANNED];
@@ -540,7 +624,7 @@ pub fn torque_jacobians_dual<M: PlanningModel>(
                 1 => b[k].eps = 1.0,
                 _ => cc[k].eps = 1.0,
             }
-            model.motor_torques(s, &a[..n], &b[..n], &cc[..n], &mut out[..n]);
+            model.motor_torques_with_dependents(s, &a[..n], &b[..n], &cc[..n], &mut out[..nr]);
             match which {
                 0 => a[k].eps = 0.0,
                 1 => b[k].eps = 0.0,
@@ -551,7 +635,7 @@ pub fn torque_jacobians_dual<M: PlanningModel>(
                 1 => &mut r.jdq,
                 _ => &mut r.jddq,
             };
-            for i in 0..n {
+            for i in 0..nr {
                 dst[i][k] = out[i].eps;
                 r.t[i] = out[i].re;
             }

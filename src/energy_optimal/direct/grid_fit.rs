@@ -14,14 +14,22 @@
 //! curve above the corner speed `w_c`). Gradients are exact: dual numbers through the
 //! model for `dT_r / d(theta, dtheta, ddtheta)`, analytic basis derivatives. Solved by
 //! the augmented Lagrangian over BFGS of `nlp`.
+//!
+//! The joints of the objective are those the grid model holds: the planned joints, or
+//! those and the planning model's dependent joints (joint 4, held or following joint 1):
+//! their torques are rows of the same torque Jacobian, their rates linear maps of the
+//! planned rates (`PlanningModel::dependent_rate_map`), so the chain rule carries them
+//! into the planned joints' coefficients. The limit rows are those of the joints given
+//! limits: the planned ones, or all the grid model holds (then joint 4's rows follow the
+//! planned joints' at each check point).
 
 use super::basis::BasisTrajectory;
 use super::nlp::Nlp;
 use super::residuals::{Fit, Scratches};
-use crate::energy_optimal::grid::{GridModel, GridPartials};
+use crate::energy_optimal::grid::{GridModel, GridPartials, modelled_joints, modelled_state};
 use crate::energy_optimal::{MAX_PLANNED, PlanningModel, TorqueJacobian, torque_jacobians};
 
-/// The limits of one planned joint the grid solve enforces.
+/// The limits of one joint (planned or dependent) the grid solve enforces.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct JointLimits {
     /// Peak motor torque, N·m.
@@ -52,16 +60,24 @@ pub(super) struct GridNlp<'a, 'f, M: PlanningModel> {
     pub(super) evaluations: usize,
 }
 
-/// State, torques and their derivatives at one point.
-struct Point {
-    dq: [f64; MAX_PLANNED],
-    t_r: [f64; MAX_PLANNED],
-    jac: Option<TorqueJacobian>,
+/// State, torques and their derivatives at one point, of the modelled joints (planned,
+/// then dependent).
+pub(super) struct Point {
+    /// Link rates, rad/s.
+    pub(super) dq: [f64; MAX_PLANNED],
+    /// Rigid motor torques, N·m, motor side.
+    pub(super) t_r: [f64; MAX_PLANNED],
+    pub(super) jac: Option<TorqueJacobian>,
 }
 
 impl<M: PlanningModel> GridNlp<'_, '_, M> {
+    /// Joints of the objective: those of the grid model (the planned ones first).
+    pub(super) fn joints(&self) -> usize {
+        modelled_joints(self.fit.model, self.grid)
+    }
+
     // normalised time u, basis values b => state in `st`, rigid torques, derivatives
-    fn point(&mut self, u: f64, b: &[[f64; 4]], with_jac: bool) -> Point {
+    pub(super) fn point(&mut self, u: f64, b: &[[f64; 4]], with_jac: bool) -> Point {
         let n = self.fit.n;
         self.traj.state_with(u, b, &mut self.st);
         let (mut q, mut dq, mut ddq) = ([0.0; MAX_PLANNED], [0.0; MAX_PLANNED], [0.0; MAX_PLANNED]);
@@ -70,12 +86,33 @@ impl<M: PlanningModel> GridNlp<'_, '_, M> {
             dq[i] = self.st[i][1];
             ddq[i] = self.st[i][2];
         }
-        let mut t_r = [0.0; MAX_PLANNED];
+        let (mut t_r, mut rate) = ([0.0; MAX_PLANNED], [0.0; MAX_PLANNED]);
         let model = self.fit.model;
-        model.motor_torques(&mut self.scr.f, &q[..n], &dq[..n], &ddq[..n], &mut t_r[..n]);
+        let state = (&q[..n], &dq[..n], &ddq[..n]);
+        modelled_state(
+            model,
+            self.grid,
+            &mut self.scr.f,
+            state,
+            &mut t_r,
+            &mut rate,
+        );
         let jac = with_jac
             .then(|| torque_jacobians(model, &mut self.scr.dual, &q[..n], &dq[..n], &ddq[..n]));
-        Point { dq, t_r, jac }
+        Point { dq: rate, t_r, jac }
+    }
+
+    /// The coefficients of modelled joint `i`'s link rate in the planned rates (a unit
+    /// vector for a planned joint, the model's map for a dependent one).
+    pub(super) fn rate_map(&self, i: usize) -> [f64; MAX_PLANNED] {
+        let n = self.fit.n;
+        if i < n {
+            let mut a = [0.0; MAX_PLANNED];
+            a[i] = 1.0;
+            a
+        } else {
+            self.fit.model.dependent_rate_map(i - n)
+        }
     }
 
     // d/dc of joint i's rigid torque (scaled by `wt`) and of its link rate (scaled by
@@ -101,8 +138,14 @@ impl<M: PlanningModel> GridNlp<'_, '_, M> {
             }
         }
         if wr != 0.0 {
-            for (j, bj) in b.iter().enumerate() {
-                out[i * nb + j] += wr * bj[1] / tt;
+            let a = self.rate_map(i);
+            for (l, al) in a.iter().enumerate().take(n) {
+                if *al == 0.0 {
+                    continue;
+                }
+                for (j, bj) in b.iter().enumerate() {
+                    out[l * nb + j] += wr * al * bj[1] / tt;
+                }
             }
         }
     }
@@ -144,7 +187,7 @@ impl<M: PlanningModel> Nlp for GridNlp<'_, '_, M> {
         self.fit.np
     }
     fn m(&self) -> usize {
-        self.fit.lp.len() * self.fit.n * PER_JOINT
+        self.fit.lp.len() * self.limits.len() * PER_JOINT
     }
 
     fn objective(&mut self, x: &[f64], grad: &mut [f64]) -> f64 {
@@ -152,6 +195,7 @@ impl<M: PlanningModel> Nlp for GridNlp<'_, '_, M> {
         self.traj.coeffs.copy_from_slice(x);
         grad.iter_mut().for_each(|g| *g = 0.0);
         let (n, nb, tt, eps) = (self.fit.n, self.fit.nb, self.fit.tt, self.jerk);
+        let nj = self.joints();
         let mut e = 0.0;
         let mut partials = GridPartials::default();
         for k in 0..self.fit.nodes.len() {
@@ -160,9 +204,9 @@ impl<M: PlanningModel> Nlp for GridNlp<'_, '_, M> {
             let w = self.fit.weights[k] * tt;
             e += w * self
                 .grid
-                .power_smooth(&p.t_r[..n], &p.dq[..n], &mut partials);
+                .power_smooth(&p.t_r[..nj], &p.dq[..nj], &mut partials);
             let d = p.jac.expect("asked for");
-            for i in 0..n {
+            for i in 0..nj {
                 self.add_chain(
                     grad,
                     &d,
@@ -187,7 +231,7 @@ impl<M: PlanningModel> Nlp for GridNlp<'_, '_, M> {
 
     fn constraints(&mut self, x: &[f64], g: &mut [f64]) {
         self.traj.coeffs.copy_from_slice(x);
-        let n = self.fit.n;
+        let n = self.limits.len();
         for k in 0..self.fit.lp.len() {
             let b = self.fit.lb[k].clone();
             let p = self.point(self.fit.lp[k], &b, false);
@@ -210,7 +254,7 @@ impl<M: PlanningModel> Nlp for GridNlp<'_, '_, M> {
 
     fn add_constraint_gradients(&mut self, x: &[f64], wts: &[f64], out: &mut [f64]) {
         self.traj.coeffs.copy_from_slice(x);
-        let n = self.fit.n;
+        let n = self.limits.len();
         for k in 0..self.fit.lp.len() {
             let rows = &wts[k * n * PER_JOINT..(k + 1) * n * PER_JOINT];
             if rows.iter().all(|w| *w == 0.0) {

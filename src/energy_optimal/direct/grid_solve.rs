@@ -37,8 +37,10 @@ pub struct GridSolve {
     pub violation: f64,
 }
 
-/// Minimise the model's grid energy under `grid`'s policy, with the drive limits
-/// `limits` (one per planned joint) at the check points. `warm` is an optional start.
+/// Minimise the model's grid energy under `grid`'s policy (its joints: the planned
+/// ones, or those and the model's dependent joints), with the drive limits `limits` (one
+/// per planned joint, or one per joint of `grid`) at the check points. `warm` is an
+/// optional start.
 pub fn solve_grid<M: PlanningModel>(
     p: &Problem<M>,
     grid: &GridModel,
@@ -48,11 +50,18 @@ pub fn solve_grid<M: PlanningModel>(
 ) -> Result<GridSolve, PlanError> {
     const METHOD: &str = "direct (grid energy)";
     check_problem(p)?;
-    if limits.len() != p.model.n() {
+    let (n, nd) = (p.model.n(), p.model.dependents());
+    if grid.joints() != n && grid.joints() != n + nd {
         return Err(PlanError::BadInput(format!(
-            "{} joint limits for {} planned joints",
+            "a grid model of {} joints for {n} planned and {nd} dependent joints",
+            grid.joints()
+        )));
+    }
+    if limits.len() != n && limits.len() != grid.joints() {
+        return Err(PlanError::BadInput(format!(
+            "{} joint limits for {n} planned joints (and {} modelled)",
             limits.len(),
-            p.model.n()
+            grid.joints()
         )));
     }
     let (fit, poly7) = Fit::new(p, opt)?;

@@ -51,6 +51,8 @@ mod basis;
 mod fit;
 mod grid_fit;
 mod grid_solve;
+#[cfg(test)]
+mod grid_tests;
 mod limits;
 mod lm_al;
 mod moves;

@@ -337,7 +337,8 @@ fn palletizing(
     let ends = (&tk.pick, &tk.place);
     let [b0, b1] = moves::baselines(&h.cfg.task, h.kin, ends, tk.duration, h.moves, h.af)?;
     let drives = &robot.drives;
-    let grid = GridModel::new(drives, 3, drives.bus().regeneration());
+    // joints 1-3 and joint 4 (held or keeping the yaw) on the bus
+    let grid = GridModel::of_model(drives, problem.model, drives.bus().regeneration());
     let jl = planning::joint_limits(&robot.desc, drives, 3, h.use_limits);
     let checker = clearance::checker(h.cfg.cell.as_ref(), robot)?;
     let contacts = match (&checker, h.cfg.cell.as_ref()) {
@@ -411,7 +412,8 @@ fn grid_plan(
     use_limits: bool,
 ) -> Result<(GridModel, Vec<JointLimits>, Solution, plan::GridPlanReport), RunError> {
     let drives = &robot.drives;
-    let grid = GridModel::new(drives, 3, drives.bus().regeneration());
+    // joints 1-3 and joint 4 (held or keeping the yaw) on the bus
+    let grid = GridModel::of_model(drives, problem.model, drives.bus().regeneration());
     let jl = planning::joint_limits(&robot.desc, drives, 3, use_limits);
     let (gsol, report) = plan::solve_grid(problem, &grid, &jl, basis)?;
     Ok((grid, jl, gsol, report))
