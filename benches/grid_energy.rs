@@ -1,5 +1,7 @@
-//! Speed of the grid-energy direct solve against the J solve at the same settings
-//! (issue 10: at most 2x), in the two configurations the harness uses:
+//! Speed of the grid-energy direct solve (BFGS, the default, `grid`; the damped Newton
+//! on the generalized Gauss-Newton matrix, `grid_newton`) against the J solve at the
+//! same settings (issue 10: at most 2x), in the two configurations the harness uses
+//! (joint 4, held, on the bus):
 //! * comparison: the earlier Fig. 6 task of `energy_optimal_vs_poly7` ((0, 1.6, 1.0) m
 //!   to (1.85, 0.35, 1.0) m), basis 12, cold start,
 //!   torque limits on (as `validate` runs it);
@@ -11,7 +13,7 @@ use palletizer_energy::description::{Description, LoopSidecar};
 use palletizer_energy::drives::{Drives, Regeneration};
 use palletizer_energy::dynamics::core::{CoreKind, RigidCore};
 use palletizer_energy::dynamics::rnea::Rdm;
-use palletizer_energy::energy_optimal::direct::{self, DirectOptions};
+use palletizer_energy::energy_optimal::direct::{self, DirectOptions, GridMethod};
 use palletizer_energy::energy_optimal::grid::GridModel;
 use palletizer_energy::energy_optimal::{Boundary, Problem, RobotModel};
 use palletizer_energy::kinematics::PalletizerKinematics;
@@ -36,7 +38,8 @@ fn bench(c: &mut Criterion) {
         .reduced()
         .unwrap();
     let model = RobotModel::palletizer(&core, &dr, 0.0);
-    let grid = GridModel::new(&dr, 3, Regeneration::BrakeResistor);
+    // joints 1-3 and the held joint 4 on the bus
+    let grid = GridModel::of_model(&dr, &model, Regeneration::BrakeResistor);
     let jl = palletizer_energy::experiments::planning::joint_limits(&d, &dr, 3, true);
     let problem = |a: [f64; 3], b: [f64; 3], penalty: f64| {
         let a = kin.inverse(a, 0.0).unwrap();
@@ -66,6 +69,9 @@ fn bench(c: &mut Criterion) {
     g.bench_function("grid", |b| {
         b.iter(|| direct::solve_grid(&p, &grid, &jl, &opt, None).unwrap())
     });
+    g.bench_function("grid_newton", |b| {
+        b.iter(|| direct::solve_grid_with(&p, &grid, &jl, &opt, None, GridMethod::Newton).unwrap())
+    });
     g.finish();
     // search configuration: warm start from a neighbouring task's optimum
     let opt = DirectOptions {
@@ -92,6 +98,12 @@ fn bench(c: &mut Criterion) {
     });
     g.bench_function("grid_warm", |b| {
         b.iter(|| direct::solve_grid(&p, &grid, &jl, &opt, Some(&warm_g)).unwrap())
+    });
+    g.bench_function("grid_newton_warm", |b| {
+        b.iter(|| {
+            direct::solve_grid_with(&p, &grid, &jl, &opt, Some(&warm_g), GridMethod::Newton)
+                .unwrap()
+        })
     });
     g.finish();
 }

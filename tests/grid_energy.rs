@@ -381,3 +381,78 @@ fn joint_4_in_the_grid_energy_matches_the_rnea() {
         let _ = model.dependents();
     }
 }
+
+/// The damped Newton solve of the grid objective (generalized Gauss-Newton with a secant
+/// correction, `GridMethod::Newton`) reaches the optimum BFGS (`solve_grid`'s default)
+/// reaches, on the current Fig. 6 task (via points 0.3 m above the conveyor and the
+/// stack box, the yaw kept, joint 4 on the bus, the drive limits; basis 12, cold, the
+/// comparison's settings): the objectives agree to 0.05 % (both stop at a gradient of
+/// 1e-6 of the start's objective per unit coefficient; measured 2026-12-12: within
+/// 1e-11, Newton 127 iterations, BFGS 154), and the grid-optimal certificate holds for
+/// the Newton optimum: 3 re-solves from perturbed starts (+-0.05 rad) with basis 16
+/// (Newton too) find nothing lower by more than 0.5 % (measured +0.099 %). Iteration
+/// counts are printed, not asserted (no timing in tests: `benches/grid_energy.rs`).
+#[test]
+fn newton_reaches_the_bfgs_optimum_and_is_certified() {
+    use palletizer_energy::energy_optimal::direct::{GridMethod, solve_grid_with};
+    let d = palletizer();
+    let dr = drives(&d);
+    let l = loops(&d);
+    let kin = PalletizerKinematics::from_description(&d, "tcp", &l.combined_limit).unwrap();
+    let core = planning_core(&d);
+    let a = kin.inverse_yaw([0.0, -1.6, 1.3], 0.0).unwrap();
+    let b = kin.inverse_yaw([1.15, -0.35, 1.3], 0.0).unwrap();
+    let model = RobotModel::palletizer_keeping_yaw(&core, &dr, 0.0);
+    let grid = GridModel::of_model(&dr, &model, Regeneration::BrakeResistor);
+    let limits = palletizer_energy::experiments::planning::joint_limits(&d, &dr, 3, true);
+    let problem = Problem {
+        model: &model,
+        start: a[..3].to_vec(),
+        goal: b[..3].to_vec(),
+        duration: 1.0,
+        boundary: Boundary::Full { jerk_penalty: 1e-2 },
+        torque_limits: Some(limits.iter().map(|l| l.peak).collect()),
+        speed_limits: None,
+    };
+    let opt = |nb: usize| DirectOptions {
+        basis: nb,
+        quadrature: (3 * nb).max(40),
+        ..Default::default()
+    };
+    let newton =
+        solve_grid_with(&problem, &grid, &limits, &opt(12), None, GridMethod::Newton).unwrap();
+    let bfgs = direct::solve_grid(&problem, &grid, &limits, &opt(12), None).unwrap();
+    let rel = (newton.solution.objective - bfgs.solution.objective) / bfgs.solution.objective;
+    println!(
+        "newton {:.4} J ({} iterations, {} evaluations); bfgs {:.4} J ({} iterations, {} evaluations): {rel:.2e}",
+        newton.solution.objective,
+        newton.solution.iterations,
+        newton.evaluations,
+        bfgs.solution.objective,
+        bfgs.solution.iterations,
+        bfgs.evaluations
+    );
+    assert!(rel.abs() < 5e-4, "{rel}");
+    assert_eq!(newton.solution.limits_met, Some(true));
+    let mut rng = palletizer_energy::rng::SplitMix64::new(2017);
+    for _ in 0..3 {
+        let start: Vec<f64> = (0..3 * 16).map(|_| rng.range(-0.05, 0.05)).collect();
+        let c = solve_grid_with(
+            &problem,
+            &grid,
+            &limits,
+            &opt(16),
+            Some(&start),
+            GridMethod::Newton,
+        )
+        .unwrap();
+        let lower = (newton.solution.objective - c.solution.objective) / newton.solution.objective;
+        println!(
+            "certificate re-solve (basis 16): {:.4} J, {} iterations, {:+.3} % below",
+            c.solution.objective,
+            c.solution.iterations,
+            100.0 * lower
+        );
+        assert!(lower <= 5e-3, "{lower}");
+    }
+}

@@ -238,6 +238,23 @@ impl Bus {
         }
         (value, slope)
     }
+
+    /// The second derivative by `p_bus` of [`Self::grid_power_smooth`] (W⁻¹, never
+    /// negative: `(1 / eta_s - eta_r) eps^2 / (2 r^3)` regenerating, without `eta_r` on the
+    /// brake resistor, `r = sqrt(p_bus^2 + eps^2)`).
+    pub fn grid_power_smooth_curvature(&self, p_bus: f64, policy: Regeneration, eps: f64) -> f64 {
+        let r = (p_bus * p_bus + eps * eps).sqrt();
+        if r == 0.0 {
+            return 0.0;
+        }
+        let d2 = 0.5 * eps * eps / (r * r * r);
+        match policy {
+            Regeneration::BrakeResistor => d2 / self.supply_efficiency,
+            Regeneration::Regenerate => {
+                d2 * (1.0 / self.supply_efficiency - self.regeneration_efficiency)
+            }
+        }
+    }
 }
 
 /// `max(x, 0)` smoothed: `(x + sqrt(x^2 + eps^2)) / 2`, and its derivative. The error

@@ -144,6 +144,27 @@ impl GridModel {
 
     /// Smoothed grid power (W) under `self.policy` and its partials.
     pub fn power_smooth(&self, t_r: &[f64], dq: &[f64], out: &mut GridPartials) -> f64 {
+        self.power_smooth_with(t_r, dq, out, None)
+    }
+
+    /// [`Self::power_smooth`] and its curvature ([`GridCurvature`]).
+    pub fn power_smooth_curvature(
+        &self,
+        t_r: &[f64],
+        dq: &[f64],
+        out: &mut GridPartials,
+        curv: &mut GridCurvature,
+    ) -> f64 {
+        self.power_smooth_with(t_r, dq, out, Some(curv))
+    }
+
+    fn power_smooth_with(
+        &self,
+        t_r: &[f64],
+        dq: &[f64],
+        out: &mut GridPartials,
+        mut curv: Option<&mut GridCurvature>,
+    ) -> f64 {
         let sm = &self.smoothing;
         let mut p_bus = 0.0;
         for (k, d) in self.drives.iter().enumerate() {
@@ -151,8 +172,8 @@ impl GridModel {
             let w = r * dq[k];
             let th = (w / sm.coulomb_speed).tanh();
             let tm = t_r[k] + d.friction_viscous() * w + d.friction_coulomb() * th;
-            let dtm_dw =
-                d.friction_viscous() + d.friction_coulomb() * (1.0 - th * th) / sm.coulomb_speed;
+            let sech2 = 1.0 - th * th;
+            let dtm_dw = d.friction_viscous() + d.friction_coulomb() * sech2 / sm.coulomb_speed;
             let kt = d.torque_constant();
             let i = tm / kt;
             let (a, b) = d.inverter_coefficients();
@@ -164,14 +185,46 @@ impl GridModel {
             out.d_torque[k] = dp_dt;
             // dP/d(dq) = I (T_m + dP/dT_m dT_m/dw)
             out.d_rate[k] = r * (tm + dp_dt * dtm_dw);
+            if let Some(c) = curv.as_deref_mut() {
+                // d2/dT_m2 of the losses convex in T_m (copper, smoothed inverter)
+                let cur = sm.current;
+                c.losses[k] = 2.0 * cu + (a * cur * cur / (ri * ri * ri) + 2.0 * b) / (kt * kt);
+                c.torque_by_rate[k] = r * dtm_dw;
+                c.bus_torque[k] = dp_dt;
+                c.bus_rate[k] = out.d_rate[k];
+            }
         }
         let (g, dg) = self.bus.grid_power_smooth(p_bus, self.policy, sm.bus);
+        if let Some(c) = curv {
+            c.slope = dg;
+            c.bus = self
+                .bus
+                .grid_power_smooth_curvature(p_bus, self.policy, sm.bus);
+        }
         for k in 0..self.drives.len() {
             out.d_torque[k] *= dg;
             out.d_rate[k] *= dg;
         }
         g
     }
+}
+
+/// The parts of the smoothed grid power's curvature at one point that a Gauss-Newton
+/// model keeps: per joint `k` the second derivative of the losses convex in the motor
+/// torque (copper and the smoothed inverter, `losses[k]`, W/(N·m)²) and the motor
+/// torque's derivative by the link rate (`torque_by_rate[k]`, the friction estimate's
+/// slope times I); the bus power's gradient (`bus_torque`, `bus_rate`, by `T_r` and
+/// `dtheta`); the bus policy's slope and second derivative by the bus power. Left out:
+/// the curvature of the mechanical power `T_m w` (bilinear, indefinite) and of the
+/// friction's `tanh`.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct GridCurvature {
+    pub losses: [f64; MAX_PLANNED],
+    pub torque_by_rate: [f64; MAX_PLANNED],
+    pub bus_torque: [f64; MAX_PLANNED],
+    pub bus_rate: [f64; MAX_PLANNED],
+    pub slope: f64,
+    pub bus: f64,
 }
 
 fn sgn(x: f64) -> f64 {

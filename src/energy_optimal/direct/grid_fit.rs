@@ -13,7 +13,8 @@
 //! (`T_m` with the smoothed friction estimate, `w = I dtheta`, `s` the slope of the
 //! curve above the corner speed `w_c`). Gradients are exact: dual numbers through the
 //! model for `dT_r / d(theta, dtheta, ddtheta)`, analytic basis derivatives. Solved by
-//! the augmented Lagrangian over BFGS of `nlp`.
+//! the augmented Lagrangian over BFGS of `nlp` (or over the damped Newton of
+//! `newton_al` on the model Hessian of `grid_hessian`, `grid_solve`'s `GridMethod`).
 //!
 //! The joints of the objective are those the grid model holds: the planned joints, or
 //! those and the planning model's dependent joints (joint 4, held or following joint 1):

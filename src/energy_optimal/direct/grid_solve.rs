@@ -1,15 +1,27 @@
 //! [`solve_grid`]: the direct method with the grid-energy objective (`grid_fit`),
-//! solved by the augmented Lagrangian over BFGS (`nlp`), and its checks: the boundary
-//! residual, the limits at 1 ms, J of the result.
+//! solved by the augmented Lagrangian over BFGS (`nlp`; [`GridMethod::Bfgs`], the
+//! default) or over a damped Newton method on the objective's generalized Gauss-Newton
+//! matrix with a secant correction (`newton_al`, `grid_hessian`; [`GridMethod::Newton`]),
+//! and its checks: the boundary residual, the limits at 1 ms, J of the result.
 //!
-//! Convergence: the largest gradient component of the augmented Lagrangian at most
-//! `1e-7 |E_0|` per unit coefficient (`E_0` the objective at the start) and the largest
-//! scaled constraint violation at most [`GRID_CONSTRAINT_TOLERANCE`]; otherwise
-//! [`PlanError::NlpNoConvergence`] with both at the last iterate.
+//! Why BFGS stays the default (measured 2026-12-12 on the Fig. 6 task, basis 12, cold,
+//! joint 4 on the bus; `tests/grid_energy.rs`, `benches/grid_energy.rs`): both reach the
+//! same optimum (objectives within 1e-11), Newton in 127 iterations (149 evaluations)
+//! against BFGS's 154 (172), but a Newton iteration costs more (the model Hessian at
+//! every trial point, one constraint-gradient pass per active row), so the Newton solve
+//! took about 4.5x BFGS's time in the bench (123 against 27 ms, under a load of 6.5 on
+//! 2 cores).
+//!
+//! Convergence (both methods): the largest gradient component of the augmented
+//! Lagrangian at most `1e-6 max(|E_0|, 1)` per unit coefficient (`E_0` the objective at
+//! the start) and the largest scaled constraint violation at most
+//! [`GRID_CONSTRAINT_TOLERANCE`]; otherwise [`PlanError::NlpNoConvergence`] with both at
+//! the last iterate.
 
 use super::DirectOptions;
 use super::basis::BasisTrajectory;
 use super::grid_fit::{GridNlp, JointLimits};
+use super::newton_al::{NewtonOptions, minimise_newton};
 use super::nlp::{NlpOptions, minimise};
 use super::residuals::{Fit, Scratches};
 use crate::energy_optimal::grid::GridModel;
@@ -37,16 +49,39 @@ pub struct GridSolve {
     pub violation: f64,
 }
 
-/// Minimise the model's grid energy under `grid`'s policy (its joints: the planned
-/// ones, or those and the model's dependent joints), with the drive limits `limits` (one
-/// per planned joint, or one per joint of `grid`) at the check points. `warm` is an
-/// optional start.
+/// The inner method of the grid-energy solve.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum GridMethod {
+    /// BFGS (`nlp`), preconditioned by J's Gauss-Newton matrix.
+    #[default]
+    Bfgs,
+    /// Damped Newton on the generalized Gauss-Newton matrix with a symmetric rank-one
+    /// secant correction (`newton_al`, `grid_hessian`).
+    Newton,
+}
+
+/// [`solve_grid_with`] by [`GridMethod::Bfgs`] (the default: module doc).
 pub fn solve_grid<M: PlanningModel>(
     p: &Problem<M>,
     grid: &GridModel,
     limits: &[JointLimits],
     opt: &DirectOptions,
     warm: Option<&[f64]>,
+) -> Result<GridSolve, PlanError> {
+    solve_grid_with(p, grid, limits, opt, warm, GridMethod::Bfgs)
+}
+
+/// Minimise the model's grid energy under `grid`'s policy (its joints: the planned
+/// ones, or those and the model's dependent joints), with the drive limits `limits` (one
+/// per planned joint, or one per joint of `grid`) at the check points. `warm` is an
+/// optional start.
+pub fn solve_grid_with<M: PlanningModel>(
+    p: &Problem<M>,
+    grid: &GridModel,
+    limits: &[JointLimits],
+    opt: &DirectOptions,
+    warm: Option<&[f64]>,
+    method: GridMethod,
 ) -> Result<GridSolve, PlanError> {
     const METHOD: &str = "direct (grid energy)";
     check_problem(p)?;
@@ -90,16 +125,33 @@ pub fn solve_grid<M: PlanningModel>(
     };
     let mut g0 = vec![0.0; fit.np];
     let e0 = super::nlp::Nlp::objective(&mut nlp, &x0, &mut g0);
-    let nopt = NlpOptions {
-        gradient_tolerance: 1e-6 * e0.abs().max(1.0),
-        constraint_tolerance: GRID_CONSTRAINT_TOLERANCE,
-        max_inner: 40 * opt.max_iterations.max(10),
-        max_outer: 30,
-        max_first_step: 0.05,
-        rho0: 10.0 * e0.abs().max(1.0),
-        initial_inverse_hessian: gauss_newton_inverse(&fit, &nlp.traj, model),
+    let solved = match method {
+        GridMethod::Newton => {
+            let nopt = NewtonOptions {
+                gradient_tolerance: 1e-6 * e0.abs().max(1.0),
+                constraint_tolerance: GRID_CONSTRAINT_TOLERANCE,
+                max_inner: 10 * opt.max_iterations.max(10),
+                max_outer: 30,
+                rho0: 10.0 * e0.abs().max(1.0),
+                lambda0: 1e-3,
+                secant: true,
+            };
+            minimise_newton(&mut nlp, &x0, &nopt)
+        }
+        GridMethod::Bfgs => {
+            let nopt = NlpOptions {
+                gradient_tolerance: 1e-6 * e0.abs().max(1.0),
+                constraint_tolerance: GRID_CONSTRAINT_TOLERANCE,
+                max_inner: 40 * opt.max_iterations.max(10),
+                max_outer: 30,
+                max_first_step: 0.05,
+                rho0: 10.0 * e0.abs().max(1.0),
+                initial_inverse_hessian: gauss_newton_inverse(&fit, &nlp.traj, model),
+            };
+            minimise(&mut nlp, &x0, &nopt)
+        }
     };
-    let s = minimise(&mut nlp, &x0, &nopt).map_err(|f| match f.interrupted {
+    let s = solved.map_err(|f| match f.interrupted {
         true => PlanError::Interrupted {
             method: METHOD,
             iterations: f.iterations,

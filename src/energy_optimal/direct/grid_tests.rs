@@ -184,3 +184,45 @@ fn grid_objective_and_rows_with_joint_4_match_finite_differences() {
         assert!(checked >= m * 8 / 10, "{checked} of {m} rows checked");
     }
 }
+
+/// The generalized Gauss-Newton model of the grid objective (`grid_hessian`): its value
+/// and gradient are the objective's (a self-check of the two code paths, 1e-10), it is
+/// symmetric and positive semi-definite, under both bus policies.
+#[test]
+fn grid_model_hessian_is_psd_with_the_objectives_gradient() {
+    use super::grid_hessian::check_model;
+    let r = robot();
+    let core = RigidCore::new(CoreKind::Urdf, Rdm::new(&r.d).unwrap())
+        .unwrap()
+        .reduced()
+        .unwrap();
+    let a = r.kin.inverse_yaw([0.0, 1.6, 1.0], 0.0).unwrap();
+    let b = r.kin.inverse_yaw([1.85, 0.35, 1.0], 0.0).unwrap();
+    let opt = DirectOptions {
+        basis: 8,
+        quadrature: 24,
+        limit_points: 9,
+        ..Default::default()
+    };
+    let mut rng = SplitMix64::new(7);
+    let model = RobotModel::palletizer_keeping_yaw(&core, &r.dr, 0.0);
+    for policy in Regeneration::ALL {
+        let grid = GridModel::of_model(&r.dr, &model, policy);
+        let p = Problem {
+            model: &model,
+            start: a[..3].to_vec(),
+            goal: b[..3].to_vec(),
+            duration: 1.0,
+            boundary: Boundary::Full { jerk_penalty: 1e-2 },
+            torque_limits: None,
+            speed_limits: None,
+        };
+        let (fit, poly7) = Fit::new(&p, &opt).unwrap();
+        let mut g = nlp(&fit, poly7, &grid, limits(&r, 3));
+        for _ in 0..3 {
+            let x: Vec<f64> = (0..g.n()).map(|_| rng.range(-0.1, 0.1)).collect();
+            let hi = check_model(&mut g, &x);
+            assert!(hi > 0.0);
+        }
+    }
+}

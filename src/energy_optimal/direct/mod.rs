@@ -50,6 +50,7 @@
 mod basis;
 mod fit;
 mod grid_fit;
+mod grid_hessian;
 mod grid_solve;
 #[cfg(test)]
 mod grid_tests;
@@ -60,13 +61,16 @@ mod moves_nlp;
 mod moves_solve;
 #[cfg(test)]
 mod moves_tests;
+mod newton_al;
 mod nlp;
 mod residuals;
 
 pub use basis::{BasisTrajectory, basis_at, gauss_legendre};
 pub use fit::{Coefficients, LIMIT_TOLERANCE, solve_coefficients};
 pub use grid_fit::JointLimits;
-pub use grid_solve::{GRID_CONSTRAINT_TOLERANCE, GridSolve, solve_grid};
+pub use grid_solve::{
+    GRID_CONSTRAINT_TOLERANCE, GridMethod, GridSolve, solve_grid, solve_grid_with,
+};
 pub use moves::{MovesMethod, MovesObjective, MovesOptions, MovesPlan, MovesProblem};
 pub use moves_solve::solve_moves;
 
