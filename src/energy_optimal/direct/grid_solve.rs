@@ -125,32 +125,7 @@ pub fn solve_grid_with<M: PlanningModel>(
     };
     let mut g0 = vec![0.0; fit.np];
     let e0 = super::nlp::Nlp::objective(&mut nlp, &x0, &mut g0);
-    let solved = match method {
-        GridMethod::Newton => {
-            let nopt = NewtonOptions {
-                gradient_tolerance: 1e-6 * e0.abs().max(1.0),
-                constraint_tolerance: GRID_CONSTRAINT_TOLERANCE,
-                max_inner: 10 * opt.max_iterations.max(10),
-                max_outer: 30,
-                rho0: 10.0 * e0.abs().max(1.0),
-                lambda0: 1e-3,
-                secant: true,
-            };
-            minimise_newton(&mut nlp, &x0, &nopt)
-        }
-        GridMethod::Bfgs => {
-            let nopt = NlpOptions {
-                gradient_tolerance: 1e-6 * e0.abs().max(1.0),
-                constraint_tolerance: GRID_CONSTRAINT_TOLERANCE,
-                max_inner: 40 * opt.max_iterations.max(10),
-                max_outer: 30,
-                max_first_step: 0.05,
-                rho0: 10.0 * e0.abs().max(1.0),
-                initial_inverse_hessian: gauss_newton_inverse(&fit, &nlp.traj, model),
-            };
-            minimise(&mut nlp, &x0, &nopt)
-        }
-    };
+    let solved = run(&mut nlp, &x0, e0, opt, method);
     let s = solved.map_err(|f| match f.interrupted {
         true => PlanError::Interrupted {
             method: METHOD,
@@ -208,6 +183,42 @@ pub fn solve_grid_with<M: PlanningModel>(
         evaluations,
         violation: s.violation,
     })
+}
+
+// the solve of `nlp` from `x0` by `method` (`e0` the objective at `x0`)
+fn run<M: PlanningModel>(
+    nlp: &mut GridNlp<'_, '_, M>,
+    x0: &[f64],
+    e0: f64,
+    opt: &DirectOptions,
+    method: GridMethod,
+) -> Result<super::nlp::NlpSolution, super::nlp::NlpFailure> {
+    match method {
+        GridMethod::Newton => {
+            let nopt = NewtonOptions {
+                gradient_tolerance: 1e-6 * e0.abs().max(1.0),
+                constraint_tolerance: GRID_CONSTRAINT_TOLERANCE,
+                max_inner: 10 * opt.max_iterations.max(10),
+                max_outer: 30,
+                rho0: 10.0 * e0.abs().max(1.0),
+                lambda0: 1e-3,
+                secant: true,
+            };
+            minimise_newton(nlp, x0, &nopt)
+        }
+        GridMethod::Bfgs => {
+            let nopt = NlpOptions {
+                gradient_tolerance: 1e-6 * e0.abs().max(1.0),
+                constraint_tolerance: GRID_CONSTRAINT_TOLERANCE,
+                max_inner: 40 * opt.max_iterations.max(10),
+                max_outer: 30,
+                max_first_step: 0.05,
+                rho0: 10.0 * e0.abs().max(1.0),
+                initial_inverse_hessian: gauss_newton_inverse(nlp.fit, &nlp.traj, nlp.fit.model),
+            };
+            minimise(nlp, x0, &nopt)
+        }
+    }
 }
 
 // The preconditioner: the inverse of the Gauss-Newton matrix `A^T A` of J's torque
