@@ -34,6 +34,13 @@ fn check_moves<M: PlanningModel>(p: &MovesProblem<M>, opt: &MovesOptions) -> Res
             p.limits.len()
         ));
     }
+    // the moves' grid objective models the planned joints only (no dependent joint)
+    if p.grid.joints() != n {
+        return bad(format!(
+            "a grid model of {} joints for {n} planned joints (the palletizing moves model the planned joints' drives only)",
+            p.grid.joints()
+        ));
+    }
     for (name, v) in [("lift", p.lift), ("approach", p.approach)] {
         if !(v.is_finite() && v > 0.0) {
             return bad(format!("{name} height {v} m must be positive"));
