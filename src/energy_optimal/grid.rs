@@ -124,6 +124,18 @@ impl GridModel {
         t_r + d.friction_viscous() * w + d.friction_coulomb() * sgn(w)
     }
 
+    /// Smoothed (the planner's, [`Smoothing::coulomb_speed`]): motor torque with friction
+    /// of joint `k` at rigid torque `t_r`, link rate `dq`, and its derivative by `dq`.
+    pub fn motor_torque_smooth(&self, k: usize, t_r: f64, dq: f64) -> (f64, f64) {
+        let d = &self.drives[k];
+        let r = d.ratio();
+        let ws = self.smoothing.coulomb_speed;
+        let th = (r * dq / ws).tanh();
+        let tm = t_r + d.friction_viscous() * r * dq + d.friction_coulomb() * th;
+        let dtm = r * (d.friction_viscous() + d.friction_coulomb() * (1.0 - th * th) / ws);
+        (tm, dtm)
+    }
+
     /// Exact grid power (W) at rigid motor torques `t_r` and link rates `dq` under
     /// `policy`, and the axes' copper, inverter, friction and mechanical powers.
     pub fn power(&self, t_r: &[f64], dq: &[f64], policy: Regeneration) -> (f64, [f64; 4]) {

@@ -153,13 +153,7 @@ impl<M: PlanningModel> GridNlp<'_, '_, M> {
 
     // joint i at a point => motor torque with the smoothed friction, dT_m/d(dtheta)
     fn motor_torque(&self, i: usize, t_r: f64, dq: f64) -> (f64, f64) {
-        let d = self.grid.drive(i);
-        let r = d.ratio();
-        let ws = self.grid.smoothing.coulomb_speed;
-        let th = (r * dq / ws).tanh();
-        let tm = t_r + d.friction_viscous() * r * dq + d.friction_coulomb() * th;
-        let dtm = r * (d.friction_viscous() + d.friction_coulomb() * (1.0 - th * th) / ws);
-        (tm, dtm)
+        self.grid.motor_torque_smooth(i, t_r, dq)
     }
 
     /// Switch the jerk penalty off; its weight.

@@ -278,13 +278,7 @@ impl<M: PlanningModel> MovesNlp<'_, M> {
 
     // joint i: the motor torque with the smoothed friction estimate and dT_m/d(dq)
     fn friction_torque(&self, i: usize, t_r: f64, dq: f64) -> (f64, f64) {
-        let d = self.grid.drive(i);
-        let r = d.ratio();
-        let ws = self.grid.smoothing.coulomb_speed;
-        let th = (r * dq / ws).tanh();
-        let tm = t_r + d.friction_viscous() * r * dq + d.friction_coulomb() * th;
-        let dtm = r * (d.friction_viscous() + d.friction_coulomb() * (1.0 - th * th) / ws);
-        (tm, dtm)
+        self.grid.motor_torque_smooth(i, t_r, dq)
     }
 
     fn time_row0(&self) -> usize {

@@ -59,6 +59,13 @@ pub enum TaskFailure {
         segment: String,
         what: String,
     },
+    /// An end pose of the task (the pick at `t` = 0, the place at the end) breaks the
+    /// clearance rule in `segment`, so no plan exists: `what` is closest.
+    EndPose {
+        t: f64,
+        segment: String,
+        what: String,
+    },
     /// The task does not keep its clearance ([`super::clearance`]): at `t` s, robot
     /// link `link` is `distance` m (negative: penetration depth) from `other` (an
     /// obstacle or stack box, or another link); `safety` is the safety distance, m.
@@ -153,9 +160,9 @@ impl Infeasible {
                 TaskFailure::CombinedLimit { .. } => Category::CombinedLimit,
                 TaskFailure::NoConvergence { .. } => Category::NoConvergence,
                 TaskFailure::Solver(_) => Category::SolverFailure,
-                TaskFailure::Clearance { .. } | TaskFailure::PathInfeasible { .. } => {
-                    Category::Clearance
-                }
+                TaskFailure::Clearance { .. }
+                | TaskFailure::PathInfeasible { .. }
+                | TaskFailure::EndPose { .. } => Category::Clearance,
             },
         }
     }
@@ -214,7 +221,11 @@ impl fmt::Display for TaskFailure {
             TaskFailure::Solver(e) => write!(f, "{e}"),
             TaskFailure::PathInfeasible { t, segment, what } => write!(
                 f,
-                "the moves' planner found no plan that keeps the clearance rule (an end pose breaking it: none exists): comes within the required distance at t = {t:.3} s ({segment}): {what}"
+                "the moves' planner found no plan that keeps the clearance rule: comes within the required distance at t = {t:.3} s ({segment}): {what}"
+            ),
+            TaskFailure::EndPose { t, segment, what } => write!(
+                f,
+                "the end pose at t = {t:.3} s ({segment}) breaks the clearance rule, so no plan exists: {what}"
             ),
             TaskFailure::Clearance {
                 link,

@@ -133,7 +133,7 @@ pub fn end_poses(
         if !(g <= m.options.path_tolerance) {
             return Err(Infeasible::Task {
                 index,
-                why: TaskFailure::PathInfeasible {
+                why: TaskFailure::EndPose {
                     t,
                     segment: seg.to_string(),
                     what: path.describe(seg, th),
