@@ -94,7 +94,11 @@ pub fn plan(s: &ReturnSetting, core: crate::dynamics::core::CoreKind) -> Result<
         path: path.as_ref().map(|p| p as &dyn PathConstraint),
         basis: s.basis,
     };
-    let what = |e: RunError| RunError::Model(format!("the return move: {e}"));
+    // a stop (Ctrl-C) stays a stop; any other failure names the return move
+    let what = |e: RunError| match e {
+        RunError::Interrupted => e,
+        e => RunError::Model(format!("the return move: {e}")),
+    };
     let cj = moves::optimum(&setting, MovesObjective::J).map_err(what)?;
     let cg = moves::optimum(&setting, MovesObjective::GridEnergy).map_err(what)?;
     let played = |sol: &Solution, name: &str| {
