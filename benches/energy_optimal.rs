@@ -75,7 +75,8 @@ fn moves(c: &mut Criterion) {
         .reduced()
         .unwrap();
     let model = RobotModel::palletizer_keeping_yaw(&core, &dr, 0.0);
-    let grid = GridModel::new(&dr, 3, Regeneration::BrakeResistor);
+    // joints 1-3 and joint 4 (keeping the yaw) on the bus, as the energy comparison's
+    let grid = GridModel::of_model(&dr, &model, Regeneration::BrakeResistor);
     let limits = palletizer_energy::experiments::planning::joint_limits(&d, &dr, 3, true);
     let a = kin.inverse_yaw([0.0, 1.6, 1.0], 0.0).unwrap();
     let b = kin.inverse_yaw([1.85, 0.35, 1.0], 0.0).unwrap();

@@ -64,7 +64,8 @@ fn solve(
     warm: Option<&[f64]>,
 ) -> Result<MovesPlan, PlanError> {
     let model = RobotModel::palletizer_keeping_yaw(&s.core, &s.drives, 0.0);
-    let grid = GridModel::new(&s.drives, 3, Regeneration::BrakeResistor);
+    // joints 1-3 and joint 4 (keeping the yaw) on the bus, as the energy comparison's
+    let grid = GridModel::of_model(&s.drives, &model, Regeneration::BrakeResistor);
     let p = MovesProblem {
         base: base(&model, s),
         tool: &s.kin,
@@ -231,7 +232,9 @@ fn check_plan(s: &Setup, m: &MovesPlan, unconstrained: f64) {
 /// zeros, and cold) find no value lower by more than 0.5 % (the local-minimum
 /// certificate of issue 10), for a plan of basis 14. Measured 2026-12-12 (the piecewise
 /// family): J + jerk 3145.78 (basis 14), 3145.36 (16 warm, -0.013 %), 3145.32 (16 cold,
-/// -0.015 %); grid 4232.91, 4232.08 (-0.020 %), 4232.06 (-0.020 %).
+/// -0.015 %); grid 4232.91, 4232.08 (-0.020 %), 4232.06 (-0.020 %) with joints 1-3's
+/// drives; with joint 4's on the bus (2026-12-13) 4254.99, 4254.14 (-0.020 %), 4254.12
+/// (-0.020 %), the perturbed starts -0.0002 % and -0.0001 %.
 fn certify(s: &Setup, objective: MovesObjective, m: &MovesPlan) {
     let opt = test_options();
     let nb = opt.direct.basis;
@@ -303,7 +306,8 @@ fn grid_energy_with_moves_is_vertical_and_a_local_minimum() {
     let m = solve(&s, MovesObjective::GridEnergy, None, &test_options(), None).unwrap();
     report("grid energy with moves", &m);
     let model = RobotModel::palletizer_keeping_yaw(&s.core, &s.drives, 0.0);
-    let grid = GridModel::new(&s.drives, 3, Regeneration::BrakeResistor);
+    // the same objective as the moves' (joint 4 on the bus)
+    let grid = GridModel::of_model(&s.drives, &model, Regeneration::BrakeResistor);
     let opt = test_options().direct;
     let g = direct::solve_grid(&base(&model, &s), &grid, &s.limits, &opt, None).unwrap();
     println!(

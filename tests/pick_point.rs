@@ -222,9 +222,10 @@ fn warm_started_search_equals_cold_exhaustive_evaluation() {
         clearance: 0.1,
         joint_limits: (0..3).map(|k| (kin.lower[k], kin.upper[k])).collect(),
         objective: pick_point::search::Objective::J,
-        grid_model: palletizer_energy::energy_optimal::grid::GridModel::new(
+        // joints 1-3 and joint 4 on the bus, as `pick_point::run::context`
+        grid_model: palletizer_energy::energy_optimal::grid::GridModel::of_model(
             &setup.drives,
-            3,
+            &model,
             setup.drives.bus().regeneration(),
         ),
         moves: None,

@@ -104,7 +104,9 @@ pub struct MovesProblem<'a, M: PlanningModel> {
     /// Vertical lift after the pick and approach height above the place, m (> 0).
     pub lift: f64,
     pub approach: f64,
-    /// The drive model: the friction estimate of the limit rows, and the grid objective.
+    /// The drive model: the friction estimate of the limit rows, and the grid objective
+    /// (of the planned joints, or of those and the model's dependent joints, joint 4
+    /// held or following joint 1: [`GridModel::of_model`]).
     pub grid: &'a GridModel,
     /// Drive limits, one per planned joint.
     pub limits: Vec<JointLimits>,

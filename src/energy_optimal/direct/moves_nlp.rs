@@ -5,6 +5,15 @@
 //! the three segment-time bounds, the drive limits at their check points, one path row
 //! per check point. The vertical motion needs no rows: it holds by construction.
 //!
+//! The grid objective's joints are those the grid model holds (as in `grid_fit`): the
+//! planned joints, or those and the planning model's dependent joints (joint 4, held or
+//! following joint 1 to keep the box's yaw). A dependent joint's rigid motor torque is a
+//! further row of the same inverse dynamics and of its torque Jacobian, its link rate a
+//! linear map of the planned rates (`PlanningModel::dependent_rate_map`: `-dtheta1`
+//! with the yaw kept, 0 held, where it still draws its holding current), so the chain
+//! rule carries its partials into the planned joints' states. The drive-limit rows are
+//! the planned joints'.
+//!
 //! Gradients: the coefficients enter the transfer linearly (analytic basis
 //! derivatives); the motor torques' derivatives by the state come from the dual
 //! numbers (or the closed form) of [`torque_jacobians`], the path rows' from the
@@ -20,7 +29,7 @@ use super::lm_al::LeastSquares;
 use super::moves::MovesObjective;
 use super::moves_piecewise::{EXTRA, Frame, Shape, Where};
 use super::nlp::Nlp;
-use crate::energy_optimal::grid::{GridModel, GridPartials};
+use crate::energy_optimal::grid::{GridModel, GridPartials, modelled_state};
 use crate::energy_optimal::path::{PathConstraint, Segment, ToolPoint};
 use crate::energy_optimal::{
     MAX_PLANNED, PlanningModel, Scratch, TorqueJacobian, torque_jacobians,
@@ -196,8 +205,30 @@ impl<M: PlanningModel> MovesNlp<'_, M> {
         t
     }
 
+    // rigid motor torques and link rates of the joints the grid models (the planned
+    // ones first, then the dependent ones) at a state, and how many
+    fn grid_state(
+        &mut self,
+        st: &[[f64; 4]; MAX_PLANNED],
+    ) -> ([f64; MAX_PLANNED], [f64; MAX_PLANNED], usize) {
+        let n = self.frame.n;
+        let (q, dq, ddq) = split(st, n);
+        let (mut t, mut rate) = ([0.0; MAX_PLANNED], [0.0; MAX_PLANNED]);
+        let state = (&q[..n], &dq[..n], &ddq[..n]);
+        let nj = modelled_state(
+            self.model,
+            self.grid,
+            &mut self.scr,
+            state,
+            &mut t,
+            &mut rate,
+        );
+        (t, rate, nj)
+    }
+
     /// `(J, smoothed grid energy)` at x by the quadrature (without the jerk term; NaN
-    /// where the family is not defined).
+    /// where the family is not defined). J is the planned joints'; the grid energy that
+    /// of the joints the grid model holds.
     pub(super) fn energies(&mut self, x: &[f64]) -> (f64, f64) {
         let Some(sh) = self.shape(x) else {
             return (f64::NAN, f64::NAN);
@@ -211,17 +242,17 @@ impl<M: PlanningModel> MovesNlp<'_, M> {
             if !sh.state(self.tool, &w, &mut st[..n]) {
                 return (f64::NAN, f64::NAN);
             }
-            let t = self.torques(&st);
-            let (_, dq, _) = split(&st, n);
+            let (t, rate, nj) = self.grid_state(&st);
             let len = wk * sh.length(w.seg) * self.frame.tt;
             j += len * t[..n].iter().map(|v| v * v).sum::<f64>();
-            e += len * self.grid.power_smooth(&t[..n], &dq[..n], &mut partials);
+            e += len * self.grid.power_smooth(&t[..nj], &rate[..nj], &mut partials);
         }
         (j, e)
     }
 
     /// The grid objective and its gradient (into `grad`): the smoothed grid energy plus
-    /// the jerk penalty.
+    /// the jerk penalty. A dependent joint's torque partial goes through its row of the
+    /// torque Jacobian, its rate partial through its rate map onto the planned rates.
     fn grid_objective(&mut self, x: &[f64], grad: &mut [f64]) -> f64 {
         grad.iter_mut().for_each(|g| *g = 0.0);
         let Some(sh) = self.shapes(x) else {
@@ -236,15 +267,20 @@ impl<M: PlanningModel> MovesNlp<'_, M> {
             let Some(ev) = self.eval(&sh, &w, true) else {
                 return f64::NAN;
             };
-            let t = self.torques(&ev.st);
-            let (_, dq, _) = split(&ev.st, n);
+            let (t, rate, nj) = self.grid_state(&ev.st);
             let lam = sh.centre.length(w.seg);
             let len = wk * lam * tt;
-            let p = self.grid.power_smooth(&t[..n], &dq[..n], &mut partials);
+            let p = self.grid.power_smooth(&t[..nj], &rate[..nj], &mut partials);
             let jerk2: f64 = (0..n).map(|i| ev.st[i][3].powi(2)).sum();
             f += len * (p + eps * jerk2);
-            let wt: Vec<f64> = (0..n).map(|i| len * partials.d_torque[i]).collect();
-            let wr: Vec<f64> = (0..n).map(|i| len * partials.d_rate[i]).collect();
+            let wt: Vec<f64> = (0..nj).map(|i| len * partials.d_torque[i]).collect();
+            let mut wr: Vec<f64> = (0..n).map(|i| len * partials.d_rate[i]).collect();
+            for dj in 0..nj - n {
+                let a = self.model.dependent_rate_map(dj);
+                for (l, v) in wr.iter_mut().enumerate() {
+                    *v += a[l] * len * partials.d_rate[n + dj];
+                }
+            }
             let wj: Vec<f64> = (0..n).map(|i| 2.0 * eps * len * ev.st[i][3]).collect();
             let d = self.torque_jacobian(&ev);
             let sw = torque_weights(&d, n, &wt, &wr, &wj);
@@ -292,8 +328,9 @@ impl<M: PlanningModel> MovesNlp<'_, M> {
     }
 }
 
-/// State weights of `sum_i (wt_i dT_i + wr_i d(dq_i) + wj_i d(jerk_i))` through the
-/// torque Jacobian `d`.
+/// State weights of the `n` planned joints of `sum_i wt_i dT_i + sum_l (wr_l d(dq_l) +
+/// wj_l d(jerk_l))` through the torque Jacobian `d`: `wt` per torque row (the planned
+/// joints, then any dependent ones), `wr` and `wj` per planned joint.
 fn torque_weights(
     d: &TorqueJacobian,
     n: usize,
@@ -303,10 +340,10 @@ fn torque_weights(
 ) -> [[f64; 4]; MAX_PLANNED] {
     let mut sw = [[0.0; 4]; MAX_PLANNED];
     for l in 0..n {
-        for i in 0..n {
-            sw[l][0] += wt[i] * d.jq[i][l];
-            sw[l][1] += wt[i] * d.jdq[i][l];
-            sw[l][2] += wt[i] * d.jddq[i][l];
+        for (i, w) in wt.iter().enumerate() {
+            sw[l][0] += w * d.jq[i][l];
+            sw[l][1] += w * d.jdq[i][l];
+            sw[l][2] += w * d.jddq[i][l];
         }
         sw[l][1] += wr[l];
         sw[l][3] += wj[l];

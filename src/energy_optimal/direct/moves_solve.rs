@@ -34,10 +34,12 @@ fn check_moves<M: PlanningModel>(p: &MovesProblem<M>, opt: &MovesOptions) -> Res
             p.limits.len()
         ));
     }
-    // the moves' grid objective models the planned joints only (no dependent joint)
-    if p.grid.joints() != n {
+    // the grid objective models the planned joints, or those and the model's dependent
+    // joints (`GridModel::of_model`), as `grid_fit`
+    let nd = p.base.model.dependents();
+    if p.grid.joints() != n && p.grid.joints() != n + nd {
         return bad(format!(
-            "a grid model of {} joints for {n} planned joints (the palletizing moves model the planned joints' drives only)",
+            "a grid model of {} joints for {n} planned and {nd} dependent joints (it models the planned joints, or those and the dependent ones)",
             p.grid.joints()
         ));
     }

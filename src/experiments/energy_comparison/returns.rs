@@ -130,7 +130,8 @@ pub fn run(
         Some(yaw) => RobotModel::palletizer_keeping_yaw(&core, drives, yaw),
         None => RobotModel::palletizer(&core, drives, v.pick[3]),
     };
-    let grid = GridModel::new(drives, 3, drives.bus().regeneration());
+    // joints 1-3 and joint 4 (held or keeping the yaw) on the bus
+    let grid = GridModel::of_model(drives, &model, drives.bus().regeneration());
     let af = p
         .map(|p| value_or(&p.trapezoid_accel_fraction, TRAPEZOID_ACCEL_FRACTION))
         .unwrap_or(TRAPEZOID_ACCEL_FRACTION);

@@ -337,9 +337,8 @@ fn palletizing(
     let ends = (&tk.pick, &tk.place);
     let [b0, b1] = moves::baselines(&h.cfg.task, h.kin, ends, tk.duration, h.moves, h.af)?;
     let drives = &robot.drives;
-    // joints 1-3 only: the moves' grid objective has no dependent joint (joint 4's
-    // drive is left out of the moves' model grid energy, as in the return moves)
-    let grid = GridModel::new(drives, 3, drives.bus().regeneration());
+    // joints 1-3 and joint 4 (held or keeping the yaw) on the bus, as `grid_plan`
+    let grid = GridModel::of_model(drives, problem.model, drives.bus().regeneration());
     let jl = planning::joint_limits(&robot.desc, drives, 3, h.use_limits);
     let checker = clearance::checker(h.cfg.cell.as_ref(), robot)?;
     let contacts = match (&checker, h.cfg.cell.as_ref()) {

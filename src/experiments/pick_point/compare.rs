@@ -119,7 +119,8 @@ pub fn whole_stack(
     let backs = plan_all(&empty.ctx, &pick, true, progress)?;
     // both  =>  the polynomials of the same durations, and their J, E, model grid energy
     let policy = ctx.model.drives.bus().regeneration();
-    let grid = GridModel::new(ctx.model.drives, 3, policy);
+    // joints 1-3 and joint 4 (keeping the grid's yaw) on the bus, as the search's
+    let grid = GridModel::of_model(ctx.model.drives, ctx.model, policy);
     let (p7s, t) = model_sums(ctx, &grid, &pick, &tasks, false)?;
     let (p7b, r) = model_sums(&empty.ctx, &grid, &pick, &backs, true)?;
     let mut cmp = StackComparison {

@@ -361,7 +361,9 @@ pub fn context<'a>(
                 planning::torque_limits(p),
             )),
         },
-        grid_model: GridModel::new(&robot.drives, 3, robot.drives.bus().regeneration()),
+        // joints 1-3 and joint 4 (keeping the grid's yaw) on the bus: the grid stage's
+        // and the certification's objective alike
+        grid_model: GridModel::of_model(&robot.drives, model, robot.drives.bus().regeneration()),
         // the grid stage plans one transfer per task; the certification the moves
         moves: None,
     }

@@ -20,8 +20,8 @@ use super::warm::RowWarm;
 use crate::energy_optimal::direct::{
     self, BasisTrajectory, DirectOptions, JointLimits, JointStates, MovesOptions,
 };
-use crate::energy_optimal::grid::GridModel;
-use crate::energy_optimal::{Boundary, PlanError, PlanningModel, Problem, RobotModel};
+use crate::energy_optimal::grid::{GridModel, modelled_state};
+use crate::energy_optimal::{Boundary, MAX_PLANNED, PlanError, PlanningModel, Problem, RobotModel};
 use crate::experiments::Progress;
 use crate::kinematics::PalletizerKinematics;
 use rayon::prelude::*;
@@ -47,10 +47,10 @@ pub struct Candidate {
     /// Sum of E over the stack, J (NaN when infeasible).
     pub e_s: f64,
     /// Sum of the model's grid energy over the stack, J (NaN when infeasible): over each
-    /// task's duration, joints 1-3's mechanical power with the friction estimate, copper
-    /// and inverter losses, through the bus under the drive file's policy with supply
-    /// losses and the standby (trapezoidal rule at the check points; joint 4 left out, see
-    /// `energy_optimal::grid`).
+    /// task's duration, joints 1-3's and joint 4's (following joint 1) mechanical power
+    /// with the friction estimate, copper and inverter losses, through the bus under the
+    /// drive file's policy with supply losses and the standby (trapezoidal rule at the
+    /// check points; `energy_optimal::grid`).
     pub e_grid_s: f64,
     /// What the search ranks by: `j_s` (objective `j`) or `e_grid_s` (`grid_energy`).
     pub score: f64,
@@ -85,7 +85,8 @@ pub struct Context<'a> {
     pub joint_limits: Vec<(f64, f64)>,
     /// What every task minimises.
     pub objective: Objective,
-    /// The drive model of `e_grid_s` (and of the grid objective).
+    /// The drive model of `e_grid_s` (and of the grid objective): joints 1-3 and joint 4
+    /// (`GridModel::of_model`), in the grid stage and the certification alike.
     pub grid_model: GridModel,
     /// Palletizing moves of the certification's plans (None: one transfer per task).
     pub moves: Option<SearchMoves>,
@@ -365,7 +366,9 @@ impl Context<'_> {
         let n = 3;
         let mut st = vec![[0.0; 4]; n];
         let mut s = self.model.scratch::<f64>();
-        let mut t = vec![0.0; n];
+        // rigid motor torques and link rates of the joints the grid model holds (joints
+        // 1-3, then joint 4 following joint 1)
+        let (mut t, mut rate) = ([0.0; MAX_PLANNED], [0.0; MAX_PLANNED]);
         let mut peak = [0.0f64; 3];
         let (mut e, mut eg) = (0.0, 0.0);
         let h = duration / CHECK_POINTS as f64;
@@ -393,7 +396,15 @@ impl Context<'_> {
                     t: ti,
                 });
             }
-            self.model.motor_torques(&mut s, &q, &dq, &ddq, &mut t);
+            let state = (&q[..], &dq[..], &ddq[..]);
+            let nj = modelled_state(
+                self.model,
+                &self.grid_model,
+                &mut s,
+                state,
+                &mut t,
+                &mut rate,
+            );
             let w = if i == 0 || i == CHECK_POINTS {
                 0.5 * h
             } else {
@@ -408,7 +419,10 @@ impl Context<'_> {
                 peak[k] = peak[k].max(tm.abs());
                 e += w * (t[k] * self.model.motor_speed(k, dq[k])).abs();
             }
-            eg += w * self.grid_model.power(&t, &dq, self.grid_model.policy).0;
+            eg += w
+                * (self.grid_model)
+                    .power(&t[..nj], &rate[..nj], self.grid_model.policy)
+                    .0;
         }
         // the solver enforces the limits at its own check points (penalty, converged to
         // well within 1 %); a peak more than 1 % over the limit here is a violation
