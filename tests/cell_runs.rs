@@ -326,6 +326,14 @@ fn the_shipped_palletizing_cycle_is_collision_free_with_vertical_moves() {
             cl.min_clearance_time_s
         );
     }
+    // the optima are planned against the rule: their plans keep it at every 1 ms sample
+    // (the planner plans against a safety distance raised by twice its path tolerance,
+    // `path_clearance::planning_checker`; before that the grid optimum grazed it, 0.0500 m
+    // at 0.866 s, payload / box (1, 3, 4), inside the planner's tolerance)
+    for c in &v.checks[2..] {
+        let cl = c.clearance.as_ref().unwrap();
+        assert!(cl.first_below_safety.is_none(), "{}: {cl:?}", c.trajectory);
+    }
     assert!(v.bounds.all_hold, "{:?}", v.bounds);
     let j: Vec<f64> = v.metrics.iter().map(|m| m.j).collect();
     assert!(j[2] < j[0] && j[2] < j[1] && j[2] < j[3], "{j:?}");
@@ -359,6 +367,11 @@ fn returns_keep_the_rule(
         let cl = c.clearance.as_ref().expect("the scenario has a cell");
         assert!(!cl.collides, "{}: {:?}", c.trajectory, cl.first_collision);
         assert!(cl.min_clearance_m >= -1e-6, "{}: {cl:?}", c.trajectory);
+        // the optima keep the rule at every 1 ms sample (as the tasks'; the J-optimal
+        // return grazed it before, 0.0500 m at 0.755 s, waist / parallel arm)
+        if c.trajectory.ends_with("optimal") {
+            assert!(cl.first_below_safety.is_none(), "{}: {cl:?}", c.trajectory);
+        }
         assert!(
             c.per_sample[0].abs() <= 1e-6,
             "{}: {}",

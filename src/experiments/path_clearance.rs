@@ -8,9 +8,30 @@
 //! The planner plans joints 1-3; joint 4 follows joint 1 (`theta4 = yaw - theta1`,
 //! the box keeping its yaw) or is held, so the row's gradient by theta1 picks up
 //! `-dg/dtheta4` when it follows.
+//!
+//! The planner plans against [`planning_checker`]: the cell with its safety distance
+//! raised by twice the planner's path tolerance (`MovesOptions::path_tolerance`, a
+//! fraction of the scale `s` of the row, the safety distance or 1 m without one). The
+//! planner accepts a plan whose rows are at most that tolerance above 0 at every output
+//! sample, so a plan it returns keeps the real safety distance at those samples with
+//! `tol s` to spare, and the independent 1 ms sweeps (against the real cell) do not
+//! reject it for the solver's tolerance (measured before: plans 20 um inside a 0.02 m
+//! safety distance, rejected by the search's sweep). Allowed contacts keep their rule
+//! (no penetration).
 
 use crate::cell::{Checker, ContactSet};
 use crate::energy_optimal::path::{PathConstraint, Segment};
+
+/// The planner's copy of `checker` (module doc): the safety distance raised by
+/// `2 path_tolerance scale`, m, where `scale` is the row's (the safety distance, or 1 m
+/// when it is 0).
+pub fn planning_checker(checker: &Checker, path_tolerance: f64) -> Checker {
+    let s = checker.cell.safety_distance;
+    let scale = if s > 0.0 { s } else { 1.0 };
+    let mut planner = checker.clone();
+    planner.cell.safety_distance = s + 2.0 * path_tolerance * scale;
+    planner
+}
 
 /// A cell checker with the allowed contacts of a task's segments.
 pub struct CellPath<'a> {

@@ -16,12 +16,12 @@ use super::config::TaskSection;
 use super::moves::{self, Moves, Setting};
 use super::{PlannerReport, SegmentTimes};
 use crate::cell::{Checker, ContactSet};
-use crate::energy_optimal::direct::{JointLimits, MovesObjective};
+use crate::energy_optimal::direct::{JointLimits, MovesObjective, MovesOptions};
 use crate::energy_optimal::grid::GridModel;
 use crate::energy_optimal::path::PathConstraint;
 use crate::energy_optimal::{Problem, RobotModel, Solution};
 use crate::experiments::RunError;
-use crate::experiments::path_clearance::CellPath;
+use crate::experiments::path_clearance::{CellPath, planning_checker};
 use crate::experiments::playback::{TrajectoryClone, WithHeld};
 use crate::kinematics::PalletizerKinematics;
 
@@ -77,9 +77,14 @@ pub fn plan(s: &ReturnSetting, core: crate::dynamics::core::CoreKind) -> Result<
         &m,
         s.accel_fraction,
     )?;
-    let path = s.cell.map(|(checker, start)| CellPath {
+    // the planner's copy of the cell (`path_clearance::planning_checker`)
+    let tol = MovesOptions::default().path_tolerance;
+    let planner = s
+        .cell
+        .map(|(checker, start)| (planning_checker(checker, tol), start));
+    let path = planner.as_ref().map(|(checker, start)| CellPath {
         checker,
-        lift: start.clone(),
+        lift: (*start).clone(),
         approach: ContactSet::pick(&checker.robot, &checker.cell),
         transfer: ContactSet::none(),
         keep_yaw: s.keep_yaw,

@@ -14,14 +14,14 @@ use crate::cell::ContactSet;
 use crate::drives::{Drives, Regeneration};
 use crate::dynamics::core::RigidCore;
 use crate::energy_optimal::direct::JointLimits;
-use crate::energy_optimal::direct::{GRID_CONSTRAINT_TOLERANCE, MovesObjective};
+use crate::energy_optimal::direct::{GRID_CONSTRAINT_TOLERANCE, MovesObjective, MovesOptions};
 use crate::energy_optimal::grid::{GridModel, grid_energy_of};
 use crate::energy_optimal::path::PathConstraint;
 use crate::energy_optimal::{Problem, RobotModel, Solution, energy_metrics};
 use crate::experiments::clearance;
 use crate::experiments::config::{MethodKind, Robot, value_or};
 use crate::experiments::defaults::{self, MAX_METHOD_DIFFERENCE_PERCENT, TRAPEZOID_ACCEL_FRACTION};
-use crate::experiments::path_clearance::CellPath;
+use crate::experiments::path_clearance::{CellPath, planning_checker};
 use crate::experiments::playback::{
     TrajectoryClone, WithHeld, feedforward_of, play_servo, vpm_settings,
 };
@@ -346,7 +346,10 @@ fn palletizing(
         (Some(ch), Some(c)) => Some(clearance::task_contacts(c, ch)),
         _ => None,
     };
-    let path = match (&checker, contacts) {
+    // the planner's copy of the cell (`path_clearance::planning_checker`)
+    let tol = MovesOptions::default().path_tolerance;
+    let planner = checker.as_ref().map(|ch| planning_checker(ch, tol));
+    let path = match (&planner, contacts) {
         (Some(ch), Some((lift, approach))) => Some(CellPath {
             checker: ch,
             lift,

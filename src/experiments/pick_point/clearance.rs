@@ -43,9 +43,9 @@ use super::infeasible::{Infeasible, TaskFailure};
 use super::search::{Candidate, Context};
 use crate::cell::{Checker, ContactSet, StackLayout};
 use crate::energy_optimal::PlanError;
-use crate::energy_optimal::direct::JointStates;
+use crate::energy_optimal::direct::{JointStates, MovesOptions};
 use crate::experiments::config::{Robot, value_or};
-use crate::experiments::path_clearance::CellPath;
+use crate::experiments::path_clearance::{CellPath, planning_checker};
 use crate::experiments::{RunError, clearance};
 use rayon::prelude::*;
 use serde::Serialize;
@@ -76,6 +76,8 @@ pub enum Mode {
 /// The search's cell: one checker per task (box n with boxes 1..n-1 present).
 pub struct SearchCell {
     checkers: Vec<Checker>,
+    /// The planner's copies (`path_clearance::planning_checker`).
+    planners: Vec<Checker>,
     /// The stack as built (no gap), for the contact sets of the moves.
     layout: StackLayout,
     pub safety_distance: f64,
@@ -101,8 +103,14 @@ impl SearchCell {
             let cell = spec.build(b).map_err(load)?;
             checkers.push(Checker::new(shapes.clone(), &acm, cell, true));
         }
+        // the moves' default path tolerance: the search's moves keep it (`run::search_moves`)
+        let tol = MovesOptions::default().path_tolerance;
+        let planners = (checkers.iter())
+            .map(|c| planning_checker(c, tol))
+            .collect();
         Ok(Some(SearchCell {
             checkers,
+            planners,
             layout,
             safety_distance: spec.safety_distance,
             place_zone: value_or(&cfg.search.place_zone, DEFAULT_PLACE_ZONE),
@@ -117,9 +125,9 @@ impl SearchCell {
     /// Task `b`'s cell as a path constraint of the moves planner: the carried box may
     /// touch nothing in the lift (the conveyor is not a solid here) and its support and
     /// the boxes around its place in the approach (`cell::contacts`); joint 4 keeps the
-    /// grid's yaw.
+    /// grid's yaw. Against the planner's copy of the cell (`planning_checker`).
     pub fn path(&self, b: usize) -> CellPath<'_> {
-        let ch = &self.checkers[b];
+        let ch = &self.planners[b];
         CellPath {
             checker: ch,
             lift: ContactSet::pick(&ch.robot, &ch.cell),
