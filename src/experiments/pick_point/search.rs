@@ -305,8 +305,13 @@ impl Context<'_> {
             }
         };
         let (traj, j) = solved.map_err(|e| fail(failure(e)))?;
+        // the peaks of what the solve bounds: the rigid motor torque (J), or the motor
+        // torque with the friction estimate (the grid objective's limit rows; where the
+        // friction brakes, the rigid torque exceeds the peak by up to the friction, 1.7 %
+        // on joint 1 at the shipped stack, which the rigid check refused)
+        let friction = matches!(self.objective, Objective::GridEnergy(_));
         let (peak, e, e_grid) = self
-            .check_task(&traj, from, duration, false)
+            .check_task(&traj, from, duration, friction)
             .map_err(fail)?;
         Ok(TaskResult {
             traj,
