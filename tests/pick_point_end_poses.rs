@@ -174,3 +174,50 @@ fn the_candidates_failure_is_its_first_failing_task_in_stacking_order() {
         }
     });
 }
+
+/// `[search] conveyor` (`SearchCell::at`): the candidate's conveyor is a belt under the
+/// carried box, from the floor up to the box's bottom, running from the candidate
+/// radially away from the robot's axis. Checked through the cell's own distance query
+/// (parry, on the URDF's payload box): at the pick pose the payload rests on the belt
+/// (distance 0 to round-off) and nothing else is closer; a candidate whose carried box
+/// would stand below the floor, or whose belt would run through the stack, is refused
+/// with the reason.
+#[test]
+fn a_candidates_conveyor_is_a_belt_under_the_carried_box() {
+    let p = shipped_with_cell("conveyor");
+    let text = std::fs::read_to_string(&p).unwrap().replace(
+        "\nlift = 0.1\napproach = 0.3\n",
+        "\nlift = 0.1\napproach = 0.3\nconveyor = [1.5, 0.5]\n",
+    );
+    std::fs::write(&p, text).unwrap();
+    let s = Setup::new(&p);
+    s.with(|ctx, _, cell| {
+        assert_eq!(cell.conveyor, Some([1.5, 0.5]));
+        let point = [0.9142, -0.8063, 0.5174];
+        let cc = cell.at(ctx, point).expect("a conveyor").unwrap();
+        let ch = cc.checker(0);
+        let belt = (ch.cell.obstacles.iter()).filter(|o| o.name == "conveyor");
+        assert_eq!(belt.count(), 1);
+        let pick = ctx.kin.inverse(point, 0.0).unwrap();
+        let c = ch.clearance(&pick);
+        assert!(c.distance.abs() <= 1e-6, "{c:?}");
+        assert_eq!(
+            (c.body1.as_str(), c.body2.as_str()),
+            ("payload", "conveyor")
+        );
+        // below the floor: the carried box's bottom at 0.15 - 0.2 m
+        let e = cell
+            .at(ctx, [0.9142, -0.8063, 0.15])
+            .unwrap()
+            .err()
+            .unwrap();
+        assert!(e.to_string().contains("not above the floor"), "{e}");
+        // above the stack (top face 1.4 m): the belt stands in it
+        let e = cell.at(ctx, [1.5, 0.0, 1.9]).unwrap().err().unwrap();
+        assert!(
+            e.to_string()
+                .starts_with("conveyor: the conveyor overlaps box ("),
+            "{e}"
+        );
+    });
+}

@@ -140,6 +140,18 @@ fn bad_move_keys_of_the_search_exit_2_naming_the_key_and_line() {
             "search.approach",
             "both 'lift' and 'approach'",
         ),
+        (
+            "lift = 0.1",
+            "lift = 0.1\nconveyor = [1.5, 0.0]",
+            "search.conveyor",
+            "give [length, width] in m",
+        ),
+        (
+            "lift = 0.1",
+            "lift = 0.1\nconveyor = [1.5]",
+            "search.conveyor",
+            "give [length, width] in m",
+        ),
     ];
     let dir = std::env::temp_dir().join(format!("pe-ppm-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();

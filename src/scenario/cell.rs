@@ -22,7 +22,7 @@ pub(super) fn check_search(s: &Scenario, c: &CellSection) -> Result<(), Scenario
         return Err(s.err(
             "cell.conveyor",
             &cv.center,
-            "a pick_point_search's conveyor end is the candidate pick point (not modelled as a solid): remove [cell.conveyor]",
+            "a pick_point_search's conveyor ends at the candidate pick point: give it as [search] conveyor = [length, width] (m) and remove [cell.conveyor]",
         ));
     }
     Ok(())

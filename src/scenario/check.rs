@@ -625,6 +625,27 @@ fn pick_point(s: &Scenario, c: &pp::Config) -> Result<(), ScenarioError> {
     if let Some(v) = &se.place_zone {
         within(s, "search.place_zone", v, 0.0, limits::MAX_LENGTH, false)?;
     }
+    if let Some(v) = &se.conveyor {
+        let x = v.get_ref();
+        let ok = |l: f64| l.is_finite() && l > 0.0 && l <= limits::MAX_LENGTH;
+        if x.len() != 2 || !x.iter().all(|&l| ok(l)) {
+            return Err(s.err(
+                "search.conveyor",
+                v,
+                format!(
+                    "give [length, width] in m, each in (0, {}]",
+                    limits::MAX_LENGTH
+                ),
+            ));
+        }
+        if c.cell.is_none() {
+            return Err(s.err(
+                "search.conveyor",
+                v,
+                "the conveyor is a solid of the [cell]: add a [cell] or remove 'conveyor'",
+            ));
+        }
+    }
     match (&se.lift, &se.approach) {
         (None, None) => {}
         (Some(l), Some(a)) => {

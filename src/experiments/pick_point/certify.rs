@@ -44,12 +44,14 @@ pub struct Certification {
     /// With a `[cell]`: the safety distance and the place zone, m.
     pub safety_distance_m: Option<f64>,
     pub place_zone_m: Option<f64>,
+    /// With `[search] conveyor`: its belt's length and width, m.
+    pub conveyor_m: Option<[f64; 2]>,
     /// Candidates certified, and of them failed.
     pub checked: usize,
     pub failed: usize,
     /// Of the failures, those that failed on a limit, and those the solver found no plan
     /// for without naming a limit or a pair (no convergence, a solver failure); the rest
-    /// failed on the clearance.
+    /// failed on the clearance (the conveyor's fit included).
     pub failed_limits: usize,
     pub failed_solver: usize,
     /// The checked candidates' tasks (with moves, those after a candidate's first
@@ -175,7 +177,10 @@ pub fn certify(
     let failed_limits = count(&|k| {
         !matches!(
             k,
-            Category::NoConvergence | Category::SolverFailure | Category::Clearance
+            Category::NoConvergence
+                | Category::SolverFailure
+                | Category::Clearance
+                | Category::Conveyor
         )
     });
     Some(Certification {
@@ -184,6 +189,7 @@ pub fn certify(
         moves: ctx.moves.as_ref().map(|m| [m.lift, m.approach]),
         safety_distance_m: cell.map(|c| c.safety_distance),
         place_zone_m: cell.map(|c| c.place_zone),
+        conveyor_m: cell.and_then(|c| c.conveyor),
         checked,
         failed: failed.len(),
         failed_limits,

@@ -29,7 +29,7 @@
 //! and approach moves (a task is
 //! one straight transfer from the pick to the place), so within the place zone any
 //! pair, not only the carried box against its support and neighbours, is held only to
-//! no penetration; the conveyor is not a solid (its end is the candidate pick point);
+//! no penetration; the conveyor is a solid only with `[search] conveyor` ([`SearchCell::at`]);
 //! the prototype's played angles are not checked here (the whole-stack comparison
 //! checks them against the joint limits only).
 //!
@@ -41,7 +41,9 @@ use super::GRID_YAW;
 use super::config::Config;
 use super::infeasible::{Infeasible, TaskFailure};
 use super::search::{Candidate, Context};
-use crate::cell::{Checker, ContactSet, StackLayout};
+use crate::cell::{
+    AllowedCollisions, CellSpec, Checker, ContactSet, RobotShapes, Solid, SolidSpec, StackLayout,
+};
 use crate::energy_optimal::PlanError;
 use crate::energy_optimal::direct::{JointStates, MovesOptions};
 use crate::experiments::config::{Robot, value_or};
@@ -75,6 +77,12 @@ pub enum Mode {
 
 /// The search's cell: one checker per task (box n with boxes 1..n-1 present).
 pub struct SearchCell {
+    /// What the checkers are built from, for a candidate's conveyor ([`Self::at`]).
+    spec: CellSpec,
+    shapes: RobotShapes,
+    acm: AllowedCollisions,
+    /// `[search] conveyor`: length and width, m (None: no conveyor solid).
+    pub conveyor: Option<[f64; 2]>,
     checkers: Vec<Checker>,
     /// The planner's copies (`path_clearance::planning_checker`).
     planners: Vec<Checker>,
@@ -98,9 +106,30 @@ impl SearchCell {
         };
         spec.stack = Some(layout.clone());
         let (shapes, acm) = clearance::robot_parts(robot)?;
-        let mut checkers = Vec::with_capacity(ctx.boxes.len());
-        for b in 0..ctx.boxes.len() {
-            let cell = spec.build(b).map_err(load)?;
+        let conveyor = cfg.search.conveyor.as_ref().map(|v| {
+            let v = v.get_ref();
+            [v[0], v[1]]
+        });
+        let place_zone = value_or(&cfg.search.place_zone, DEFAULT_PLACE_ZONE);
+        let built = Self::built(spec, shapes, acm, conveyor, layout, ctx.boxes.len());
+        built
+            .map(|c| Some(SearchCell { place_zone, ..c }))
+            .map_err(load)
+    }
+
+    /// One checker per task of `spec` (box b with boxes 0..b present), and the planner's
+    /// copies.
+    fn built(
+        spec: CellSpec,
+        shapes: RobotShapes,
+        acm: AllowedCollisions,
+        conveyor: Option<[f64; 2]>,
+        layout: StackLayout,
+        boxes: usize,
+    ) -> Result<Self, crate::cell::CellError> {
+        let mut checkers = Vec::with_capacity(boxes);
+        for b in 0..boxes {
+            let cell = spec.build(b)?;
             checkers.push(Checker::new(shapes.clone(), &acm, cell, true));
         }
         // the moves' default path tolerance: the search's moves keep it (`run::search_moves`)
@@ -108,13 +137,78 @@ impl SearchCell {
         let planners = (checkers.iter())
             .map(|c| planning_checker(c, tol))
             .collect();
-        Ok(Some(SearchCell {
+        Ok(SearchCell {
+            safety_distance: spec.safety_distance,
+            spec,
+            shapes,
+            acm,
+            conveyor,
             checkers,
             planners,
             layout,
-            safety_distance: spec.safety_distance,
-            place_zone: value_or(&cfg.search.place_zone, DEFAULT_PLACE_ZONE),
-        }))
+            place_zone: DEFAULT_PLACE_ZONE,
+        })
+    }
+
+    /// The cell of the candidate at `point` (the tool point at the pick) with
+    /// `[search] conveyor`: the conveyor a box under the carried box, from the floor (z = 0
+    /// without one) up to the carried box's bottom, `width` wide, running `length` m from
+    /// the carried box's centre radially away from the robot's axis (the box sits on the
+    /// belt's end; it keeps the grid's yaw, the belt runs along the radius). None without
+    /// a conveyor (the candidate's cell is `self`). Infeasible when the carried box's
+    /// bottom is not above the floor, or the belt overlaps the stack as built.
+    pub fn at(&self, ctx: &Context, point: [f64; 3]) -> Option<Result<SearchCell, Infeasible>> {
+        let [length, width] = self.conveyor?;
+        let b0 = ctx.boxes.first()?;
+        let centre = [0, 1, 2].map(|a| point[a] + b0.center[a] - b0.place[a]);
+        let bottom = centre[2] - 0.5 * ctx.stack.box_size[2];
+        let floor = self.spec.floor.unwrap_or(0.0);
+        let fail = |why: String| Some(Err(Infeasible::Conveyor { why }));
+        if !(bottom > floor) {
+            return fail(format!(
+                "the carried box's bottom at the pick (z = {bottom:.4} m) is not above the floor ({floor} m)"
+            ));
+        }
+        let r = centre[0].hypot(centre[1]);
+        let u = if r > 1e-9 {
+            [centre[0] / r, centre[1] / r]
+        } else {
+            [1.0, 0.0]
+        };
+        let belt = SolidSpec {
+            name: "conveyor".into(),
+            solid: Solid::Box {
+                size: [length, width, bottom - floor],
+            },
+            center: [
+                centre[0] + 0.5 * length * u[0],
+                centre[1] + 0.5 * length * u[1],
+                0.5 * (bottom + floor),
+            ],
+            yaw: u[1].atan2(u[0]),
+        };
+        if let Some(name) = overlapped_box(&belt, &self.layout, ctx.boxes.len()) {
+            return fail(format!("the conveyor overlaps {name} of the stack"));
+        }
+        let mut spec = self.spec.clone();
+        spec.conveyor = Some(belt);
+        let (shapes, acm) = (self.shapes.clone(), self.acm.clone());
+        let built = Self::built(
+            spec,
+            shapes,
+            acm,
+            None,
+            self.layout.clone(),
+            self.checkers.len(),
+        );
+        Some(
+            built
+                .map(|c| SearchCell {
+                    place_zone: self.place_zone,
+                    ..c
+                })
+                .map_err(|e| Infeasible::Conveyor { why: e.to_string() }),
+        )
     }
 
     /// Task `b`'s checker (box b with boxes 0..b present, the payload carried).
@@ -123,7 +217,7 @@ impl SearchCell {
     }
 
     /// Task `b`'s cell as a path constraint of the moves planner: the carried box may
-    /// touch nothing in the lift (the conveyor is not a solid here) and its support and
+    /// touch the conveyor in the lift (when the cell has one, [`Self::at`]) and its support and
     /// the boxes around its place in the approach (`cell::contacts`); joint 4 keeps the
     /// grid's yaw. Against the planner's copy of the cell (`planning_checker`).
     pub fn path(&self, b: usize) -> CellPath<'_> {
@@ -241,6 +335,10 @@ impl SearchCell {
     /// Check every task of the candidate at `point` (in parallel over the boxes; the
     /// first failure in stacking order is reported).
     pub fn candidate(&self, ctx: &Context, point: [f64; 3]) -> Result<(), Infeasible> {
+        // with `[search] conveyor`, the candidate's own cell (its belt; no conveyor of its own)
+        if let Some(r) = self.at(ctx, point) {
+            return r?.candidate(ctx, point);
+        }
         let pick = ctx.kin.inverse(point, 0.0).map_err(Infeasible::PickPoint)?;
         let res: Vec<Result<(), Infeasible>> = (0..ctx.boxes.len())
             .into_par_iter()
@@ -281,4 +379,26 @@ fn sampled(traj: &dyn JointStates) -> (Vec<f64>, Vec<Vec<f64>>) {
         })
         .collect();
     (times, thetas)
+}
+
+/// The first box of `layout` (the first `boxes`, the stack as built) that the belt
+/// overlaps (parry's intersection test of the two cuboids), by name.
+fn overlapped_box(belt: &SolidSpec, layout: &StackLayout, boxes: usize) -> Option<String> {
+    use parry3d_f64::glamx::{DQuat, DVec3};
+    use parry3d_f64::math::Pose;
+    use parry3d_f64::shape::Cuboid;
+    let Solid::Box { size } = belt.solid else {
+        return None;
+    };
+    let half = |s: [f64; 3]| Cuboid::new(DVec3::from(s.map(|x| 0.5 * x)));
+    let pose = Pose::from_parts(
+        DVec3::from(belt.center),
+        DQuat::from_axis_angle(DVec3::Z, belt.yaw),
+    );
+    let (shape, cube) = (half(size), half(layout.box_size));
+    (layout.boxes().into_iter().take(boxes)).find_map(|b| {
+        let at = Pose::from_translation(DVec3::from(b.center));
+        let hit = parry3d_f64::query::intersection_test(&pose, &shape, &at, &cube);
+        hit.map_or(true, |h| h.intersecting).then(|| b.name())
+    })
 }

@@ -69,6 +69,11 @@ pub struct SearchSection {
     pub lift: Option<Spanned<f64>>,
     #[serde(default)]
     pub approach: Option<Spanned<f64>>,
+    /// With a `[cell]`: the conveyor as a solid, `[length, width]` m (`super::clearance`,
+    /// `SearchCell::at`): a belt under the carried box at the pick, from the floor up,
+    /// running from the candidate radially away from the robot's axis. None: no solid.
+    #[serde(default)]
+    pub conveyor: Option<Spanned<Vec<f64>>>,
 }
 
 /// `[compare]`: what the search's optimum is compared with.

@@ -17,6 +17,8 @@ pub enum Infeasible {
     PickPoint(IkError),
     /// The task to box `index` (1-based, as in the paper) fails.
     Task { index: [usize; 3], why: TaskFailure },
+    /// The candidate's conveyor (`[search] conveyor`) does not fit: `why`.
+    Conveyor { why: String },
     /// Not evaluated to the end (`super::prune`): the score over `done` of the `boxes`
     /// tasks, `partial`, is above the pruning bound `bound`. Not a verdict on
     /// feasibility: the candidate cannot be the optimum.
@@ -93,6 +95,7 @@ pub enum Category {
     NoConvergence,
     SolverFailure,
     Clearance,
+    Conveyor,
     Pruned,
 }
 
@@ -112,6 +115,9 @@ impl Category {
             Category::NoConvergence => "solver did not converge",
             Category::SolverFailure => "solver failure",
             Category::Clearance => "a task collides or comes within the safety distance",
+            Category::Conveyor => {
+                "the conveyor does not fit (the carried box not above the floor, or the belt in the stack)"
+            }
         }
     }
 
@@ -119,8 +125,9 @@ impl Category {
     /// `pick_points.csv`, which keeps the text and not the type: first match wins, in
     /// this order.
     pub fn of_text(reason: &str) -> Category {
-        const NEEDLES: [(&[&str], Category); 12] = [
+        const NEEDLES: [(&[&str], Category); 13] = [
             (&["pruned"], Category::Pruned),
+            (&["conveyor: "], Category::Conveyor),
             (&["inside the stack"], Category::InsideStack),
             (&["comes within", "penetrates"], Category::Clearance),
             (&["singular"], Category::Singular),
@@ -146,6 +153,7 @@ impl Infeasible {
         match self {
             Infeasible::InsideStack { .. } => Category::InsideStack,
             Infeasible::Pruned { .. } => Category::Pruned,
+            Infeasible::Conveyor { .. } => Category::Conveyor,
             Infeasible::PickPoint(e) => match e {
                 IkError::OnAxis { .. } => Category::OnWaistAxis,
                 IkError::Unreachable { .. } => Category::OutOfReach,
@@ -176,6 +184,7 @@ impl fmt::Display for Infeasible {
             }
             Infeasible::PickPoint(e) => write!(f, "{e}"),
             Infeasible::Task { index, why } => write!(f, "box {index:?}: {why}"),
+            Infeasible::Conveyor { why } => write!(f, "conveyor: {why}"),
             Infeasible::Pruned {
                 partial,
                 bound,

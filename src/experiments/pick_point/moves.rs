@@ -159,6 +159,15 @@ pub fn evaluate(
     point: [f64; 3],
 ) -> Result<StackValues, Infeasible> {
     let pick = ctx.pick(point)?;
+    // the candidate's cell: with `[search] conveyor`, its belt under the carried box
+    let local;
+    let cell = match cell.and_then(|c| c.at(ctx, point)) {
+        Some(r) => {
+            local = r?;
+            Some(&local)
+        }
+        None => cell,
+    };
     if let Some(c) = cell {
         for b in 0..ctx.boxes.len() {
             end_poses(ctx, m, c, &pick, b)?;

@@ -178,9 +178,15 @@ fn clearance(s: &mut String, v: &SearchOutcome) {
             "  palletizing moves: lift {l} m, approach {a} m (one continuous motion per task, the tool vertical over both); the grid stage planned one transfer per task: its J_S is a lower bound"
         );
         if let Some(d) = c.safety_distance_m {
+            let conveyor = match c.conveyor_m {
+                Some([l, w]) => format!(
+                    "the conveyor a {l} x {w} m belt under the carried box at the pick, from the floor up, running from the candidate radially away from the robot's axis (in the lift the carried box may touch it)"
+                ),
+                None => "no conveyor solid (its end is the candidate)".into(),
+            };
             let _ = writeln!(
                 s,
-                "  clearance: safety distance {d} m; in the approach the carried box may touch its support and the boxes around its place (no penetration); no conveyor solid (its end is the candidate); theta4 = -theta1 (the box keeps the grid's yaw)."
+                "  clearance: safety distance {d} m; in the approach the carried box may touch its support and the boxes around its place (no penetration); {conveyor}; theta4 = -theta1 (the box keeps the grid's yaw)."
             );
         }
     } else if let (Some(d), Some(z)) = (c.safety_distance_m, c.place_zone_m) {
