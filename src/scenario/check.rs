@@ -115,6 +115,55 @@ fn fraction_half(s: &Scenario, key: &str, v: &Spanned<f64>) -> Result<(), Scenar
     }
 }
 
+/// `[search] conveyor`, `lift` and `approach`.
+fn search_cell_keys(s: &Scenario, c: &pp::Config) -> Result<(), ScenarioError> {
+    let se = &c.search;
+    if let Some(v) = &se.conveyor {
+        let x = v.get_ref();
+        let ok = |l: f64| l.is_finite() && l > 0.0 && l <= limits::MAX_LENGTH;
+        if x.len() != 2 || !x.iter().all(|&l| ok(l)) {
+            return Err(s.err(
+                "search.conveyor",
+                v,
+                format!(
+                    "give [length, width] in m, each in (0, {}]",
+                    limits::MAX_LENGTH
+                ),
+            ));
+        }
+        if c.cell.is_none() {
+            return Err(s.err(
+                "search.conveyor",
+                v,
+                "the conveyor is a solid of the [cell]: add a [cell] or remove 'conveyor'",
+            ));
+        }
+    }
+    match (&se.lift, &se.approach) {
+        (None, None) => {}
+        (Some(l), Some(a)) => {
+            // a vertical move as the energy comparison's `[task]` takes it
+            within(s, "search.lift", l, 0.0, 1.0, true)?;
+            within(s, "search.approach", a, 0.0, 1.0, true)?;
+        }
+        (Some(v), None) => {
+            return Err(s.err(
+                "search.lift",
+                v,
+                "give both 'lift' and 'approach' (m), or neither",
+            ));
+        }
+        (None, Some(v)) => {
+            return Err(s.err(
+                "search.approach",
+                v,
+                "give both 'lift' and 'approach' (m), or neither",
+            ));
+        }
+    }
+    Ok(())
+}
+
 fn point3(s: &Scenario, key: &str, v: &Spanned<Vec<f64>>) -> Result<(), ScenarioError> {
     if v.get_ref().len() != 3 || v.get_ref().iter().any(|x| !x.is_finite()) {
         return Err(s.err(key, v, "give [x, y, z] in m"));
@@ -625,49 +674,7 @@ fn pick_point(s: &Scenario, c: &pp::Config) -> Result<(), ScenarioError> {
     if let Some(v) = &se.place_zone {
         within(s, "search.place_zone", v, 0.0, limits::MAX_LENGTH, false)?;
     }
-    if let Some(v) = &se.conveyor {
-        let x = v.get_ref();
-        let ok = |l: f64| l.is_finite() && l > 0.0 && l <= limits::MAX_LENGTH;
-        if x.len() != 2 || !x.iter().all(|&l| ok(l)) {
-            return Err(s.err(
-                "search.conveyor",
-                v,
-                format!(
-                    "give [length, width] in m, each in (0, {}]",
-                    limits::MAX_LENGTH
-                ),
-            ));
-        }
-        if c.cell.is_none() {
-            return Err(s.err(
-                "search.conveyor",
-                v,
-                "the conveyor is a solid of the [cell]: add a [cell] or remove 'conveyor'",
-            ));
-        }
-    }
-    match (&se.lift, &se.approach) {
-        (None, None) => {}
-        (Some(l), Some(a)) => {
-            // a vertical move as the energy comparison's `[task]` takes it
-            within(s, "search.lift", l, 0.0, 1.0, true)?;
-            within(s, "search.approach", a, 0.0, 1.0, true)?;
-        }
-        (Some(v), None) => {
-            return Err(s.err(
-                "search.lift",
-                v,
-                "give both 'lift' and 'approach' (m), or neither",
-            ));
-        }
-        (None, Some(v)) => {
-            return Err(s.err(
-                "search.approach",
-                v,
-                "give both 'lift' and 'approach' (m), or neither",
-            ));
-        }
-    }
+    search_cell_keys(s, c)?;
     whole_stack_work(s, c, boxes.unwrap_or(0) as f64)?;
     if let Some(v) = c.compare.as_ref().and_then(|c| c.edge_point.as_ref()) {
         point3(s, "compare.edge_point", v)?;
