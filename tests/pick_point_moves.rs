@@ -174,4 +174,19 @@ fn bad_move_keys_of_the_search_exit_2_naming_the_key_and_line() {
         );
         assert!(!out.exists(), "{to}: an output directory was written");
     }
+    // a conveyor without a [cell] to be a solid of
+    let cut = text.find("\n[cell]\n").expect("the data file's [cell]");
+    let bare = text[..cut].replacen("lift = 0.1", "lift = 0.1\nconveyor = [1.5, 0.5]", 1);
+    let p = dir.join("bare.toml");
+    std::fs::write(&p, bare).unwrap();
+    let out = dir.join("out-bare");
+    let (code, err) = validate(&[p.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("bare.toml:")
+            && err.contains("'search.conveyor'")
+            && err.contains("add a [cell]"),
+        "{err}"
+    );
+    assert!(!out.exists(), "an output directory was written");
 }
