@@ -220,4 +220,17 @@ fn a_candidates_conveyor_is_a_belt_under_the_carried_box() {
             "{e}"
         );
     });
+    // an obstacle on the side candidate's belt (1.0 m out along its radius, under the
+    // belt's top at 0.317 m) makes it refuse that candidate, by the obstacle's name
+    let text = std::fs::read_to_string(&p).unwrap()
+        + "\n[[cell.obstacle]]\nname = \"post\"\nsize = [0.2, 0.2, 0.2]\ncenter = [1.66, -1.47, 0.1]\n";
+    std::fs::write(&p, text).unwrap();
+    Setup::new(&p).with(|ctx, _, cell| {
+        let e = cell
+            .at(ctx, [0.9142, -0.8063, 0.5174])
+            .unwrap()
+            .err()
+            .unwrap();
+        assert_eq!(e.to_string(), "conveyor: the conveyor overlaps post");
+    });
 }

@@ -189,4 +189,19 @@ fn bad_move_keys_of_the_search_exit_2_naming_the_key_and_line() {
         "{err}"
     );
     assert!(!out.exists(), "an output directory was written");
+    // a conveyor without the lift and approach that let the carried box rest on it
+    let p = dir.join("nolift.toml");
+    let nolift = text.replacen("lift = 0.1\napproach = 0.3", "conveyor = [1.5, 0.5]", 1);
+    assert!(nolift.contains("conveyor = [1.5, 0.5]"));
+    std::fs::write(&p, nolift).unwrap();
+    let out = dir.join("out-nolift");
+    let (code, err) = validate(&[p.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("nolift.toml:")
+            && err.contains("'search.conveyor'")
+            && err.contains("only a lift allows"),
+        "{err}"
+    );
+    assert!(!out.exists(), "an output directory was written");
 }

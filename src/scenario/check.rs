@@ -138,6 +138,15 @@ fn search_cell_keys(s: &Scenario, c: &pp::Config) -> Result<(), ScenarioError> {
                 "the conveyor is a solid of the [cell]: add a [cell] or remove 'conveyor'",
             ));
         }
+        if se.lift.is_none() {
+            // without the lift's contact rule the carried box resting on the belt at the
+            // pick would be below the safety distance, and every candidate would fail
+            return Err(s.err(
+                "search.conveyor",
+                v,
+                "the carried box rests on the conveyor at the pick, which only a lift allows: give 'lift' and 'approach' too, or remove 'conveyor'",
+            ));
+        }
     }
     match (&se.lift, &se.approach) {
         (None, None) => {}

@@ -42,7 +42,8 @@ use super::config::Config;
 use super::infeasible::{Infeasible, TaskFailure};
 use super::search::{Candidate, Context};
 use crate::cell::{
-    AllowedCollisions, CellSpec, Checker, ContactSet, RobotShapes, Solid, SolidSpec, StackLayout,
+    AllowedCollisions, Cell, CellSpec, Checker, ContactSet, ObstacleRole, RobotShapes, Solid,
+    SolidSpec, StackLayout,
 };
 use crate::energy_optimal::PlanError;
 use crate::energy_optimal::direct::{JointStates, MovesOptions};
@@ -156,7 +157,8 @@ impl SearchCell {
     /// the carried box's centre radially away from the robot's axis (the box sits on the
     /// belt's end; it keeps the grid's yaw, the belt runs along the radius). None without
     /// a conveyor (the candidate's cell is `self`). Infeasible when the carried box's
-    /// bottom is not above the floor, or the belt overlaps the stack as built.
+    /// bottom is not above the floor, or the belt overlaps the stack as built, the pallet
+    /// or an obstacle.
     pub fn at(&self, ctx: &Context, point: [f64; 3]) -> Option<Result<SearchCell, Infeasible>> {
         let [length, width] = self.conveyor?;
         let b0 = ctx.boxes.first()?;
@@ -187,8 +189,9 @@ impl SearchCell {
             ],
             yaw: u[1].atan2(u[0]),
         };
-        if let Some(name) = overlapped_box(&belt, &self.layout, ctx.boxes.len()) {
-            return fail(format!("the conveyor overlaps {name} of the stack"));
+        let cell = &self.checkers[0].cell;
+        if let Some(name) = overlapped(&belt, &self.layout, ctx.boxes.len(), cell) {
+            return fail(format!("the conveyor overlaps {name}"));
         }
         let mut spec = self.spec.clone();
         spec.conveyor = Some(belt);
@@ -381,11 +384,13 @@ fn sampled(traj: &dyn JointStates) -> (Vec<f64>, Vec<Vec<f64>>) {
     (times, thetas)
 }
 
-/// The first box of `layout` (the first `boxes`, the stack as built) that the belt
-/// overlaps (parry's intersection test of the two cuboids), by name.
-fn overlapped_box(belt: &SolidSpec, layout: &StackLayout, boxes: usize) -> Option<String> {
+/// What the belt overlaps (parry's intersection test): the first box of `layout` (the
+/// first `boxes`, the stack as built), else the first of the cell's other solids
+/// (pallet, conveyor-less obstacles of `cell`; not the floor the belt stands on), by name.
+fn overlapped(belt: &SolidSpec, layout: &StackLayout, boxes: usize, cell: &Cell) -> Option<String> {
     use parry3d_f64::glamx::{DQuat, DVec3};
     use parry3d_f64::math::Pose;
+    use parry3d_f64::query::intersection_test;
     use parry3d_f64::shape::Cuboid;
     let Solid::Box { size } = belt.solid else {
         return None;
@@ -396,9 +401,19 @@ fn overlapped_box(belt: &SolidSpec, layout: &StackLayout, boxes: usize) -> Optio
         DQuat::from_axis_angle(DVec3::Z, belt.yaw),
     );
     let (shape, cube) = (half(size), half(layout.box_size));
-    (layout.boxes().into_iter().take(boxes)).find_map(|b| {
+    // an unsupported pair counts as overlapping (never for these shapes)
+    let hit =
+        |r: Result<parry3d_f64::query::ShapeIntersection, _>| r.map_or(true, |h| h.intersecting);
+    let stack = (layout.boxes().into_iter().take(boxes)).find_map(|b| {
         let at = Pose::from_translation(DVec3::from(b.center));
-        let hit = parry3d_f64::query::intersection_test(&pose, &shape, &at, &cube);
-        hit.map_or(true, |h| h.intersecting).then(|| b.name())
+        hit(intersection_test(&pose, &shape, &at, &cube)).then(|| b.name())
+    });
+    stack.or_else(|| {
+        (cell.obstacles.iter())
+            .filter(|o| matches!(o.role, ObstacleRole::Pallet | ObstacleRole::Other))
+            .find_map(|o| {
+                hit(intersection_test(&pose, &shape, &o.pose, o.shape.as_ref()))
+                    .then(|| o.name.clone())
+            })
     })
 }
